@@ -1,11 +1,11 @@
 """clutchbench.ingest: bench recordings (CSV, MCAP) -> Recording; engagement events.
 
-Depends on numpy, pandas, scipy, pint and mcap only; never imports ``toolkit``.
+Depends on numpy, pandas, scipy, pint, pyarrow, mcap and xxhash only; never imports ``toolkit``.
 """
 
 from ingest.amplitude import DEFINITIONS as AMPLITUDE_DEFINITIONS
 from ingest.amplitude import amplitude, peak_index
-from ingest.recording import CANONICAL_UNITS, DataIssue, IngestError, Recording
+from ingest.recording import CANONICAL_UNITS, DataIssue, IngestError, Recording, RecordingMeta
 from ingest.units import UnitError
 from ingest.channels import map_channels
 from ingest.csv import read_csv, write_csv
@@ -21,6 +21,7 @@ __all__ = [
     "DataIssue",
     "IngestError",
     "Recording",
+    "RecordingMeta",
     "UnitError",
     "map_channels",
     "read_csv",

@@ -26,7 +26,6 @@ import dataclasses
 import io
 import math
 import re
-import threading
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +35,8 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 
 from ingest.channels import is_time_name, map_channels, split_name_unit
-from ingest.recording import (DataIssue, IngestError, Recording, check_time_axis, file_sha256,
+from ingest.filehash import Fingerprint, HashingReader
+from ingest.recording import (DataIssue, IngestError, Recording, check_time_axis,
                               measured_rate, processing_step, scan_data_issues)
 from ingest.units import UREG, UnitError, kind_of, parse_unit, si_factor
 
@@ -440,6 +440,7 @@ def read_csv(
     time_column: str | int | None = None,
     time_unit: str | None = None,
     rate: float | None = None,
+    sha256: str = "lazy",
     **options: Any,
 ) -> Recording:
     """Read a CSV / LVM / catman ASCII bench recording.
@@ -462,6 +463,11 @@ def read_csv(
         Unit of a relative time column when the file does not state it (``"s"``, ``"ms"``).
     rate : float, optional
         Sample rate in Hz: the nominal rate, and the time axis when the file has no time column.
+    sha256 : {"lazy", "eager"}
+        When ``meta["sha256"]`` is computed. ``"lazy"`` (default): on first access, from the
+        file read again and checked against the XXH3-128 fingerprint of the bytes parsed
+        (``meta["fingerprint"]``); a file changed since is an :class:`IngestError` then.
+        ``"eager"``: now, before returning (the same check).
     **options
         ``units`` (dict source name -> unit, overriding the file), ``assume_si`` (bool: take a
         canonical channel without unit as N·m / rad/s), ``timezone`` (IANA name for naive
@@ -480,6 +486,8 @@ def read_csv(
         Naming the file and, where it applies, the line and column.
     """
     path = Path(path)
+    if sha256 not in ("lazy", "eager"):
+        raise ValueError(f"sha256={sha256!r}: must be 'lazy' or 'eager'")
     known = {"units", "assume_si", "timezone", "error_markers"}
     unknown = set(options) - known
     if unknown:
@@ -522,12 +530,13 @@ def read_csv(
     types = {col[k]: pa.float64() for k in keep}
     if iso:
         types[col[tcol]] = pa.timestamp("ns", tz="UTC" if tz_aware else None)
-    # the file's SHA-256 is computed in a thread while pyarrow parses (hashlib frees the GIL)
-    hasher = _Sha256(path)
-    try:
-        table = _parse(path, lay, col, types, [col[k] for k in keep], markers)
-    finally:
-        hasher.join()
+    # the fingerprint of exactly the bytes used: the head the sniffer read up to the table,
+    # then the body as the parser reads it (meta["sha256"] is checked against it later)
+    fingerprint = Fingerprint(path)
+    fingerprint.update(head[:lay.data_offset])
+    table = _parse(path, lay, col, types, [col[k] for k in keep], markers, fingerprint)
+    pending = fingerprint.finish()
+    digest = pending.resolve() if sha256 == "eager" else pending
     pa.default_memory_pool().release_unused()  # the parse's scratch buffers, kept by the pool
     n = table.num_rows
     if n == 0:
@@ -627,7 +636,8 @@ def read_csv(
     params["detected"] = {"encoding": lay.encoding, "delimiter": _DELIM_NAMES[lay.delimiter],
                           "decimal": lay.decimal, "data_line": lay.data_line + 1}
     meta = {
-        "source": str(path), "format": lay.format, "sha256": hasher.result(),
+        "source": str(path), "format": lay.format, "sha256": digest,
+        "fingerprint": pending.tagged_fingerprint,
         "nominal_rate": nominal, "measured_rate": rate_measured,
         "start_time": start_time, "channels": cmap.meta(),
         "issues": [i.to_dict() for i in issues],
@@ -719,7 +729,7 @@ def _parse_start(text: str, timezone: str | None, time_meta: dict) -> str | None
     return stamp.tz_convert("UTC").isoformat()
 
 
-def _parse(path, lay: _Layout, col, types, include, markers) -> pa.Table:
+def _parse(path, lay: _Layout, col, types, include, markers, fingerprint=None) -> pa.Table:
     read_opts = pacsv.ReadOptions(column_names=col, encoding=lay.encoding)
     parse_opts = pacsv.ParseOptions(delimiter=lay.delimiter, ignore_empty_lines=True)
     conv = pacsv.ConvertOptions(column_types=types, null_values=list(markers) + [""],
@@ -727,9 +737,11 @@ def _parse(path, lay: _Layout, col, types, include, markers) -> pa.Table:
                                 decimal_point=lay.decimal,
                                 timestamp_parsers=[pacsv.ISO8601])
     try:
-        with pa.OSFile(str(path)) as fh:
-            fh.seek(lay.data_offset)
-            return pacsv.read_csv(fh, read_options=read_opts, parse_options=parse_opts,
+        with open(path, "rb", buffering=0) as raw:
+            raw.seek(lay.data_offset)
+            src = pa.PythonFile(HashingReader(raw, fingerprint), mode="r") \
+                if fingerprint is not None else pa.PythonFile(raw, mode="r")
+            return pacsv.read_csv(src, read_options=read_opts, parse_options=parse_opts,
                                   convert_options=conv)
     except (pa.ArrowInvalid, UnicodeDecodeError) as exc:
         _diagnose(path, lay, col, types, set(markers))
@@ -781,25 +793,6 @@ def _diagnose(path, lay: _Layout, col, types, markers) -> None:
                                       where=where)
                 raise IngestError(path, f"non-numeric cell {c!r} (expected a number or a DAQ "
                                   "error marker)", where=where)
-
-
-class _Sha256(threading.Thread):
-    def __init__(self, path):
-        super().__init__(daemon=True)
-        self.path, self.digest, self.error = path, None, None
-        self.start()
-
-    def run(self):
-        try:
-            self.digest = file_sha256(self.path)
-        except OSError as exc:  # reported by result()
-            self.error = exc
-
-    def result(self) -> str:
-        self.join()
-        if self.error is not None:
-            raise self.error
-        return self.digest
 
 
 class _Locator:

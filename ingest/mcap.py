@@ -63,12 +63,12 @@ from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 from tqdm import tqdm
 
 from ingest.channels import is_time_name, map_channels, split_name_unit
+from ingest.filehash import Fingerprint, fingerprint_file
 from ingest.recording import (
     DataIssue,
     IngestError,
     Recording,
     check_time_axis,
-    file_sha256,
     measured_rate,
     processing_step,
     scan_data_issues,
@@ -687,6 +687,7 @@ def read_mcap(
     assume_si: bool = False,
     validate_crcs: bool = True,
     reader: str = "chunks",
+    sha256: str = "lazy",
 ) -> Recording:
     """Read an MCAP bench recording.
 
@@ -730,6 +731,10 @@ def read_mcap(
         ``iter_messages(topics, starting_at, ending_before)``, the reference the first is
         tested against and benchmarked against (benchmarks/RESULTS.md). Both give the same
         Recording; unindexed and truncated files are always streamed.
+    sha256 : {"lazy", "eager"}
+        When ``meta["sha256"]`` is computed: on first access (default; the file is read again
+        and checked against the XXH3-128 fingerprint taken while reading,
+        ``meta["fingerprint"]``, see :mod:`ingest.filehash`) or now.
 
     Returns
     -------
@@ -752,23 +757,25 @@ def read_mcap(
     if isinstance(topics, str):
         topics = [topics]
     topics = None if topics is None else list(topics)
-    pool = concurrent.futures.ThreadPoolExecutor(1)
-    try:
-        sha = pool.submit(file_sha256, path)  # hashing releases the GIL: overlaps decoding
-        with open(path, "rb") as fh:
-            if fh.read(8) != MCAP_MAGIC:
-                raise IngestError(path, "not an MCAP file (the first 8 bytes are not the MCAP "
-                                  "magic \\x89MCAP0\\r\\n)")
-            fh.seek(0)
-            size = os.fstat(fh.fileno()).st_size
-            state = _read(fh, size, path, channels=channels, topics=topics, start=start,
-                          end=end, axis=axis, progress=progress, units=units, rate=rate,
-                          validate_crcs=validate_crcs, reader=reader)
-        sha256 = sha.result()
-    finally:
-        pool.shutdown(wait=True)
-    return _build(path, state, sha256, channels=channels, start=start, end=end, sort=sort,
-                  units=units, assume_si=assume_si, rate=rate, axis=axis)
+    if sha256 not in ("lazy", "eager"):
+        raise ValueError(f"sha256={sha256!r}: must be 'lazy' or 'eager'")
+    with open(path, "rb") as fh:
+        if fh.read(8) != MCAP_MAGIC:
+            raise IngestError(path, "not an MCAP file (the first 8 bytes are not the MCAP "
+                              "magic \\x89MCAP0\\r\\n)")
+        fh.seek(0)
+        opened = os.fstat(fh.fileno())
+        size = opened.st_size
+        state = _read(fh, size, path, channels=channels, topics=topics, start=start,
+                      end=end, axis=axis, progress=progress, units=units, rate=rate,
+                      validate_crcs=validate_crcs, reader=reader)
+    # the chunk reader fingerprints the chunks it decoded and the bytes between them; the
+    # other paths read through the mcap library, so the file is fingerprinted after them
+    pending = state.get("fingerprint") or fingerprint_file(path, since=opened)
+    digest = pending.resolve() if sha256 == "eager" else pending
+    return _build(path, state, digest, pending.tagged_fingerprint, channels=channels,
+                  start=start, end=end, sort=sort, units=units, assume_si=assume_si,
+                  rate=rate, axis=axis)
 
 
 def _read(fh, size, path, *, channels, topics, start, end, axis, progress, units, rate,
@@ -973,7 +980,7 @@ def _indexed_messages(fh, summary, selected, lo, hi, validate_crcs, path, state)
         if raw[0] != Opcode.CHUNK:
             raise McapError(f"the chunk index points at a record of opcode {raw[0]:#04x}, "
                             "not a chunk")
-        return _chunk_bytes(Chunk.read(ReadDataStream(io.BytesIO(raw[9:]))), validate_crcs)
+        return raw, _chunk_bytes(Chunk.read(ReadDataStream(io.BytesIO(raw[9:]))), validate_crcs)
 
     # Threads pay off only with several chunks to overlap; a short file is read inline (the
     # pool's start-up costs more than it saves there).
@@ -981,6 +988,9 @@ def _indexed_messages(fh, summary, selected, lo, hi, validate_crcs, path, state)
         _InlinePool()
     ahead: collections.deque = collections.deque()
     todo = iter(chunks)
+    # chunks are consumed in file order: the fingerprint takes each chunk's bytes as decoded
+    # and reads the bytes between chunks (message indexes, summary) as it goes
+    fingerprint: Fingerprint | None = Fingerprint(path)
     try:
         for ci in itertools.islice(todo, 3):  # keep three chunks in flight
             ahead.append((ci, pool.submit(load, ci)))
@@ -991,7 +1001,14 @@ def _indexed_messages(fh, summary, selected, lo, hi, validate_crcs, path, state)
                 ahead.append((nxt, pool.submit(load, nxt)))
             found = []
             try:
-                data = fut.result()
+                raw, data = fut.result()
+                if fingerprint is not None:
+                    if ci.chunk_start_offset < fingerprint.size:  # overlapping index entries
+                        fingerprint = None
+                    else:
+                        fingerprint.update_range(fd, ci.chunk_start_offset)
+                        fingerprint.update(raw)
+                        raw = None
                 view = memoryview(data)
                 pos, end = 0, len(data)
                 while pos < end:
@@ -1023,6 +1040,8 @@ def _indexed_messages(fh, summary, selected, lo, hi, validate_crcs, path, state)
             for m in found:
                 ch = channels[m.channel_id]
                 yield schemas.get(ch.schema_id), ch, m
+        if fingerprint is not None:
+            state["fingerprint"] = fingerprint.finish(fd)
     finally:
         for _, fut in ahead:
             fut.cancel()
@@ -1172,7 +1191,7 @@ def _stored_meta(metadata: dict[str, dict[str, str]]) -> dict[str, Any] | None:
         return None
 
 
-def _build(path, state, sha256, *, channels, start, end, sort, units, assume_si, rate,
+def _build(path, state, sha256, fingerprint, *, channels, start, end, sort, units, assume_si, rate,
            axis) -> Recording:
     """Per-topic arrays -> one Recording: time axis, channel map, window, checks, meta."""
     plan: _Plan = state["plan"]
@@ -1286,7 +1305,8 @@ def _build(path, state, sha256, *, channels, start, end, sort, units, assume_si,
     time_source = next(iter(sources.values())) if len(set(sources.values())) == 1 else sources
     header = state["header"]
     meta: dict[str, Any] = {
-        "source": str(path), "format": "mcap", "sha256": sha256, "nominal_rate": nominal,
+        "source": str(path), "format": "mcap", "sha256": sha256, "fingerprint": fingerprint,
+        "nominal_rate": nominal,
         "measured_rate": rate_measured, "start_time": start_time,
         "channels": channel_meta, "issues": [i.to_dict() for i in issues], "processing": [],
         "header": {"metadata": {k: v for k, v in state["metadata"].items() if k != META_RECORD}},
@@ -1319,8 +1339,8 @@ def _restore(meta, stored, channels, window) -> None:
     (within the window, if one was read) and new ones added; the processing trail continues.
     """
     for key, value in stored.items():
-        if key not in ("source", "format", "sha256", "measured_rate", "issues", "processing",
-                       "channels", "time_source", "mcap"):
+        if key not in ("source", "format", "sha256", "fingerprint", "measured_rate", "issues",
+                       "processing", "channels", "time_source", "mcap"):
             meta[key] = value
     meta["derived_from"] = stored.get("derived_from") or {
         k: stored.get(k) for k in ("source", "format", "sha256")}

@@ -8,15 +8,18 @@ reader hand back the same thing. Readers never repair data silently: what they f
 
 from __future__ import annotations
 
+import copy as _copy
 import dataclasses
 import datetime as _dt
 import hashlib
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
+
+from ingest.filehash import PendingSha256
 
 #: Canonical channels and their SI units. ``torque`` is required.
 CANONICAL_UNITS = {"torque": "N·m", "speed_drive": "rad/s", "speed_driven": "rad/s"}
@@ -25,7 +28,7 @@ CANONICAL_UNITS = {"torque": "N·m", "speed_drive": "rad/s", "speed_driven": "ra
 META_KEYS = (
     "source",  # path of the file read, as given
     "format",  # "csv", "lvm", "catman", "mcap", ...
-    "sha256",  # of the file's bytes
+    "sha256",  # of the file's bytes (computed on first access: see RecordingMeta)
     "nominal_rate",  # Hz, from the file's metadata (None if it states none)
     "measured_rate",  # Hz, 1 / median time step
     "start_time",  # absolute start, ISO 8601 UTC string, when the file gives one
@@ -104,6 +107,125 @@ def processing_step(step: str, **params: Any) -> dict[str, Any]:
     }
 
 
+class RecordingMeta(dict):
+    """``Recording.meta``: a plain dict, except that ``"sha256"`` may be computed on first use.
+
+    A reader stores a :class:`~ingest.filehash.PendingSha256` under ``"sha256"`` (the file's
+    fingerprint taken at read time); whatever reads the value -- ``meta["sha256"]``, ``get``,
+    ``items``/``values``, ``dict(meta)``, ``{**meta}``, ``json.dumps``, ``==``, ``repr``,
+    ``pickle`` -- gets the hex digest, computed once (the file is read again and checked
+    against the fingerprint; a changed file is an :class:`IngestError`, never a hash of other
+    bytes). ``copy.copy`` / ``copy.deepcopy`` / ``.copy()`` keep it pending (the copies share
+    one pending hash). Nothing else differs from ``dict``.
+    """
+
+    __slots__ = ()
+
+    def _resolved(self, key, value):
+        if isinstance(value, PendingSha256):
+            value = value.resolve()
+            dict.__setitem__(self, key, value)
+        return value
+
+    def _resolve_all(self) -> None:
+        for key, value in list(dict.items(self)):
+            if isinstance(value, PendingSha256):
+                self._resolved(key, value)
+
+    def is_pending(self, key: str = "sha256") -> bool:
+        """True while ``key``'s value has not been computed yet (no file is read)."""
+        return isinstance(dict.get(self, key), PendingSha256)
+
+    def __getitem__(self, key):
+        return self._resolved(key, dict.__getitem__(self, key))
+
+    def get(self, key, default=None):
+        if key in self:
+            return self[key]
+        return default
+
+    def pop(self, key, *default):
+        value = dict.pop(self, key, *default)
+        return value.resolve() if isinstance(value, PendingSha256) else value
+
+    def popitem(self):
+        key, value = dict.popitem(self)
+        return key, (value.resolve() if isinstance(value, PendingSha256) else value)
+
+    def setdefault(self, key, default=None):
+        if key in self:
+            return self[key]
+        dict.__setitem__(self, key, default)
+        return default
+
+    # Overriding __iter__ makes dict(meta), {**meta} and dict.update(meta) take the keys() +
+    # __getitem__ path instead of copying the raw values (CPython's dict_merge fast path).
+    def __iter__(self):
+        return dict.__iter__(self)
+
+    def items(self):
+        self._resolve_all()
+        return dict.items(self)
+
+    def values(self):
+        self._resolve_all()
+        return dict.values(self)
+
+    def __eq__(self, other):
+        if not isinstance(other, Mapping):
+            return NotImplemented
+        self._resolve_all()
+        if isinstance(other, RecordingMeta):
+            other._resolve_all()
+        return dict.__eq__(self, dict(other) if not isinstance(other, dict) else other)
+
+    def __ne__(self, other):
+        eq = self.__eq__(other)
+        return eq if eq is NotImplemented else not eq
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        self._resolve_all()
+        return dict.__repr__(self)
+
+    def __or__(self, other):
+        if not isinstance(other, Mapping):
+            return NotImplemented
+        out = self.copy()
+        out.update(other)
+        return out
+
+    def __ror__(self, other):
+        if not isinstance(other, Mapping):
+            return NotImplemented
+        self._resolve_all()
+        out = dict(other)
+        out.update(dict.items(self))
+        return out
+
+    def copy(self) -> RecordingMeta:
+        return RecordingMeta(dict.items(self))
+
+    def __copy__(self) -> RecordingMeta:
+        return self.copy()
+
+    def __deepcopy__(self, memo) -> RecordingMeta:
+        out = RecordingMeta()
+        memo[id(self)] = out
+        for key, value in dict.items(self):
+            dict.__setitem__(out, _copy.deepcopy(key, memo), _copy.deepcopy(value, memo))
+        return out
+
+    def __reduce__(self):
+        # a pickle is self-contained: it holds the digest, not a promise about a file
+        self._resolve_all()
+        return (RecordingMeta, (dict(dict.items(self)),))
+
+    def __reduce_ex__(self, protocol):
+        return self.__reduce__()
+
+
 class Recording:
     """A bench recording: ``.data`` (time-indexed, SI) and ``.meta`` (see ``META_KEYS``).
 
@@ -126,15 +248,19 @@ class Recording:
             raise ValueError("Recording needs a 'torque' channel")
         data.index.name = "time"
         self.data = data
-        self.meta = {key: meta.get(key) for key in META_KEYS}
-        self.meta.update({k: v for k, v in meta.items() if k not in META_KEYS})
+        # raw values: a pending SHA-256 is carried over, not computed
+        raw = dict.items(meta) if isinstance(meta, dict) else meta.items()
+        raw = dict(raw)
+        m = RecordingMeta((key, raw.get(key)) for key in META_KEYS)
+        dict.update(m, ((k, v) for k, v in raw.items() if k not in META_KEYS))
         for key in ("issues", "processing"):
-            if self.meta[key] is None:
-                self.meta[key] = []
-        if self.meta["channels"] is None:
-            self.meta["channels"] = {}
-        if self.meta["header"] is None:
-            self.meta["header"] = {}
+            if dict.__getitem__(m, key) is None:
+                dict.__setitem__(m, key, [])
+        if dict.__getitem__(m, "channels") is None:
+            dict.__setitem__(m, "channels", {})
+        if dict.__getitem__(m, "header") is None:
+            dict.__setitem__(m, "header", {})
+        self.meta = m
 
     # -- convenience ---------------------------------------------------------------------------
     @property
@@ -160,6 +286,17 @@ class Recording:
     @property
     def issues(self) -> list[dict[str, Any]]:
         return self.meta["issues"]
+
+    def sha256(self) -> str | None:
+        """SHA-256 (hex) of the file read: ``meta["sha256"]``, computed now if still pending.
+
+        Raises
+        ------
+        IngestError
+            The file changed since it was read (or cannot be read again): a hash of its
+            present bytes would not describe this recording's data.
+        """
+        return self.meta["sha256"]
 
     def add_processing(self, step: str, **params: Any) -> None:
         self.meta["processing"].append(processing_step(step, **params))
