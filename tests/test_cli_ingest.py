@@ -92,6 +92,30 @@ def test_info_sort_and_topics_options(capsys):
     assert code == 0 and list(json.loads(out)[0]["channels"]) == ["torque"]
 
 
+def test_info_files_after_topic_options_are_files_not_topics(capsys, tmp_path):
+    ros = DATA / "mcap" / "ros2_float64.mcap"
+    other = tmp_path / "second.mcap"
+    shutil.copy(ros, other)
+    # a FILE after --topic / --topics is a file (nargs="+" used to swallow it as a topic)
+    for opts in (["--topic", "/torque"], ["--topics", "/torque"]):
+        code, out, err = run(capsys, "info", "--json", ros, *opts, other)
+        assert code == 0 and err == ""
+        a, b = json.loads(out)
+        assert (a["source"], b["source"]) == (str(ros), str(other))
+        assert list(a["channels"]) == list(b["channels"]) == ["torque"]
+    # several topics: repeated or comma-separated give the same
+    topics = ingest.read(ros, progress=False).meta["mcap"]["topics"]
+    assert len(topics) >= 2
+    names = sorted(topics)
+    code, rep, _ = run(capsys, "info", "--json", "--topic", names[0], "--topic", names[1], ros)
+    code2, comma, _ = run(capsys, "info", "--json", "--topics", ",".join(names[:2]), ros)
+    assert code == code2 == 0
+    assert json.loads(rep)[0]["channels"] == json.loads(comma)[0]["channels"]
+    assert len(json.loads(rep)[0]["channels"]) == 2
+    code, _, err = run(capsys, "info", ros, "--topic", "/nope")
+    assert code == 2 and "no topic '/nope'" in err
+
+
 def test_info_missing_file_and_bad_usage(capsys, tmp_path):
     code, _, err = run(capsys, "info", tmp_path / "nope.csv")
     assert code == 2 and len(err.strip().splitlines()) == 1 and "nope.csv" in err
@@ -148,6 +172,11 @@ def test_convert_explicit_channels(capsys, tmp_path):
     assert "Torque A" in rec.data.columns
     code, _, err = run(capsys, "convert", src, tmp_path / "y.mcap", "--channels", "torque")
     assert code == 2 and "expected CANONICAL=SOURCE" in err
+    # options before the positionals take one argument each: IN and OUT stay IN and OUT
+    code, _, _ = run(capsys, "convert", "--channel", "torque=Torque B", src, tmp_path / "z.mcap")
+    assert code == 0
+    assert ingest.read(tmp_path / "z.mcap", progress=False).meta["channels"]["torque"][
+        "source"] == "Torque B"
 
 
 def test_convert_refuses_to_overwrite_without_force(capsys, tmp_path):

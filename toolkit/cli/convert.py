@@ -17,6 +17,7 @@ from pathlib import Path
 from ingest.csv import write_csv
 from ingest.formats import read
 from ingest.mcap import write_mcap
+from toolkit.cli.info import _comma_list, _one, add_topic_options, intermix
 from toolkit.cli.output import refuse_overwrite
 from toolkit.errors import InputError
 
@@ -29,12 +30,16 @@ def register(subparsers) -> None:
     p.add_argument("input", metavar="IN", help="recording to read (CSV, LVM, catman, MCAP)")
     p.add_argument("output", metavar="OUT", help="file to write: .mcap or .csv")
     p.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
-    p.add_argument("--channels", nargs="+", metavar="CANONICAL=SOURCE", default=None,
-                   help="explicit channel mapping, e.g. torque='MD1 Torque' speed_driven=n_out "
-                        "(SOURCE empty: do not map that channel)")
+    p.add_argument("--channel", dest="channels", action="extend", type=_one,
+                   metavar="CANONICAL=SOURCE", default=None,
+                   help="explicit channel mapping, repeatable, e.g. --channel 'torque=MD1 "
+                        "Torque' --channel speed_driven=n_out (SOURCE empty: do not map it)")
+    p.add_argument("--channels", dest="channels", action="extend", type=_comma_list,
+                   metavar="C=S,C=S", help="the same, several comma-separated in one argument")
     p.add_argument("--sort", action="store_true",
                    help="reorder samples whose time goes backwards instead of failing")
-    p.add_argument("--topics", nargs="+", metavar="TOPIC", help="MCAP topics to read")
+    add_topic_options(p)
+    intermix(p)
     p.add_argument("--start", type=float, help="window start, s on the recording's axis (MCAP)")
     p.add_argument("--end", type=float, help="window end (exclusive), s (MCAP)")
     p.add_argument("--dialect", default="plain",

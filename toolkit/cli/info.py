@@ -24,8 +24,48 @@ def register(subparsers) -> None:
     p.add_argument("--json", action="store_true", help="machine-readable JSON (a list)")
     p.add_argument("--sort", action="store_true",
                    help="reorder samples whose time goes backwards instead of failing")
-    p.add_argument("--topics", nargs="+", metavar="TOPIC", help="MCAP topics to read")
+    add_topic_options(p)
+    intermix(p)
     p.set_defaults(func=run)
+
+
+class _Intermixed(argparse.ArgumentParser):
+    """A subcommand parser that lets positionals follow options (``info a.mcap --topic /t
+    b.mcap``): argparse's intermixed parsing, used for this parser's own arguments."""
+
+    _inner = False
+
+    def parse_known_args(self, args=None, namespace=None):
+        if self._inner:  # parse_known_intermixed_args calls back into this method
+            return super().parse_known_args(args, namespace)
+        self._inner = True
+        try:
+            return self.parse_known_intermixed_args(args, namespace)
+        finally:
+            self._inner = False
+
+
+def intermix(p: argparse.ArgumentParser) -> None:
+    """Make subcommand parser ``p`` accept positionals after its options."""
+    p.__class__ = _Intermixed
+
+
+def _one(value: str) -> list[str]:
+    return [value]
+
+
+def _comma_list(value: str) -> list[str]:
+    return [v.strip() for v in value.split(",") if v.strip()]
+
+
+def add_topic_options(p: argparse.ArgumentParser) -> None:
+    """``--topic TOPIC`` (repeatable, taken verbatim) and ``--topics A,B`` (one comma-separated
+    argument), both into ``args.topics``. Each takes exactly one argument, so a FILE written
+    after them is never read as a topic (``nargs="+"`` did that)."""
+    p.add_argument("--topic", dest="topics", action="extend", type=_one, metavar="TOPIC",
+                   help="an MCAP topic to read (repeat for several)")
+    p.add_argument("--topics", dest="topics", action="extend", type=_comma_list,
+                   metavar="A,B", help="MCAP topics to read, comma-separated")
 
 
 def run(args: argparse.Namespace) -> int:
