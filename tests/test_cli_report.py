@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import toolkit.errors
 from toolkit.cli import main
 from toolkit.report import DEFAULT_OUT
 from toolkit.resources import bundled
@@ -113,6 +114,34 @@ def test_out_is_a_file(tmp_path, capsys):
     rc = main(["report", *RUNS, "--out", str(f)])
     assert rc == 2
     _one_error_line(capsys.readouterr().err, str(f), "Not a directory")
+
+
+def test_uncertain_is_repeatable_and_leaves_the_recordings_alone(tmp_path, capsys, monkeypatch):
+    """``--uncertain`` takes one spread per use, so a recording written after it stays a
+    recording; the spreads reach build_report parsed; a bad spread is a one-line exit 2."""
+    import toolkit.report
+
+    seen = {}
+
+    def fake_build_report(recordings, **kw):  # the chain itself is tested in test_report.py
+        seen.update(kw, recordings=recordings)
+        raise toolkit.errors.InputError("stop here")
+
+    monkeypatch.setattr(toolkit.report, "build_report", fake_build_report)
+    rc = main(["report", "--uncertain", "c=lognormal:10%", "--uncertain", "zeta=normal:0.2",
+               RUNS[0], RUNS[1], "--out", str(tmp_path / "o")])
+    assert rc == 2
+    assert seen["recordings"] == [RUNS[0], RUNS[1]]
+    assert {k: u.to_dict() for k, u in seen["uncertain"].items()} == {
+        "c": {"dist": "lognormal", "spread": 0.1, "relative": True},
+        "zeta": {"dist": "normal", "spread": 0.2, "relative": True}}
+    capsys.readouterr()
+    monkeypatch.undo()
+    assert main(["report", *RUNS, "--uncertain", "c=wide:10%", "--out", str(tmp_path / "o")]) == 2
+    _one_error_line(capsys.readouterr().err, "wide")
+    assert main(["report", *RUNS, "--uncertain", "nosuch=normal:0.1",
+                 "--out", str(tmp_path / "o")]) == 2
+    _one_error_line(capsys.readouterr().err, "nosuch")
 
 
 def test_bad_options(tmp_path, capsys):

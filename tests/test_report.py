@@ -282,6 +282,34 @@ def test_deterministic_with_a_seed(report):
 
 
 # ------------------------------------------------------------------------- several torques
+def test_stated_parameter_spreads_go_into_the_monte_carlo(report):
+    """``uncertain=`` draws the stated spreads in the report's Monte Carlo (the same samples as
+    engagement.montecarlo with them), widens the predicted distribution, and is recorded; without
+    it the report says no parameter uncertainty was drawn."""
+    assert report.results["model"]["mc_uncertain"] == {}
+    spreads = {"c": "lognormal:0.1", "zeta": "lognormal:0.2"}
+    rep = build_report(RUNS, n_mc=N_MC, seed=SEED, band_points=BAND_POINTS,
+                       validate_options=SMALL, uncertain=spreads)
+    model = rep.results["model"]
+    assert model["mc_uncertain"] == {"c": {"dist": "lognormal", "spread": 0.1, "relative": True},
+                                     "zeta": {"dist": "lognormal", "spread": 0.2, "relative": True}}
+    bp = engagement.load_bench_params(None)
+    mc = engagement.montecarlo(bp, n=N_MC, seed=SEED, m_in=rep.results["main_m_in"],
+                               definition=bp.definition, uncertain=spreads, progress=False)
+    section = bp.compare["torque_meter"]
+    like = rep.results["conditions"][0]["like_with_like"]
+    want = mc.samples[section].to_numpy()
+    assert like["predicted"]["n"] == want.size
+    assert like["predicted"]["mean"] == pytest.approx(float(np.mean(want)), rel=1e-12)
+    assert like["predicted"]["std"] == pytest.approx(float(np.std(want, ddof=1)), rel=1e-12)
+    # drawing c and the damping ratio adds spread to the phi_r-only distribution
+    plain = report.results["conditions"][0]["like_with_like"]["predicted"]
+    assert like["predicted"]["std"] > plain["std"]
+    html = render(rep, "html")
+    assert "parameters drawn per trial" in html and "c lognormal" in html
+    assert "no parameter uncertainty drawn" in render(report, "html")
+
+
 def test_multi_torque_campaign_trend_and_u_pooling(tmp_path):
     """Two engaging torques of the bundled multi-torque campaign (engaging torque from its
     manifest): one like-with-like validation per torque, the OLS/Huber trend over torque, and

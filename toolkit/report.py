@@ -25,7 +25,7 @@ import shutil
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -327,7 +327,8 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
                  paper_section: str | None = None, definition: str | None = None,
                  command: str | None = None, figures: bool = True, progress: bool | None = None,
                  validate_options: dict | None = None,
-                 exclude_flags: Sequence[str] = EXCLUDE_FLAGS) -> Report:
+                 exclude_flags: Sequence[str] = EXCLUDE_FLAGS,
+                 uncertain: Mapping[str, Any] | None = None) -> Report:
     """Run the chain on a campaign and collect every result.
 
     Parameters
@@ -359,6 +360,12 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
         Events carrying any of these flags are left out of the validation and listed in
         ``results["excluded_events"]`` with the reason (default :data:`EXCLUDE_FLAGS`; empty to
         keep every event).
+    uncertain : mapping, optional
+        Parameter spreads drawn per Monte Carlo trial beside φ_r (name -> spread, as
+        :func:`toolkit.engagement.montecarlo` takes them, e.g. ``{"c": "lognormal:0.1"}``).
+        Default none: the paper states no parameter uncertainty, so the predicted distribution
+        is that of φ_r alone. A bench with run-to-run spread of its parameters is judged fairly
+        only with its spreads stated here; they are recorded in the results.
     """
     import ingest
     from ingest.events import detect_campaign
@@ -383,6 +390,7 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
     for s in (section, paper_section):
         if s not in bp.section_names:
             raise InputError(f"model section {s!r} unknown; sections: {', '.join(bp.section_names)}")
+    unc = {str(k): engagement.parse_uncertainty(v) for k, v in sorted((uncertain or {}).items())}
     lap("setup")
 
     recs = {}
@@ -419,7 +427,7 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
     lap("band")
     for i, lv in enumerate(levels):
         mc = engagement.montecarlo(bp, n=n_mc, seed=seed + i, m_in=lv, definition=definition,
-                                   progress=progress)
+                                   progress=progress, uncertain=unc)
         model[lv]["mc"] = mc
         model[lv]["samples"] = {s: _mc_column(mc.samples, s) for s in (section, paper_section)}
     lap("montecarlo")
@@ -496,6 +504,7 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
             "t2": {k: float(s.t2) for k, s in sims.items()},
             "n_mc": int(n_mc),
             "mc_seed": int(seed),
+            "mc_uncertain": {k: u.to_dict() for k, u in unc.items()},
             "provenance_counts": _provenance_counts(bp),
         },
         "events": _events_table(events, torques),

@@ -43,12 +43,17 @@ def add_campaign_arguments(p: argparse.ArgumentParser) -> None:
                    help="section of the paper's own comparison (default [compare] driven_rotor)")
     p.add_argument("--definition", choices=("peak", "overshoot", "half_pp"),
                    help="amplitude definition (default the bench file's)")
+    p.add_argument("--uncertain", action="append", default=[], metavar="NAME=DIST:SPREAD",
+                   help="a parameter spread drawn per Monte Carlo trial beside φ_r, as for "
+                        "`clutchbench montecarlo` (e.g. c=lognormal:0.1, zeta=lognormal:0.2); "
+                        "repeat the option for each parameter (default: none, as in the paper)")
     p.add_argument("--keep-flagged", action="store_true",
                    help="keep events flagged clipped, dropout or truncated in the validation "
                         "(default: left out and listed as excluded)")
 
 
 def build(args: argparse.Namespace, *, figures: bool):
+    from toolkit.cli.montecarlo import parse_uncertain
     from toolkit.report import EXCLUDE_FLAGS, build_report
 
     if args.n_mc < 10:
@@ -57,6 +62,7 @@ def build(args: argparse.Namespace, *, figures: bool):
                         n_mc=args.n_mc, seed=args.seed, m_in=args.m_in, section=args.section,
                         paper_section=args.paper_section, definition=args.definition,
                         figures=figures, exclude_flags=() if args.keep_flagged else EXCLUDE_FLAGS,
+                        uncertain=parse_uncertain(args.uncertain),
                         command=" ".join(shlex.quote(a) for a in ["clutchbench", *sys.argv[1:]]))
 
 

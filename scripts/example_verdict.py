@@ -1,0 +1,158 @@
+"""Why the main job's verdict on the bundled example campaign is what it is; writes the tables
+into docs/report.md (between the ``<!-- example-verdict:... -->`` markers).
+
+Three questions, each answered by running the toolkit:
+
+1. The verdict on ``data/bench/paper-20`` as ``clutchbench report`` gives it (the Monte Carlo
+   draws phi_r only), and with the simulated bench's own parameter spreads stated
+   (``uncertain=``; ``toolkit.synth.DEFAULT_SPREADS`` mapped onto the Monte Carlo's names),
+   with the p-value of every required criterion.
+2. Whether the campaign's own random draws look like their distribution: the 20 ratchet-pawl
+   angles phi_r / phi_rmax of the manifest against Uniform(0, 1) (Eq. (18)), by the same
+   Cramer-von Mises and Kolmogorov-Smirnov tests (``scipy.stats``).
+3. The size of the verdict: how often the default criteria REJECT n = 20 amplitudes drawn from
+   the model itself (an independent Monte Carlo, so the model is exactly right), over
+   ``--replicates`` campaigns. Several required criteria at 5 % each reject a right model more
+   often than 5 % in all.
+
+    /work/venv/bin/python scripts/example_verdict.py               # written (~3 min, 2 cores)
+    /work/venv/bin/python scripts/example_verdict.py --print       # print, do not write
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import platform
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / "docs" / "report.md"
+MARKER = "example-verdict"
+
+from toolkit import engagement  # noqa: E402
+from toolkit.criteria import load_criteria  # noqa: E402
+from toolkit.report import build_report  # noqa: E402
+from toolkit.resources import bundled  # noqa: E402
+from toolkit.synth import DEFAULT_SPREADS  # noqa: E402
+from toolkit.validation import validate  # noqa: E402
+
+#: toolkit.synth's spread keys -> the Monte Carlo's parameter names. The bench draws each shaft
+#: line's damping ratio apart; the Monte Carlo has one ``zeta`` for both (the nearest statement).
+#: The meter-section stiffness (3 %) and rotor inertia (1 %) have no Monte Carlo name and are
+#: left out: they move the peak far less than the rest (docs/example-data.md).
+SPREAD_NAMES = {"clutch.c": "c", "clutch.f_h": "f_h", "clutch.f_p": "f_p", "clutch.f_g": "f_g",
+                "driving.damping.zeta": "zeta"}
+
+
+def bench_spreads() -> dict[str, str]:
+    """The simulated bench's spreads as ``uncertain=`` (synth draws value = nominal * exp(N(0, sd)))."""
+    return {SPREAD_NAMES[s.key]: f"lognormal:{s.sd}" for s in DEFAULT_SPREADS if s.key in SPREAD_NAMES}
+
+
+def verdict_rows(n_mc: int, seed: int) -> list[dict]:
+    rows = []
+    for label, unc in (("phi_r only (the default)", None),
+                       ("phi_r and the bench's spreads", bench_spreads())):
+        r = build_report(None, n_mc=n_mc, seed=seed, figures=False, uncertain=unc,
+                         progress=False, command="scripts/example_verdict.py").results
+        like = r["conditions"][0]["like_with_like"]
+        req = {o["id"]: o for o in like["criteria"]["outcomes"] if o["required"]}
+        rows.append({"label": label, "uncertain": unc or {}, "verdict": r["verdict"],
+                     "required": req, "measured_mean": like["measured"]["mean"],
+                     "predicted_mean": like["predicted"]["mean"],
+                     "measured_max": like["measured"]["max"],
+                     "predicted_max": like["predicted"]["max"]})
+    return rows
+
+
+def draw_check() -> dict:
+    man = json.loads(Path(bundled("bench", "paper-20", "manifest.json")).read_text(encoding="utf-8"))
+    u = np.array([e["phi_r"] / e["phi_r_max"] for e in man["engagements"]])
+    return {"n": int(u.size), "mean": float(u.mean()), "sd_of_mean": float(np.sqrt(1 / 12 / u.size)),
+            "cvm_p": float(stats.cramervonmises(u, "uniform").pvalue),
+            "ks_p": float(stats.kstest(u, "uniform").pvalue), "seed": man["seed"]}
+
+
+def size_check(replicates: int, n: int, n_mc: int, seed: int) -> dict:
+    bp = engagement.load_bench_params(None)
+    section = bp.compare["torque_meter"]
+    predicted = engagement.montecarlo(bp, n=n_mc, seed=seed, progress=False).samples[section]
+    truth = engagement.montecarlo(bp, n=replicates * n, seed=seed + 10_000,
+                                  progress=False).samples[section]
+    crit = load_criteria(None)
+    verdicts, failed = [], {}
+    for k in range(replicates):
+        x = truth.to_numpy()[k * n:(k + 1) * n]
+        res = validate(x, predicted.to_numpy(), criteria=crit, comparison="like_with_like",
+                       fs=1000.0, seed=seed + k, power=False)
+        verdicts.append(res.verdict)
+        for o in res.to_dict()["criteria"]["outcomes"]:
+            if o["required"] and not o["passed"]:
+                failed[o["id"]] = failed.get(o["id"], 0) + 1
+    rejects = verdicts.count("REJECT")
+    ci = stats.binomtest(rejects, replicates).proportion_ci(0.95, method="exact")
+    return {"replicates": replicates, "n": n, "n_mc": n_mc, "rejects": rejects,
+            "rate": rejects / replicates, "ci": (ci.low, ci.high), "failed": failed}
+
+
+def render(rows, draws, size) -> str:
+    ids = list(rows[0]["required"])
+    out = ["| Monte Carlo draws | verdict | measured mean / max (N·m) | predicted mean / max (N·m) | "
+           + " | ".join(f"{i} p" if "bound" not in i and "coverage" not in i else i for i in ids)
+           + " |", "|---|---|---|---|" + "---|" * len(ids)]
+    for r in rows:
+        cells = []
+        for i in ids:
+            o = r["required"][i]
+            cells.append(f"{o['value']:.3g} ({'pass' if o['passed'] else 'FAIL'})")
+        out.append(f"| {r['label']} | {r['verdict']} | {r['measured_mean']:.1f} / "
+                   f"{r['measured_max']:.1f} | {r['predicted_mean']:.1f} / {r['predicted_max']:.1f}"
+                   f" | " + " | ".join(cells) + " |")
+    spreads = ", ".join(f"{k} {v}" for k, v in rows[1]["uncertain"].items())
+    out += ["", f"Spreads stated in the second row (`--uncertain`): {spreads}.", "",
+            f"The campaign's own {draws['n']} draws of phi_r / phi_rmax (manifest, seed "
+            f"{draws['seed']}): mean {draws['mean']:.3f} (expected 0.5 ± {draws['sd_of_mean']:.3f}); "
+            f"against Uniform(0, 1) Cramer-von Mises p = {draws['cvm_p']:.3f}, "
+            f"Kolmogorov-Smirnov p = {draws['ks_p']:.3f}.", "",
+            f"Size of the verdict: of {size['replicates']} campaigns of n = {size['n']} amplitudes "
+            f"drawn from the model itself (phi_r only, independent of the {size['n_mc']}-sample "
+            f"prediction), the default criteria REJECT {size['rejects']} "
+            f"({100 * size['rate']:.0f} %, exact 95 % interval {100 * size['ci'][0]:.0f}-"
+            f"{100 * size['ci'][1]:.0f} %); failing criteria: "
+            + (", ".join(f"{k} {v}" for k, v in sorted(size["failed"].items())) or "none") + ".",
+            "", f"_Generated by `python scripts/example_verdict.py` on "
+            f"{dt.datetime.now(dt.timezone.utc):%Y-%m-%d %H:%M} UTC ({platform.machine()}, Python "
+            f"{platform.python_version()})._"]
+    return "\n".join(out) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--n-mc", type=int, default=2000, help="Monte Carlo size (the report's default)")
+    ap.add_argument("--replicates", type=int, default=100, help="campaigns of the size check")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--print", action="store_true", help="print, do not write docs/report.md")
+    a = ap.parse_args(argv)
+    body = render(verdict_rows(a.n_mc, a.seed), draw_check(),
+                  size_check(a.replicates, 20, a.n_mc, a.seed))
+    if a.print:
+        sys.stdout.write(body)
+        return 0
+    text = DOC.read_text(encoding="utf-8")
+    pattern = re.compile(rf"(<!-- {MARKER}:start -->\n).*?(<!-- {MARKER}:end -->)", re.S)
+    if not pattern.search(text):
+        raise SystemExit(f"{DOC}: no <!-- {MARKER}:start/end --> markers")
+    DOC.write_text(pattern.sub(lambda m: m.group(1) + body + m.group(2), text), encoding="utf-8")
+    print(f"wrote {DOC}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
