@@ -46,10 +46,11 @@ import warnings
 
 import numpy as np
 import pandas as pd
-from scipy import optimize, signal
+from scipy import signal
 
 from ingest.amplitude import DEFINITIONS, amplitude, peak_index
 from ingest.recording import IngestError, Recording
+from ingest.transient_fit import fit_transient, model as fit_model
 
 #: 1 / Phi^-1(3/4): MAD -> standard deviation for Gaussian noise.
 MAD_TO_SIGMA = 1.482602218505602
@@ -244,224 +245,6 @@ def sta_lta(cf: np.ndarray, nsta: int, nlta: int) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         out[i] = np.where(lta > 0, sta / lta, 0.0)
     return out
-
-
-# -- the transient model: pre + H(t - t0) [delta + sum_k e^{-s_k tau}(a_k cos + b_k sin)] ------
-
-def _basis(t: np.ndarray, t0: float, dt: float, rates, freqs, soft: bool = True):
-    tau = np.maximum(t - t0, 0.0)
-    if soft:  # the step spread over one sample: the cost is smooth in t0
-        h = np.clip((t - t0) / dt + 0.5, 0.0, 1.0)
-    else:
-        h = (t >= t0).astype(np.float64)
-    A = np.empty((len(t), 1 + 2 * len(rates)))
-    A[:, 0] = h
-    for j, (s, f) in enumerate(zip(rates, freqs)):
-        env = h * np.exp(-s * tau)
-        w = (2.0 * np.pi * f) * tau
-        A[:, 1 + 2 * j] = env * np.cos(w)
-        A[:, 2 + 2 * j] = env * np.sin(w)
-    return A
-
-
-def _design(t, t0, dt, rates, freqs, continuous, soft=True):
-    """Design matrix; ``continuous``: the response starts from rest, y(t0) = 0, i.e.
-    delta = -sum a_k (the cosine columns absorb the step column)."""
-    A = _basis(t, t0, dt, rates, freqs, soft)
-    if continuous:
-        h = A[:, :1]
-        A = A[:, 1:].copy()
-        A[:, 0::2] -= h
-    return A
-
-
-def _coef_full(coef, continuous):
-    """(delta, a_1, b_1, ...) from the solved coefficients."""
-    if not continuous:
-        return coef
-    return np.concatenate(([-np.sum(coef[0::2])], coef))
-
-
-def _solve(t, y, t0, dt, rates, freqs, continuous=False, soft=True):
-    """Linear coefficients for given nonlinear ones (variable projection) and the residual."""
-    A = _design(t, t0, dt, rates, freqs, continuous, soft)
-    try:
-        coef = np.linalg.solve(A.T @ A, A.T @ y)
-    except np.linalg.LinAlgError:
-        coef = np.linalg.lstsq(A, y, rcond=None)[0]
-    return coef, y - A @ coef
-
-
-#: Free columns (h, C_1, S_1, ...) -> start-from-rest columns (C_1 - h, S_1, ...).
-def _rest_map(k: int) -> np.ndarray:
-    M = np.zeros((1 + 2 * k, 2 * k))
-    M[1:, :] = np.eye(2 * k)
-    M[0, 0::2] = -1.0
-    return M
-
-
-def _grid_rss(t, y, grid, dt, rates, freqs):
-    """Residual sums of squares for each onset in ``grid`` (nonlinear terms held), for the free
-    start and for the start from rest: two arrays. Batched over the grid."""
-    T = t[None, :] - grid[:, None]
-    h = np.clip(T / dt + 0.5, 0.0, 1.0)
-    tau = np.maximum(T, 0.0)
-    cols = [h]
-    for s, f in zip(rates, freqs):
-        env = h * np.exp(-s * tau)
-        w = (2.0 * np.pi * f) * tau
-        cols.append(env * np.cos(w))
-        cols.append(env * np.sin(w))
-    A = np.stack(cols, axis=1)  # (G, p, N)
-    AtA = A @ A.transpose(0, 2, 1)
-    Aty = A @ y
-    yy = float(np.dot(y, y))
-    M = _rest_map(len(rates))
-    out = []
-    for G, b in ((AtA, Aty), (M.T @ AtA @ M, Aty @ M)):
-        try:
-            coef = np.linalg.solve(G, b[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            coef = np.linalg.lstsq(G[0], b[0], rcond=None)[0][None, :] * np.ones_like(b)
-        out.append(yy - np.sum(coef * b, axis=1))
-    return out
-
-
-def _spectral_lines(resid, dt, f_max, count=3):
-    """Frequencies (Hz) of the ``count`` strongest local maxima of the windowed spectrum."""
-    nfft = 1 << max(12, int(np.ceil(np.log2(len(resid)))) + 1)
-    spec = np.abs(np.fft.rfft((resid - resid.mean()) * np.hanning(len(resid)), nfft))
-    fr = np.fft.rfftfreq(nfft, dt)
-    band = (fr >= 2.0) & (fr <= f_max)
-    if not band.any():
-        return np.zeros(0)
-    sb, fb = spec[band], fr[band]
-    peaks = np.flatnonzero((sb[1:-1] >= sb[:-2]) & (sb[1:-1] >= sb[2:])) + 1
-    if len(peaks) == 0:
-        peaks = np.array([int(np.argmax(sb))])
-    return fb[peaks[np.argsort(sb[peaks])[::-1][:count]]]
-
-
-def _refine(t, y, dt, t0, rates, freqs, continuous, max_nfev):
-    """Levenberg-Marquardt (MINPACK) on (t0 / dt, log s_k, log f_k); the linear part solved
-    inside (variable projection)."""
-    p0 = np.concatenate(([t0 / dt], np.ravel(np.column_stack([np.log(rates), np.log(freqs)]))))
-
-    def fun(p):
-        return _solve(t, y, p[0] * dt, dt, np.exp(p[1::2]), np.exp(p[2::2]), continuous)[1]
-
-    sol = optimize.least_squares(fun, p0, method="lm", diff_step=1e-4, max_nfev=max_nfev)
-    return sol.x[0] * dt, np.exp(sol.x[1::2]), np.exp(sol.x[2::2])
-
-
-def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None):
-    """Least-squares fit (variable projection) of the step-plus-damped-modes model to ``y``.
-
-    Model (the free response of a lightly damped chain after the spline impact, Eqs. (16)-(17),
-    started at ``t0``)::
-
-        y(t) = H(t - t0) [delta + sum_k exp(-s_k tau) (a_k cos(2 pi f_k tau) + b_k sin(...))]
-
-    in two variants, a free start (a jump ``delta + sum a_k`` at ``t0``) and a start from rest
-    (``y(t0) = 0``), the one with the lower Bayesian information criterion kept: a jump that the
-    data do not need does not buy an earlier or later onset. ``y`` has the pre level removed;
-    ``t`` in s. Modes are added one at a time (up to ``modes``), each started at one of the
-    strongest spectral lines of the residual, until the residual RMS is at or below ``target``
-    (N·m) or one more mode no longer lowers it by 2 %. Returns a dict with ``t0`` (s), ``rates``
-    (1/s), ``freqs`` (Hz), ``coef`` (delta, a_1, b_1, ...), ``continuous``, ``resid``, ``rms``
-    (N·m), or None.
-    """
-    lo, hi = t0_range
-    near = (t >= lo) & (t <= lo + 0.3)  # the impact: Fig. 12, ~0.15 s
-    post_guess = np.median(y[-max(5, len(y) // 5):])
-    npts = len(y)
-    best = None
-    for k in range(1, modes + 1):
-        resid = (y - post_guess)[near] if best is None else best["resid"][near]
-        if len(resid) < 8:
-            break
-        f_cands = _spectral_lines(resid, dt, f_max)
-        if len(f_cands) == 0:
-            break
-        r_new = math.log(10.0) / 0.15  # 1/s, initial decay; Fig. 12: the impact lasts ~0.15 s
-        rates = np.append(best["rates"], r_new) if best else np.array([r_new])
-        grid = (np.arange(lo, hi + dt / 2, 2.0 * dt) if best is None  # two-sample steps
-                else np.array([best["t0"]]))
-        trials = {False: [], True: []}
-        for f_c in f_cands:
-            freqs_c = np.append(best["freqs"], f_c) if best else np.array([f_c])
-            for continuous, rss in zip((False, True), _grid_rss(t, y, grid, dt, rates, freqs_c)):
-                j = int(np.argmin(rss))
-                trials[continuous].append((float(rss[j]), float(grid[j]), freqs_c))
-        # both starts are refined and compared by BIC: choosing one from the coarse grid
-        # alone picked the start from rest for visible jumps (onsets 4-5 ms early at 40 dB)
-        variants = (False, True) if best is None else (best["continuous"],)
-        found = []
-        for continuous in variants:
-            if continuous and found and not found[0]["continuous"]:
-                # a start from rest (y(t0) = 0) cannot follow a clear jump: when the free
-                # start's jump exceeds 15 residual sigmas that refinement is skipped (its RSS
-                # penalty would dwarf the BIC's one-parameter saving, ln N ~ 6). At 5 sigmas
-                # the free fit's jump was sometimes spurious and the skip cost accuracy.
-                fc = found[0]["coef"]
-                if abs(fc[0] + np.sum(fc[1::2])) > 15.0 * found[0]["rms"]:
-                    continue
-            _, t0, freqs = min(trials[continuous], key=lambda item: item[0])
-            try:
-                t0, rr, ff = _refine(t, y, dt, t0, rates, freqs, continuous, 30 * (1 + 2 * k))
-            except (ValueError, np.linalg.LinAlgError):
-                continue
-            if not (lo - dt <= t0 <= hi + 2 * dt) or np.any(ff > f_max):
-                continue  # wandered off
-            if best is None:  # the onset again, on a one-sample grid with the refined modes
-                fine = np.arange(lo, hi + dt / 2, dt)
-                rss = _grid_rss(t, y, fine, dt, rr, ff)[int(continuous)]
-                g_best = float(fine[int(np.argmin(rss))])
-                if abs(g_best - t0) > 1.5 * dt:
-                    try:
-                        t0, rr, ff = _refine(t, y, dt, g_best, rr, ff, continuous, 30 * (1 + 2 * k))
-                    except (ValueError, np.linalg.LinAlgError):
-                        continue
-            coef, res = _solve(t, y, t0, dt, rr, ff, continuous)
-            rss = float(np.dot(res, res))
-            nparam = 1 + 2 * k + len(coef)
-            bic = npts * math.log(max(rss, 1e-300) / npts) + nparam * math.log(npts)
-            found.append({"t0": float(t0), "rates": rr, "freqs": ff,
-                          "coef": _coef_full(coef, continuous), "continuous": continuous,
-                          "resid": res, "rms": math.sqrt(rss / npts), "bic": bic})
-        if not found:
-            break
-        cand = min(found, key=lambda item: item["bic"])
-        if best is not None and cand["rms"] > 0.98 * best["rms"]:
-            break  # one more mode did not help
-        best = cand
-        if target is not None and best["rms"] <= target:
-            break
-    if best is not None:
-        # the model as it is used has a hard step: a jump between two samples is placed at
-        # their midpoint (the soft step's optimum) or left where the fit put it, whichever
-        # leaves the smaller residual, the linear part solved again for it
-        k = (best["t0"] - t[0]) / dt
-        cands = {best["t0"]} | {t[0] + (math.floor(k) + j + 0.5) * dt for j in (-1, 0, 1)}
-        scored = []
-        for t0 in sorted(cands):
-            coef, res = _solve(t, y, t0, dt, best["rates"], best["freqs"], best["continuous"],
-                               soft=False)
-            scored.append((float(np.dot(res, res)), t0, coef, res))
-        at_fit = next(item for item in scored if item[1] == best["t0"])
-        snapped = min(scored, key=lambda item: item[0])
-        # a misplaced jump sample costs ~jump^2 (snap when that beats a 5-sigma sample); a
-        # smooth start costs next to nothing either way and keeps the fitted sub-sample onset
-        noise2 = at_fit[0] / npts
-        rss, t0, coef, res = snapped if snapped[0] < at_fit[0] - 25.0 * noise2 else at_fit
-        best.update(t0=float(t0), coef=_coef_full(coef, best["continuous"]), resid=res,
-                    rms=math.sqrt(rss / npts))
-    return best
-
-
-def _fit_model(t, fit, dt):
-    """The fitted transient at times ``t`` (hard step at ``t0``)."""
-    return _basis(t, fit["t0"], dt, fit["rates"], fit["freqs"], soft=False) @ fit["coef"]
 
 
 # -- the public functions ---------------------------------------------------------------------
@@ -716,14 +499,18 @@ def _measure(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
             span = (ts <= t0_range[1] + min(0.4, opts["window"])) & ok
             fit = fit_transient(ts[span], ys[span], t0_range=t0_range, dt=dt, modes=modes,
                                 f_max=f_max, target=target)
-    fit_poor = fit is None or fit["rms"] > 1.5 * max(noise, sigma_x) + 1e-12
+    fit_poor = fit is None or fit["free"]["rms"] > 1.5 * max(noise, sigma_x) + 1e-12
     if not fit_poor:
+        # the onset from the variant the BIC prefers (free start or start from rest), the
+        # curve from the free start, which contains both (choosing the curve per event biased
+        # the amplitude: docs/detection-accuracy.md)
         t0 = fit["t0"]
-        model = _fit_model(ts, fit, dt) + pre
-        post = pre + float(fit["coef"][0])
-        frequency = float(fit["freqs"][np.argmax(np.hypot(fit["coef"][1::2],
-                                                          fit["coef"][2::2]))])
-        fit_rms = fit["rms"]
+        free = fit["free"]
+        model = fit_model(ts, free, dt) + pre
+        post = pre + float(free["coef"][0])
+        frequency = float(free["freqs"][np.argmax(np.hypot(free["coef"][1::2],
+                                                           free["coef"][2::2]))])
+        fit_rms = free["rms"]
     else:
         # fallback: the despiked trace, low-passed (zero phase) at 100 Hz when fs allows
         y = np.where(ok, x[seg], np.nan)
@@ -748,7 +535,9 @@ def _measure(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
         fit_rms = float(fit["rms"]) if fit is not None else float("nan")
     # the window starts at the last sample before the onset (at the pre-event level), so that
     # half_pp and overshoot always include the pre level whatever the sub-sample onset
-    i0 = max(lo_i, int(np.searchsorted(t, t0)) - 1)
+    # (and before the free-start curve's own step, when that comes first)
+    t_curve = min(t0, fit["free"]["t0"]) if not fit_poor else t0
+    i0 = max(lo_i, int(np.searchsorted(t, t_curve)) - 1)
     a = i0 - lo_i
     w = model[a:min(len(model), a + win)]
     amps = {d: float(amplitude(w, d, pre=pre, post=post)) for d in DEFINITIONS}

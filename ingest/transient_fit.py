@@ -1,0 +1,379 @@
+"""Least-squares fit of an engagement transient: a step plus damped modes, by variable projection.
+
+The model is the free response of a lightly damped shaft line after the spline impact (paper
+Eqs. (16)-(17): each mode of the linear chain rings as a damped sinusoid; the new load share is a
+step), started at the onset ``t0``, on the pre-level-removed torque ``y``::
+
+    y(t) = H(t - t0) [delta + sum_k exp(-s_k tau) (a_k cos(2 pi f_k tau) + b_k sin(2 pi f_k tau))]
+
+with ``tau = t - t0``. Two variants: the free start (a jump ``delta + sum a_k`` at ``t0``) and
+the start from rest (``y(t0) = 0``: ``delta = -sum a_k``).
+
+``delta, a_k, b_k`` enter linearly: for given nonlinear parameters (``t0``, ``s_k``, ``f_k``) they
+are solved by linear least squares inside (variable projection, Golub & Pereyra 1973), and only
+the ``1 + 2K`` nonlinear parameters are optimised, by Levenberg-Marquardt with Kaufman's (1975)
+analytic Jacobian of the projected residual. The onset starts from a batched grid whose
+``t0``-dependence is a shift of one set of basis columns (one sliding-window product for the
+whole grid).
+
+The step is spread over one sample in the fit (the cost is then smooth in ``t0``); the result
+is snapped to a hard step between samples where that fits better (a real jump).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+#: initial decay rate of a new mode, 1/s: the envelope to 10 % in 0.15 s (Fig. 12's impact)
+INITIAL_RATE = math.log(10.0) / 0.15
+
+
+def basis(t, t0, dt, rates, freqs, soft=True):
+    """Columns ``(h, C_1, S_1, ..., C_K, S_K)`` of the free-start model at times ``t`` (s).
+
+    ``h`` is the step (``soft``: a ramp over one sample centred on ``t0``), ``C_k, S_k`` the
+    damped cosine and sine of mode ``k`` (rate ``rates[k]`` 1/s, frequency ``freqs[k]`` Hz).
+    """
+    tau = np.maximum(t - t0, 0.0)
+    if soft:
+        h = np.minimum(np.maximum((t - t0) / dt + 0.5, 0.0), 1.0)
+    else:
+        h = (t >= t0).astype(np.float64)
+    A = np.empty((len(t), 1 + 2 * len(rates)))
+    A[:, 0] = h
+    for j, (s, f) in enumerate(zip(rates, freqs)):
+        env = h * np.exp(-s * tau)
+        w = (2.0 * np.pi * f) * tau
+        A[:, 1 + 2 * j] = env * np.cos(w)
+        A[:, 2 + 2 * j] = env * np.sin(w)
+    return A
+
+
+def rest_map(k: int) -> np.ndarray:
+    """Free columns (h, C_1, S_1, ...) -> start-from-rest columns (C_1 - h, S_1, ...):
+    ``A_rest = A @ rest_map(k)``, and the full coefficients are ``rest_map(k) @ c_rest``."""
+    M = np.zeros((1 + 2 * k, 2 * k))
+    M[1:, :] = np.eye(2 * k)
+    M[0, 0::2] = -1.0
+    return M
+
+
+def solve_linear(t, y, t0, dt, rates, freqs, continuous=False, soft=True):
+    """Full coefficients ``(delta, a_1, b_1, ...)`` for given nonlinear ones, and the residual."""
+    A = basis(t, t0, dt, rates, freqs, soft)
+    if continuous:
+        M = rest_map(len(rates))
+        coef = M @ np.linalg.lstsq(A @ M, y, rcond=None)[0]
+    else:
+        coef = np.linalg.lstsq(A, y, rcond=None)[0]
+    return coef, y - A @ coef
+
+
+def model(t, fit, dt):
+    """The fitted transient at times ``t`` (hard step at ``fit["t0"]``)."""
+    return basis(t, fit["t0"], dt, fit["rates"], fit["freqs"], soft=False) @ fit["coef"]
+
+
+def grid_rss(t, y, grid, dt, rates, freqs):
+    """Residual sums of squares for each onset of ``grid`` (sample times of ``t``, rates and
+    frequencies held), for the free start and for the start from rest: two arrays.
+
+    ``freqs`` may be a list of frequency arrays (candidates): the arrays are then
+    ``(candidates, grid)``. With the onset on a sample, the model columns are one sequence
+    ``u(n)`` (``n`` samples after the onset, the soft step's half weight at ``n = 0``) shifted:
+    the normal equations of every grid onset come from one sliding-window product (a reversed
+    cumulative sum when no sample is missing). Missing samples (gaps in ``t``) get zero weight.
+    """
+    many = isinstance(freqs, list)
+    cands = freqs if many else [freqs]
+    idx = np.rint((t - t[0]) / dt).astype(np.int64)
+    n = int(idx[-1]) + 1
+    j = np.clip(np.rint((np.asarray(grid) - t[0]) / dt).astype(np.int64), 0, n - 1)
+    gaps = n != len(t)
+    wy = np.zeros(n + int(j.max()) + 1)
+    wy[idx] = y
+    WYj = sliding_window_view(wy, n)[j]  # (G, n): the data from each onset on
+    if gaps:
+        w = np.zeros_like(wy)
+        w[idx] = 1.0
+        Wj = sliding_window_view(w, n)[j]
+    tau = np.arange(n) * dt
+    yy = float(np.dot(y, y))
+    M = rest_map(len(rates))
+    free_out, rest_out = [], []
+    for fr in cands:
+        U = basis(tau, 0.0, dt, rates, fr, soft=True)  # u(n), n = 0 .. n-1
+        p = U.shape[1]
+        UU = (U[:, :, None] * U[:, None, :]).reshape(n, p * p)
+        if gaps:
+            AtA = (Wj @ UU).reshape(len(j), p, p)
+        else:  # sum of u u^T over the n - j samples after the onset
+            cum = np.cumsum(UU, axis=0)
+            AtA = cum[n - 1 - j].reshape(len(j), p, p)
+        Aty = WYj @ U
+        for G, b, out in ((AtA, Aty, free_out), (M.T @ AtA @ M, Aty @ M, rest_out)):
+            try:
+                coef = np.linalg.solve(G, b[..., None])[..., 0]
+            except np.linalg.LinAlgError:
+                G = G + 1e-9 * np.trace(G, axis1=1, axis2=2)[:, None, None] * np.eye(G.shape[1])
+                coef = np.linalg.solve(G, b[..., None])[..., 0]
+            out.append(yy - np.sum(coef * b, axis=1))
+    if many:
+        return np.array(free_out), np.array(rest_out)
+    return free_out[0], rest_out[0]
+
+
+def spectral_lines(resid, dt, f_max, count=3):
+    """Frequencies (Hz) of the ``count`` strongest local maxima of the windowed spectrum."""
+    nfft = 1 << (max(12, int(np.ceil(np.log2(len(resid))))) + 1)
+    spec = np.abs(np.fft.rfft((resid - resid.mean()) * np.hanning(len(resid)), nfft))
+    fr = np.fft.rfftfreq(nfft, dt)
+    band = (fr >= 2.0) & (fr <= f_max)
+    if not band.any():
+        return np.zeros(0)
+    sb, fb = spec[band], fr[band]
+    peaks = np.flatnonzero((sb[1:-1] >= sb[:-2]) & (sb[1:-1] >= sb[2:])) + 1
+    if len(peaks) == 0:
+        peaks = np.array([int(np.argmax(sb))])
+    return fb[peaks[np.argsort(sb[peaks])[::-1][:count]]]
+
+
+def _projected(t, y, dt, theta, K, continuous, want_jac=True):
+    """Residual of the variable-projection problem at ``theta = (t0 / dt, log s_k, log f_k)``,
+    its Kaufman Jacobian (N x (1 + 2K)), and the full linear coefficients. Normal equations
+    (p <= 7 well-separated columns) and arrays over all modes at once: few numpy calls."""
+    t0 = theta[0] * dt
+    rates = np.exp(theta[1:1 + K])
+    om = 2.0 * np.pi * np.exp(theta[1 + K:])
+    u = (t - t0) / dt + 0.5
+    h = np.minimum(np.maximum(u, 0.0), 1.0)
+    tau = np.maximum(t - t0, 0.0)
+    HE = h * np.exp(-rates[:, None] * tau)  # (K, N)
+    wt = om[:, None] * tau
+    cs = np.cos(wt)
+    sn = np.sin(wt)
+    N = len(t)
+    A = np.empty((1 + 2 * K, N))  # rows: columns of the design matrix
+    A[0] = h
+    A[1::2] = HE * cs
+    A[2::2] = HE * sn
+    if continuous:
+        M = rest_map(K)
+        B = M.T @ A
+    else:
+        B = A
+    G = B @ B.T
+    by = B @ y
+    try:
+        cb = np.linalg.solve(G, by)
+    except np.linalg.LinAlgError:
+        cb = np.linalg.lstsq(B.T, y, rcond=None)[0]
+    coef = M @ cb if continuous else cb
+    r = y - coef @ A
+    if not want_jac:
+        return r, None, coef
+    a = coef[1::2, None]
+    b = coef[2::2, None]
+    s = rates[:, None]
+    w = om[:, None]
+    osc = a * cs + b * sn  # (K, N), without the envelope
+    ramp = (u > 0.0) & (u < 1.0)
+    dh = np.where(ramp, -1.0, 0.0)  # dh / d(t0 / dt)
+    after = t > t0
+    D = np.empty((1 + 2 * K, N))  # rows: (dA / dtheta_j) @ coef
+    # d/dt0 of h E (a cos + b sin): the step's ramp and the shift of the damped sinusoid
+    shift = ((s * a - w * b) * cs + (s * b + w * a) * sn) * HE
+    D[0] = dh * (coef[0] + np.sum(osc * HE / np.where(h > 0, h, 1.0), axis=0)) \
+        + dt * after * np.sum(shift, axis=0)
+    D[1:1 + K] = -s * tau * HE * osc  # d / d log s_k
+    D[1 + K:] = w * tau * HE * (b * cs - a * sn)  # d / d log f_k
+    # Kaufman: J = -P_perp D, P_perp = I - B^T G^-1 B
+    J = -(D - np.linalg.solve(G, B @ D.T).T @ B)
+    return r, J.T, coef
+
+
+def refine(t, y, dt, t0, rates, freqs, continuous, max_iter=30):
+    """Levenberg-Marquardt on ``(t0 / dt, log s_k, log f_k)`` with the linear part projected
+    out. Returns ``t0`` (s), ``rates``, ``freqs``."""
+    K = len(rates)
+    theta = np.concatenate(([t0 / dt], np.log(rates), np.log(freqs)))
+    r, J, _ = _projected(t, y, dt, theta, K, continuous)
+    cost = float(r @ r)
+    tol = 0.01 / len(y)
+    lim = np.concatenate(([1.0], np.full(2 * K, 0.5)))
+    lam = 1e-2
+    for _ in range(max_iter):
+        g = J.T @ r
+        H = J.T @ J
+        dH = np.diag(H).copy()
+        dH[dH <= 0] = 1e-12
+        improved = False
+        for _inner in range(10):
+            try:
+                step = np.linalg.solve(H + lam * np.diag(dH), -g)
+            except np.linalg.LinAlgError:
+                lam *= 10.0
+                continue
+            # the cost is smooth in t0 only between samples (the soft step's ramp): at most one
+            # sample of onset per step, and a factor e^0.5 in a rate or frequency
+            step = np.clip(step, -lim, lim)
+            new = theta + step
+            r2, J2, _ = _projected(t, y, dt, new, K, continuous)
+            c2 = float(r2 @ r2)
+            if np.isfinite(c2) and c2 < cost:
+                improved = True
+                rel = (cost - c2) / max(cost, 1e-300)
+                theta, r, J, cost = new, r2, J2, c2
+                lam = max(lam / 10.0, 1e-9)
+                break
+            lam *= 10.0
+        # converged: the cost (~N sigma^2) falls by less than a hundredth of one sample's noise
+        # variance (parameter changes of ~0.1 of their standard error), or the step is 1e-4 of a
+        # sample / of a per cent
+        if not improved or rel < tol or np.max(np.abs(step)) < 1e-4:
+            break
+    return float(theta[0] * dt), np.exp(theta[1:1 + K]), np.exp(theta[1 + K:])
+
+
+def _bic(rss, npts, nparam):
+    return npts * math.log(max(rss, 1e-300) / npts) + nparam * math.log(npts)
+
+
+def _snap(t, y, dt, fit):
+    """Hard step: a jump between two samples is placed at their midpoint (the soft step's
+    optimum) or left where the fit put it, whichever leaves the smaller residual."""
+    npts = len(y)
+    k = (fit["t0"] - t[0]) / dt
+    cands = {fit["t0"]} | {t[0] + (math.floor(k) + j + 0.5) * dt for j in (-1, 0, 1)}
+    scored = []
+    for t0 in sorted(cands):
+        coef, res = solve_linear(t, y, t0, dt, fit["rates"], fit["freqs"], fit["continuous"],
+                                 soft=False)
+        scored.append((float(np.dot(res, res)), t0, coef, res))
+    at_fit = next(item for item in scored if item[1] == fit["t0"])
+    snapped = min(scored, key=lambda item: item[0])
+    # a misplaced jump sample costs ~jump^2 (snap when that beats a 5-sigma sample); a smooth
+    # start costs next to nothing either way and keeps the fitted sub-sample onset
+    noise2 = at_fit[0] / npts
+    rss, t0, coef, res = snapped if snapped[0] < at_fit[0] - 25.0 * noise2 else at_fit
+    return dict(fit, t0=float(t0), coef=coef, resid=res, rms=math.sqrt(rss / npts))
+
+
+def _result(t, y, dt, t0, rates, freqs, continuous):
+    coef, res = solve_linear(t, y, t0, dt, rates, freqs, continuous)
+    rss = float(np.dot(res, res))
+    k = len(rates)
+    nparam = 1 + 2 * k + (2 * k if continuous else 1 + 2 * k)
+    return {"t0": float(t0), "rates": rates, "freqs": freqs, "coef": coef,
+            "continuous": continuous, "resid": res, "rms": math.sqrt(rss / len(y)),
+            "bic": _bic(rss, len(y), nparam)}
+
+
+def _onset_refined(t, y, dt, lo, hi, t0, rates, freqs, continuous):
+    """Refine from ``t0``; then the onset again on a one-sample grid with the refined modes,
+    refined once more when the grid's best lies more than 1.5 samples away (a neighbouring
+    local minimum of the oscillating cost)."""
+    t0, rr, ff = refine(t, y, dt, t0, rates, freqs, continuous)
+    fine = np.arange(lo, hi + dt / 2, dt)
+    rss = grid_rss(t, y, fine, dt, rr, ff)[int(continuous)]
+    g_best = float(fine[int(np.argmin(rss))])
+    if abs(g_best - t0) > 1.5 * dt:
+        t1, r1, f1 = refine(t, y, dt, g_best, rr, ff, continuous)
+        c_old = solve_linear(t, y, t0, dt, rr, ff, continuous)[1]
+        c_new = solve_linear(t, y, t1, dt, r1, f1, continuous)[1]
+        if float(c_new @ c_new) < float(c_old @ c_old):
+            t0, rr, ff = t1, r1, f1
+    return t0, rr, ff
+
+
+def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None):
+    """Fit the step-plus-damped-modes model to ``y`` (pre level removed; ``t`` in s).
+
+    The free start is fitted first: modes are added one at a time (up to ``modes``), each
+    started at one of the three strongest spectral lines of the residual (the first with the
+    onset from a two-sample grid over ``t0_range``), until the residual RMS is at or below
+    ``target`` (N·m) or one more mode no longer lowers it by 2 %. Then the start from rest is
+    refined with the same modes (unless the free start's jump exceeds 15 residual sigmas, where
+    it cannot win) and the two compared by the Bayesian information criterion.
+
+    Returns
+    -------
+    dict or None
+        The BIC-preferred variant (``t0`` s, ``rates`` 1/s, ``freqs`` Hz, ``coef`` (delta, a_1,
+        b_1, ...), ``continuous``, ``resid``, ``rms`` N·m, ``bic``), with ``"free"``: the free
+        start's fit (the same dict when it is the preferred one). The onset is the preferred
+        variant's; the amplitude should be measured on ``"free"``: the free start contains the
+        start from rest, and choosing between the two per event biased the amplitude (a wrong
+        "from rest" on a small jump: +5 %; see docs/detection-accuracy.md).
+    """
+    lo, hi = t0_range
+    near = (t >= lo) & (t <= lo + 0.3)  # the impact: Fig. 12, ~0.15 s
+    post_guess = np.median(y[-max(5, len(y) // 5):])
+    best = None
+    for k in range(1, modes + 1):
+        resid = (y - post_guess)[near] if best is None else best["resid"][near]
+        if len(resid) < 8:
+            break
+        f_cands = spectral_lines(resid, dt, f_max)
+        if len(f_cands) == 0:
+            break
+        rates = np.append(best["rates"], INITIAL_RATE) if best else np.array([INITIAL_RATE])
+        if best is None:
+            grid = np.arange(lo, hi + dt / 2, 2.0 * dt)
+            rss = grid_rss(t, y, grid, dt, rates, [np.array([f_c]) for f_c in f_cands])[0]
+            trials = [(float(r.min()), float(grid[int(np.argmin(r))]), np.array([f_c]))
+                      for r, f_c in zip(rss, f_cands)]
+        else:
+            trials = []
+            for f_c in f_cands:
+                freqs_c = np.append(best["freqs"], f_c)
+                res = solve_linear(t, y, best["t0"], dt, rates, freqs_c)[1]
+                trials.append((float(res @ res), best["t0"], freqs_c))
+        _, t0, freqs = min(trials, key=lambda item: item[0])
+        try:
+            if best is None:
+                t0, rr, ff = _onset_refined(t, y, dt, lo, hi, t0, rates, freqs, False)
+            else:
+                t0, rr, ff = refine(t, y, dt, t0, rates, freqs, False)
+        except (ValueError, np.linalg.LinAlgError):
+            break
+        if not (lo - dt <= t0 <= hi + 2 * dt) or np.any(ff > f_max):
+            break  # wandered off
+        cand = _result(t, y, dt, t0, rr, ff, False)
+        if best is not None and cand["rms"] > 0.98 * best["rms"]:
+            break  # one more mode did not help
+        best = cand
+        if target is not None and best["rms"] <= target:
+            break
+    if best is None:
+        return None
+    free = _snap(t, y, dt, best)
+    chosen = free
+    fc = best["coef"]
+    # a start from rest (y(t0) = 0) cannot follow a clear jump: past 15 residual sigmas its RSS
+    # penalty dwarfs the BIC's one-parameter saving (ln N ~ 6), and the refinement is skipped
+    if abs(fc[0] + np.sum(fc[1::2])) <= 15.0 * best["rms"]:
+        try:
+            K = len(best["rates"])
+            fine = np.arange(lo, hi + dt / 2, dt)
+            rss = grid_rss(t, y, fine, dt, best["rates"], best["freqs"])[1]
+            j = int(np.argmin(rss))
+            t_rest = float(fine[j])
+            # the BIC prefers the start from rest only if its RSS comes within ln(N) / N
+            # (~1.4 %) of the free start's: 25 % above it on the grid (with the free start's
+            # modes), the refinement cannot get there and is skipped (it crawls along the
+            # ragged t0 valley of a jump the model cannot follow)
+            if rss[j] > 1.25 * len(y) * best["rms"] ** 2:
+                raise ValueError("start from rest out of reach")
+            t0, rr, ff = _onset_refined(t, y, dt, lo, hi, t_rest, best["rates"], best["freqs"],
+                                        True)
+            if (lo - dt <= t0 <= hi + 2 * dt) and not np.any(ff > f_max) and K:
+                rest = _result(t, y, dt, t0, rr, ff, True)
+                if rest["bic"] < best["bic"]:
+                    chosen = _snap(t, y, dt, rest)
+        except (ValueError, np.linalg.LinAlgError):
+            pass
+    return dict(chosen, free=free)
