@@ -28,236 +28,24 @@ start from rest (ω_r = 0, u = 0) is regular. Classical RK4 with step counts set
 dashpot's decay rate; :func:`simulate_meshing` with ``method="ivp"`` is an independent
 time-domain formulation (``scipy.integrate.solve_ivp``, a ``numpy.linalg.solve`` of the 4x4 at
 every call, terminal events at each threshold) used by the tests and the benchmark baseline.
+
+The parameters and Eq. (18)-(19) are in :mod:`toolkit.clutch_params`, the reference solver in
+:mod:`toolkit.clutch_reference`; this module re-exports the parameter names.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from toolkit.clutch_params import (LOAD_LAWS, LOCKUPS, NUMERIC_FIELDS, REFERRALS,
+                                   SPLINE_TORQUES, ClutchParams, omega_r_from_phi, omega_r_max,
+                                   phi_r_max)
 from toolkit.errors import InputError
-
-REFERRALS = ("i2", "i")
-SPLINE_TORQUES = ("M_hr", "M_hr+M_fr")
-LOAD_LAWS = ("propeller", "constant")
-LOCKUPS = ("rigid", "pulse")
-
-#: Segments of a meshing: three position segments bounded by sorted (L_p, L_R) and L, then locked.
-N_SEGMENTS = 4
-
-
-@dataclass(frozen=True)
-class ClutchParams:
-    """Clutch, driven-side lumped inertia and operating point, all SI.
-
-    Numeric fields may be floats or 1-D arrays of one length (a batch of trials).
-
-    Attributes
-    ----------
-    J_in : kg·m²
-        Inertia in the driving member's equation, Eq. (1) (the driving member alone or the whole
-        driving chain, chosen by whoever builds the parameters; see docs/model.md).
-    J_s : kg·m²
-        Middle (sliding) member, Eq. (4).
-    m_s : kg
-        Mass of the middle member, Eq. (4).
-    J_out : kg·m²
-        Driven member, Eq. (6).
-    J_front, J_rear : kg·m²
-        Undecelerated (incl. pinion) and decelerated (incl. gearwheel) parts of the rear
-        shafting, Eq. (9): J~ = i²·J_front + J_rear (referred to the slow shaft).
-    i : 1
-        Gearbox reduction ratio, Eq. (8).
-    D_t, beta, alpha1, f_h : m, rad, rad, 1
-        Helical spline reference diameter, helix angle, pressure angle, friction, Eq. (2), (15).
-    D_p, alpha2, f_p : m, rad, 1
-        Ratchet-pawl contact diameter, equivalent pressure angle, friction (A3, x_s < L_p).
-    D_g, alpha3, f_g : m, rad, 1
-        Main-gear pitch diameter, equivalent pressure angle, friction (A3, x_s >= L_p).
-    L_p, L_R, L : m
-        Axial travel at ratchet-pawl separation, at dashpot onset, at full engagement.
-    c : kg/m
-        Dashpot coefficient, Eq. (3): c = ρ·A_c³/(2·μ²·A²).
-    b, z_p : 1
-        Number of pawls and of ratchet teeth, Eq. (18)-(19).
-    omega_0 : rad/s
-        Driven-member speed at the start of meshing (speed n0 of the working machine's shafting
-        on the clutch shaft).
-    referral : {"i2", "i"}
-        ``"i2"``: A5 = -(J_out + J~/i²), the consistent referral (default). ``"i"``: the paper's
-        literal Eq. (11), -(J_out + J~/i).
-    spline_torque : {"M_hr", "M_hr+M_fr"}
-        What T_s is: the pressure moment M_hr (default) or pressure plus friction moments
-        (= A1·M_hr).
-    load_law : {"propeller", "constant"}
-        Load motor: M_pro = k·n² balanced at the start (``M_pro(ω_0) = i·M_T``, so C1 = 0 at
-        t = 0), or constant M_pro = i·M_T (C1 = 0 throughout).
-    lockup : {"rigid", "pulse"}
-        Residual relative speed at full travel: removed by an instantaneous momentum-conserving
-        impact whose angular impulse is reported but not put into T_s (``"rigid"``, default), or
-        the same impulse added to T_s as a rectangular pulse of ``lockup_duration``.
-    lockup_duration : s
-        Width of that pulse (only for ``lockup="pulse"``).
-    """
-
-    J_in: Any
-    J_s: Any
-    m_s: Any
-    J_out: Any
-    J_front: Any
-    J_rear: Any
-    i: Any
-    D_t: Any
-    beta: Any
-    alpha1: Any
-    f_h: Any
-    D_p: Any
-    alpha2: Any
-    f_p: Any
-    D_g: Any
-    alpha3: Any
-    f_g: Any
-    L_p: Any
-    L_R: Any
-    L: Any
-    c: Any
-    b: Any
-    z_p: Any
-    omega_0: Any
-    referral: str = "i2"
-    spline_torque: str = "M_hr"
-    load_law: str = "propeller"
-    lockup: str = "rigid"
-    lockup_duration: float = 2e-3
-
-    def __post_init__(self):
-        for name, allowed in (("referral", REFERRALS), ("spline_torque", SPLINE_TORQUES),
-                              ("load_law", LOAD_LAWS), ("lockup", LOCKUPS)):
-            if getattr(self, name) not in allowed:
-                raise InputError(f"clutch option {name}={getattr(self, name)!r}: choose one of "
-                                 f"{allowed}")
-
-    # -- derived quantities (Eq. (2), (15)) -------------------------------------------------
-    @property
-    def r(self):
-        """Axial travel per radian of relative rotation, D_t/(2·tanβ), m/rad (Eq. (2), (5))."""
-        return self.D_t / (2.0 * np.tan(self.beta))
-
-    @property
-    def A1(self):
-        return 1.0 + np.tan(self.beta) * self.f_h / np.cos(self.alpha1)
-
-    @property
-    def A2(self):
-        return 2.0 * (np.tan(self.beta) * np.cos(self.alpha1) - self.f_h) / (
-            self.D_t * np.cos(self.alpha1))
-
-    @property
-    def A3_pawl(self):
-        return -2.0 * self.f_p / (self.D_p * np.cos(self.alpha2))
-
-    @property
-    def A3_gear(self):
-        return -2.0 * self.f_g / (self.D_g * np.cos(self.alpha3))
-
-    @property
-    def A4(self):
-        return self.m_s * self.r
-
-    @property
-    def J_tilde(self):
-        """Equivalent inertia of the rear shafting on the slow shaft, Eq. (9), kg·m²."""
-        return self.i ** 2 * self.J_front + self.J_rear
-
-    @property
-    def J_driven(self):
-        """-A5: driven member plus the rear shafting referred by 1/i² (or 1/i, literal)."""
-        power = 2.0 if self.referral == "i2" else 1.0
-        return self.J_out + self.J_tilde / self.i ** power
-
-    @property
-    def A5(self):
-        return -self.J_driven
-
-    @property
-    def n_trials(self) -> int:
-        sizes = {np.size(getattr(self, f.name)) for f in fields(self)
-                 if f.name in _NUMERIC}
-        sizes.discard(1)
-        if len(sizes) > 1:
-            raise InputError(f"clutch parameter arrays of different lengths {sorted(sizes)}")
-        return sizes.pop() if sizes else 1
-
-    def take(self, k: int) -> ClutchParams:
-        """The k-th trial of a batch as scalar parameters."""
-        vals = {}
-        for name in _NUMERIC:
-            v = np.asarray(getattr(self, name), dtype=float)
-            vals[name] = float(v if v.ndim == 0 else v.reshape(-1)[k if v.size > 1 else 0])
-        return replace(self, **vals)
-
-    def check(self) -> None:
-        """Raise InputError for parameters with which the clutch cannot mesh."""
-        positive = ("J_in", "J_s", "m_s", "J_out", "i", "D_t", "D_p", "D_g", "L", "c", "b",
-                    "z_p", "omega_0")
-        for name in positive:
-            if np.any(np.asarray(getattr(self, name)) <= 0):
-                raise InputError(f"clutch parameter {name} must be > 0")
-        for name in ("J_front", "J_rear", "f_h", "f_p", "f_g", "L_p", "L_R"):
-            if np.any(np.asarray(getattr(self, name)) < 0):
-                raise InputError(f"clutch parameter {name} must be >= 0")
-        if np.any(np.asarray(self.L_R) >= np.asarray(self.L)):
-            raise InputError("dashpot onset L_R must lie before full travel L")
-        for a3, name in ((self.A3_pawl, "ratchet-pawl"), (self.A3_gear, "main-gear")):
-            if np.any(self.A2 + self.A1 * a3 <= 0):
-                raise InputError(f"A2 + A1*A3 <= 0 with {name} friction: the helix cannot "
-                                 "overcome the axial friction, the clutch self-locks and never "
-                                 "meshes")
-
-    def to_dict(self) -> dict:
-        out = {}
-        for k, v in asdict(self).items():
-            out[k] = v.tolist() if isinstance(v, np.ndarray) else v
-        return out
-
-
-_NUMERIC = tuple(f.name for f in fields(ClutchParams)
-                 if f.name not in ("referral", "spline_torque", "load_law", "lockup",
-                                   "lockup_duration"))
-
-
-# -- Eq. (18)-(19) ----------------------------------------------------------------------------
-def phi_r_max(b, z_p):
-    """Largest ratchet-pawl relative angle before contact, Eq. (18): 2π/(b·z_p), rad."""
-    return 2.0 * np.pi / (np.asarray(b, dtype=float) * np.asarray(z_p, dtype=float))
-
-
-def omega_r_from_phi(phi_r, m_in, j_in):
-    """Relative speed at contact after a free relative rotation φ_r: sqrt(2·M_in·φ_r/J_in), rad/s."""
-    return np.sqrt(2.0 * np.asarray(m_in, dtype=float) * np.asarray(phi_r, dtype=float)
-                   / np.asarray(j_in, dtype=float))
-
-
-def omega_r_max(m_in, j_in, b, z_p):
-    """Largest relative speed at ratchet-pawl contact, Eq. (19): sqrt(4π·M_in/(b·z_p·J_in)), rad/s.
-
-    Parameters
-    ----------
-    m_in : N·m
-        Engaging machine torque.
-    j_in : kg·m²
-        Driving-side inertia accelerated by ``m_in``.
-    b, z_p : 1
-        Number of pawls and ratchet teeth.
-    """
-    return np.sqrt(4.0 * np.pi * np.asarray(m_in, dtype=float)
-                   / (np.asarray(b, dtype=float) * np.asarray(z_p, dtype=float)
-                      * np.asarray(j_in, dtype=float)))
-
 
 # -- the linear algebra of Eq. (15) ------------------------------------------------------------
 def eq15_matrix(cp: ClutchParams, gear, *, locked=False) -> np.ndarray:
@@ -540,7 +328,7 @@ def solve_meshing(cp: ClutchParams, omega_r, m_in, m_t, *, t_end=None, tail: flo
         raise InputError("omega_r must be >= 0 (the driving member overtakes the driven one)")
     if np.any(M_in <= 0):
         raise InputError("m_in must be > 0: without an engaging torque the clutch does not mesh")
-    P = {k: _arr(getattr(cp, k), n) for k in _NUMERIC}
+    P = {k: _arr(getattr(cp, k), n) for k in NUMERIC_FIELDS}
     cpn = replace(cp, **P)
     r = cpn.r
     Lp, LR, L = P["L_p"], P["L_R"], P["L"]
@@ -807,7 +595,9 @@ def simulate_meshing(cp: ClutchParams, omega_r: float = 0.0, m_in: float = 6.0,
     if cp.n_trials != 1:
         raise InputError("simulate_meshing takes scalar parameters; use solve_meshing for a batch")
     if method == "ivp":
-        return _simulate_ivp(cp, float(omega_r), float(m_in), float(m_t), t_end, tail, rtol,
+        from toolkit.clutch_reference import simulate_ivp  # it imports MeshingResult from here
+
+        return simulate_ivp(cp, float(omega_r), float(m_in), float(m_t), t_end, tail, rtol,
                              atol, ivp_method)
     if method != "x":
         raise InputError(f"method {method!r}: choose 'x' or 'ivp'")
@@ -828,127 +618,6 @@ def simulate_meshing(cp: ClutchParams, omega_r: float = 0.0, m_in: float = 6.0,
                          omega_rel_lockup=float(b.omega_rel_lockup[0]),
                          lockup_impulse=float(b.lockup_impulse[0]), omega_r=float(omega_r),
                          m_in=float(m_in), m_t=float(m_t), method="x", _evaluate=ev)
-
-
-def _simulate_ivp(cp, omega_r, m_in, m_t, t_end, tail, rtol, atol, ivp_method):
-    """Reference: Eq. (15) solved as a 4x4 system at every call, events at each threshold."""
-    from scipy.integrate import solve_ivp
-
-    cp.check()
-    p = cp.take(0)
-    tb, ta1 = math.tan(p.beta), math.cos(p.alpha1)
-    r = p.D_t / (2 * tb)
-    A1 = 1 + tb * p.f_h / ta1
-    A2 = 2 * (tb * ta1 - p.f_h) / (p.D_t * ta1)
-    A4 = p.m_s * p.D_t / (2 * tb)
-    J_tilde = p.i ** 2 * p.J_front + p.J_rear
-    A5 = -(p.J_out + J_tilde / (p.i ** 2 if p.referral == "i2" else p.i))
-    tfac = 1.0 if p.spline_torque == "M_hr" else A1
-
-    def c1(ws):
-        m_pro = p.i * m_t * ((ws / p.omega_0) ** 2 if p.load_law == "propeller" else 1.0)
-        return (m_pro - p.i * m_t) / p.i
-
-    def system(w_in, w_s, gear, dash, locked):
-        A3 = (-2 * p.f_g / (p.D_g * math.cos(p.alpha3)) if gear
-              else -2 * p.f_p / (p.D_p * math.cos(p.alpha2)))
-        row3 = [0.0, 0.0, 1.0, -1.0] if locked else [A2, A3, -A4, A4]
-        M = np.array([[A1, 0.0, p.J_in, 0.0], [A1, -1.0, 0.0, -p.J_s], row3,
-                      [0.0, 1.0, 0.0, A5]])
-        rel = w_in - w_s
-        F_R = p.c * r ** 2 * rel ** 2 if (dash and not locked) else 0.0
-        rhs = np.array([m_in, 0.0, 0.0 if locked else F_R, c1(w_s)])
-        return np.linalg.solve(M, rhs)
-
-    def rhs_fn(flags):
-        def f(_t, y):
-            z = system(y[0], y[1], *flags, False)
-            v_s = r * (y[0] - y[1]) if y[0] >= y[1] else 0.0  # Eq. (5)
-            return [z[2], z[3], v_s]
-        return f
-
-    thresholds = sorted({("gear", p.L_p), ("dash", p.L_R)}, key=lambda v: v[1])
-    y = np.array([p.omega_0 + omega_r, p.omega_0, 0.0])
-    t0 = 0.0
-    gear = dash = False
-    pieces, times = [], {"gear": math.nan, "dash": math.nan}
-    targets = [(k, v) for k, v in thresholds if v < p.L] + [("end", p.L)]
-    for what, x_next in targets:
-        def event(_t, yy, x_next=x_next):
-            return yy[2] - x_next
-        event.terminal = True
-        event.direction = 1
-        sol = solve_ivp(rhs_fn((gear, dash)), (t0, t0 + 100.0), y, method=ivp_method,
-                        rtol=rtol, atol=atol, events=event, dense_output=True)
-        if sol.status != 1:
-            raise InputError(f"meshing did not reach x_s = {x_next} m within 100 s")
-        te = float(sol.t_events[0][0])
-        pieces.append((t0, te, sol.sol, (gear, dash, False)))
-        y = sol.y_events[0][0].copy()
-        y[2] = x_next
-        t0 = te
-        if what == "gear":
-            gear, times["gear"] = True, te
-        elif what == "dash":
-            dash, times["dash"] = True, te
-    t2 = t0
-    rel = y[0] - y[1]
-    J_drv = p.J_s - A5
-    w_lock = (p.J_in * y[0] + J_drv * y[1]) / (p.J_in + J_drv)
-    impulse = J_drv * (w_lock - y[1])
-    t_stop = t2 + tail if t_end is None else max(float(t_end), t2 + 1e-9)
-
-    def f_lock(_t, yy):
-        z = system(yy[0], yy[0], True, False, True)
-        return [z[3]]
-
-    sl = solve_ivp(f_lock, (t2, t_stop), [w_lock], method=ivp_method, rtol=rtol, atol=atol,
-                   dense_output=True)
-
-    def lock_sol(tt, sl=sl):
-        w = sl.sol(tt)[0]
-        return np.vstack([w, w, np.full_like(w, p.L)])
-
-    pieces.append((t2, t_stop, lock_sol, (True, False, True)))
-
-    def ev(tq):
-        out = {k: np.full(tq.shape, np.nan) for k in ("T_s", "omega_in", "omega_s", "x_s")}
-        for j, (ta, tb_, solf, flags) in enumerate(pieces):
-            last = j == len(pieces) - 1
-            m = (tq >= ta) & ((tq < tb_) | (last & (tq >= tb_)))
-            if j == 0:
-                m |= tq < ta
-            if not np.any(m):
-                continue
-            yy = solf(tq[m])
-            ts = np.array([system(a, b_, *flags)[0] for a, b_ in zip(yy[0], yy[1])]) * tfac
-            if flags[2] and p.lockup == "pulse":
-                ts = ts + np.where(tq[m] < t2 + p.lockup_duration, impulse / p.lockup_duration,
-                                   0.0)
-            out["T_s"][m] = ts
-            out["omega_in"][m], out["omega_s"][m], out["x_s"][m] = yy[0], yy[1], yy[2]
-        return out
-
-    nodes_t, nodes = [], []
-    for ta, tb_, solf, flags in pieces:
-        tt = np.linspace(ta, tb_, 400)
-        yy = solf(tt)
-        ts = np.array([system(a, b_, *flags)[0] for a, b_ in zip(yy[0], yy[1])]) * tfac
-        if flags[2] and p.lockup == "pulse":
-            ts = ts + np.where(tt < t2 + p.lockup_duration, impulse / p.lockup_duration, 0.0)
-        nodes_t.append(tt)
-        nodes.append(np.vstack([ts, yy]))
-    tn = np.concatenate(nodes_t)
-    nd = np.concatenate(nodes, axis=1)
-    k = int(np.argmax(nd[0]))
-    jumps = [v for v in (times["gear"], times["dash"], t2) if np.isfinite(v)]
-    if p.lockup == "pulse":
-        jumps.append(t2 + p.lockup_duration)
-    return MeshingResult(t=tn, T_s=nd[0], omega_in=nd[1], omega_s=nd[2], x_s=nd[3],
-                         t_p=times["gear"], t1=times["dash"], t2=t2, peak=float(nd[0, k]),
-                         peak_time=float(tn[k]), jumps=tuple(sorted(jumps)),
-                         omega_rel_lockup=float(rel), lockup_impulse=float(impulse),
-                         omega_r=omega_r, m_in=m_in, m_t=m_t, method="ivp", _evaluate=ev)
 
 
 __all__ = ["ClutchParams", "MeshingBatch", "MeshingResult", "eq15_matrix", "load_c1",
