@@ -19,27 +19,20 @@ What is checked:
 
 from __future__ import annotations
 
-import copy
 import hashlib
-import json
 import math
 import shlex
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from ingest import read
+from ingest import detect_events, read
 from toolkit.cli import main
 from toolkit.daq import SensorChain, data_sha256
 from toolkit.resources import bundled
-from toolkit.synth import (CSV_DIALECTS, DEFAULT_SPREADS, BenchTruth, PRESETS, _half_sine,
-                           engagement_draws, load_campaign, simulate_campaign)
-
-try:  # helper H3 exports it from ingest; until then it lives in ingest.events
-    from ingest import detect_events
-except ImportError:  # pragma: no cover - depends on the ingest export
-    from ingest.events import detect_events
+from toolkit.synth import (CSV_DIALECTS, DEFAULT_SPREADS, PRESETS, BenchTruth, engagement_draws,
+                           load_campaign)
+from toolkit.synth_bench import half_sine
 
 BENCH = bundled("bench")
 #: runs regenerated in the test: paper-20 runs 1 and 2 (semicolon/decimal-comma and
@@ -57,9 +50,9 @@ def committed():
 
 def _stale(campaign) -> str:
     """Why a committed campaign no longer matches the code's inputs ('' if it does)."""
-    from toolkit.synth import _load_bench
+    from toolkit.synth_bench import load_bench
 
-    _, _, label = _load_bench(None)
+    _, _, label = load_bench(None)
     if label["sha256"] != campaign.manifest["params"]["sha256"] or \
             label["lines"] != campaign.manifest["params"]["lines"]:
         return (f"the bench parameter files changed since {campaign.path.name} was generated; "
@@ -271,7 +264,7 @@ def test_end_stop_pulse_carries_the_drawn_share_of_the_lockup_impulse():
     every labelled engagement has a pulse of share * lock-up impulse."""
     t = np.arange(0, 0.02, 1e-6)
     tau, impulse = 3e-3, 0.15
-    pulse = impulse * math.pi / (2 * tau) * _half_sine(t, 0.005, tau)
+    pulse = impulse * math.pi / (2 * tau) * half_sine(t, 0.005, tau)
     assert np.trapezoid(pulse, t) == pytest.approx(impulse, rel=1e-6)
     assert pulse[t < 0.005].max() == 0 and pulse[t > 0.008 + 1e-9].max() == 0
     for name in PRESETS:
@@ -300,12 +293,13 @@ def test_bench_truth_differs_from_the_reference_model_and_from_the_nominal_set(c
 @pytest.fixture(scope="module")
 def one_file():
     """Run 0 of paper-20 assembled on the fine grid (the generator's own steps)."""
-    from toolkit.synth import _build_file, _draw_engagement, _load_bench, _run_engagement
+    from toolkit.synth import _build_file
+    from toolkit.synth_bench import draw_engagement, load_bench, run_engagement
 
-    ps, line_ps, _ = _load_bench(None)
+    ps, line_ps, _ = load_bench(None)
     truth, seed = BenchTruth(), PRESETS["paper-20"]["seed"]
-    e = _draw_engagement(0, 6.0, 12.0, ps, line_ps, truth, seed)
-    _run_engagement(e, truth)
+    e = draw_engagement(0, 6.0, 12.0, ps, line_ps, truth, seed)
+    run_engagement(e, truth)
     t, out, meter_true, labels, ripple, rms = _build_file(0, [e], truth, SensorChain(), seed, {})
     return e, t, meter_true, labels[0]
 
