@@ -65,16 +65,20 @@ def main() -> int:
     def fresh():  # detect_events appends to the processing trail: a new meta each run
         return Recording(rec.data, dict(rec.meta, processing=[]))
 
+    def timed(make, **kw):
+        """Median time of detect_events on recordings built before the clock starts (building
+        a Recording validates its index: ingestion, not detection)."""
+        recs = iter([make() for _ in range(args.repeats + 1)])
+        return _median_time(lambda: detect_events(next(recs), **kw), args.repeats)
+
     quiet = et.engagement_trace([], et.random_shapes(0, np.random.default_rng(0)),
                                 duration=n / 1000.0, noise=0.3, hum=0.1, drift=0.5,
                                 glitches=50, dropouts=5, seed=2027).recording
 
     cumsum_s = _median_time(lambda: np.cumsum(x, out=out), max(args.repeats, 20))
-    whole_s = _median_time(lambda: detect_events(Recording(quiet.data, dict(quiet.meta,
-                                                                           processing=[]))),
-                           args.repeats)
-    full_s = _median_time(lambda: detect_events(fresh()), args.repeats)
-    filtered_s = _median_time(lambda: detect_events(fresh(), estimator="filtered"), args.repeats)
+    whole_s = timed(lambda: Recording(quiet.data, dict(quiet.meta, processing=[])))
+    full_s = timed(fresh)
+    filtered_s = timed(fresh, estimator="filtered")
     df = detect_events(fresh())
     found = len(df)
     onset_err = np.max(np.abs(df["onset_time"].to_numpy() - trace.truth["onset_time"].to_numpy())) \

@@ -51,6 +51,12 @@ def amplitude(x, definition: str = "peak", *, pre=None, post=None, axis: int = -
     x = np.moveaxis(np.asarray(x, dtype=np.float64), axis, -1)
     if x.shape[-1] == 0:
         raise ValueError("amplitude of an empty window")
+    if not np.isnan(x).any():  # the usual case, without the NaN machinery (~10x faster)
+        if definition == "peak":
+            return np.max(np.abs(x - _level(x, pre, 0)), axis=-1)
+        if definition == "overshoot":
+            return np.max(np.abs(x - _level(x, post, -1)), axis=-1)
+        return 0.5 * (np.max(x, axis=-1) - np.min(x, axis=-1))
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows give NaN
         if definition == "peak":

@@ -88,13 +88,15 @@ DEFAULTS = {
 }
 
 
-def detrended_deviation(x: np.ndarray, m: int, b: int, g: int) -> np.ndarray:
+def detrended_deviation(x: np.ndarray, m: int, b: int, g: int, block: int = 1 << 14) -> np.ndarray:
     """Centred ``m``-sample moving mean of ``x`` minus a trailing baseline: the straight line
     through the means of the two halves of ``[i - g - b, i - g)``, extrapolated to ``i``.
 
-    One cumulative sum and in-place arithmetic (no rolling windows); the first ``g + b``
-    samples are 0. Slow drift and slow ramps cancel to first order; a step or an impact does
-    not.
+    One cumulative sum; then each output sample is a fixed combination of six of its entries,
+    evaluated in blocks of ``block`` samples so that the temporaries stay in cache (the
+    whole-array version spent most of its time moving memory). No rolling windows; the first
+    ``g + b`` samples are 0. Slow drift and slow ramps cancel to first order; a step or an impact
+    does not.
     """
     n = len(x)
     c0 = np.empty(n + 1)
@@ -102,26 +104,29 @@ def detrended_deviation(x: np.ndarray, m: int, b: int, g: int) -> np.ndarray:
     np.cumsum(x, out=c0[1:])
     h = b // 2
     b = 2 * h
-    M = n - g - b  # samples i >= g + b
     out = np.zeros(n)
     hm = m // 2
-    # moving mean of [i - hm, i - hm + m) for i in [g + b, n - m + hm]
-    lo_i, hi_i = g + b, n - m + hm + 1
-    seg = out[lo_i:hi_i]
-    np.subtract(c0[lo_i - hm + m:hi_i - hm + m], c0[lo_i - hm:hi_i - hm], out=seg)
-    seg *= 1.0 / m
-    # baseline: sums of the older and newer halves; the newer centre lies g + (h + 1) / 2
-    # before i, the centres h apart
-    older = c0[h:h + M] - c0[:M]
-    newer = c0[b:b + M] - c0[h:h + M]
-    older -= newer
-    older *= (g + (h + 1) / 2.0) / (h * h)  # = -(slope * distance)
-    newer *= 1.0 / h
-    newer -= older  # baseline at i = g + b ...
-    k = hi_i - lo_i
-    seg -= newer[:k]
-    if hi_i < n:
-        out[hi_i:] = 0.0
+    # with k = i - g - b: older half sum c0[h + k] - c0[k], newer half c0[b + k] - c0[h + k];
+    # the newer centre lies g + (h + 1) / 2 before i, the centres h apart, so the line at i is
+    # newer / h + kappa / h^2 (newer - older)
+    kappa = g + (h + 1) / 2.0
+    c_new = 1.0 / h + kappa / (h * h)
+    c_old = kappa / (h * h)
+    lo_i, hi_i = g + b, n - m + hm + 1  # where the moving mean [i - hm, i - hm + m) exists
+    for s in range(lo_i, hi_i, block):
+        e = min(hi_i, s + block)
+        k = s - g - b
+        L = e - s
+        seg = out[s:e]
+        np.subtract(c0[s - hm + m:e - hm + m], c0[s - hm:e - hm], out=seg)
+        seg *= 1.0 / m
+        mid = c0[h + k:h + k + L]
+        newer = c0[b + k:b + k + L] - mid
+        older = mid - c0[k:k + L]
+        newer *= c_new
+        older *= c_old
+        seg -= newer
+        seg += older
     return out
 
 
@@ -380,14 +385,15 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     starts, ends, first_on = starts[keep], ends[keep], first_on[keep]
     # an engagement starting while the previous one still rings is a second event, not part of
     # the first (reported with `overlap`, never merged)
-    starts, first_on = split_runs(np.abs(dev), starts, ends, first_on,
+    starts, first_on = split_runs(stat if method == "mad" else np.abs(dev), starts, ends, first_on,
                                   on=8.0 * sigma_s, width=int(round(opts["split_width"] * fs)),
                                   factor=opts["split_factor"], rise=rise,
                                   lead=int(round(0.02 * fs)))
 
+    speeds = _speeds(recording)
     rows = [
         _measure(k, s, f_on, starts, t, x, x_raw, glitches, recording, opts,
-                 definition, dt, sigma_x, x_unfiltered)
+                 definition, dt, sigma_x, x_unfiltered, speeds)
         for k, (s, f_on) in enumerate(zip(starts, first_on))
     ]
     # an engagement needs a catching-up of its own: a transient whose synchronisation is the
@@ -434,7 +440,7 @@ def _lowpass_sos(cutoff: float, fs: float) -> np.ndarray:
 
 
 def _measure(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
-             definition, dt, sigma_x, x_unfiltered):
+             definition, dt, sigma_x, x_unfiltered, speeds=False):
     """Measure one candidate (loop over events, not samples). ``x``: despiked and, if asked,
     low-passed; ``x_unfiltered``: despiked only."""
     n = len(x)
@@ -547,7 +553,7 @@ def _measure(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
     # duration: from the onset to the first sample after which |x - post| stays below the
     # fraction (the sample after the last one at or above it)
     duration = (float(t[min(n - 1, i0 + int(above[-1]) + 1)]) - t0) if len(above) else 0.0
-    sync, no_sync = _sync_time(recording, t0, t[lo_i + a + ip], opts)
+    sync, no_sync = _sync_time(recording, t0, t[lo_i + a + ip], opts, speeds)
     row = {
         "event": k,
         "onset_time": t0,
@@ -579,7 +585,16 @@ def _measure(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
     return row
 
 
-def _sync_time(recording: Recording, onset: float, peak_time: float, opts) -> tuple[float, bool]:
+def _speeds(recording: Recording):
+    """(speed_drive, speed_driven) as arrays, or None without them (read once per record)."""
+    data = recording.data
+    if "speed_drive" not in data.columns or "speed_driven" not in data.columns:
+        return None
+    return data["speed_drive"].to_numpy(), data["speed_driven"].to_numpy()
+
+
+def _sync_time(recording: Recording, onset: float, peak_time: float, opts,
+               speeds=False) -> tuple[float, bool]:
     """Speed synchronisation before ``onset``: the time (s) at which ``speed_drive`` catches
     ``speed_driven`` (the driving side, slower before, reaches the driven side's speed).
 
@@ -596,13 +611,14 @@ def _sync_time(recording: Recording, onset: float, peak_time: float, opts) -> tu
     is an acceleration ramp of the free driving side, so a line is its first-order model, and a
     slow approach (a few rad/s^2) needs a long fit to beat the speed noise.
     """
-    data = recording.data
-    if "speed_drive" not in data.columns or "speed_driven" not in data.columns:
+    if speeds is False:
+        speeds = _speeds(recording)
+    if speeds is None:
         return float("nan"), False
     t = recording.time
     lo = int(np.searchsorted(t, onset - opts["sync_search"]))
     hi = int(np.searchsorted(t, peak_time, side="right"))
-    d = (data["speed_drive"].to_numpy()[lo:hi] - data["speed_driven"].to_numpy()[lo:hi])
+    d = speeds[0][lo:hi] - speeds[1][lo:hi]
     ts = t[lo:hi]
     ok = np.isfinite(d)
     if ok.sum() < 50:

@@ -91,7 +91,7 @@ def grid_rss(t, y, grid, dt, rates, freqs):
     cands = freqs if many else [freqs]
     idx = np.rint((t - t[0]) / dt).astype(np.int64)
     n = int(idx[-1]) + 1
-    j = np.clip(np.rint((np.asarray(grid) - t[0]) / dt).astype(np.int64), 0, n - 1)
+    j = np.minimum(np.maximum(np.rint((np.asarray(grid) - t[0]) / dt).astype(np.int64), 0), n - 1)
     gaps = n != len(t)
     wy = np.zeros(n + int(j.max()) + 1)
     wy[idx] = y
@@ -102,28 +102,39 @@ def grid_rss(t, y, grid, dt, rates, freqs):
         Wj = sliding_window_view(w, n)[j]
     tau = np.arange(n) * dt
     yy = float(np.dot(y, y))
-    M = rest_map(len(rates))
-    free_out, rest_out = [], []
-    for fr in cands:
-        U = basis(tau, 0.0, dt, rates, fr, soft=True)  # u(n), n = 0 .. n-1
-        p = U.shape[1]
-        UU = (U[:, :, None] * U[:, None, :]).reshape(n, p * p)
-        if gaps:
-            AtA = (Wj @ UU).reshape(len(j), p, p)
-        else:  # sum of u u^T over the n - j samples after the onset
-            cum = np.cumsum(UU, axis=0)
-            AtA = cum[n - 1 - j].reshape(len(j), p, p)
-        Aty = WYj @ U
-        for G, b, out in ((AtA, Aty, free_out), (M.T @ AtA @ M, Aty @ M, rest_out)):
-            try:
-                coef = np.linalg.solve(G, b[..., None])[..., 0]
-            except np.linalg.LinAlgError:
-                G = G + 1e-9 * np.trace(G, axis1=1, axis2=2)[:, None, None] * np.eye(G.shape[1])
-                coef = np.linalg.solve(G, b[..., None])[..., 0]
-            out.append(yy - np.sum(coef * b, axis=1))
+    K = len(rates)
+    p = 1 + 2 * K
+    C = len(cands)
+    # u(n) for every candidate at once, rows contiguous in n: (C, p, n)
+    fr = np.array([np.asarray(f, dtype=np.float64) for f in cands])  # (C, K)
+    h = np.ones(n)
+    h[0] = 0.5
+    E = h * np.exp(-np.asarray(rates)[:, None] * tau)  # (K, n)
+    wt = (2.0 * np.pi) * fr[:, :, None] * tau  # (C, K, n)
+    V = np.empty((C, p, n))
+    V[:, 0] = h
+    V[:, 1::2] = E * np.cos(wt)
+    V[:, 2::2] = E * np.sin(wt)
+    VV = V[:, :, None, :] * V[:, None, :, :]  # (C, p, p, n)
+    G_ = len(j)
+    if gaps:
+        AtA = VV @ Wj.T  # (C, p, p, G)
+    else:  # sum of u u^T over the n - j samples after the onset
+        AtA = np.cumsum(VV, axis=-1)[..., n - 1 - j]
+    AtA = np.moveaxis(AtA, -1, 1).reshape(C * G_, p, p)
+    Aty = np.swapaxes(V @ WYj.T, 1, 2).reshape(C * G_, p)  # (C, G, p)
+    M = rest_map(K)
+    outs = []
+    for G, b in ((AtA, Aty), (M.T @ AtA @ M, Aty @ M)):
+        try:
+            coef = np.linalg.solve(G, b[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            G = G + 1e-9 * np.trace(G, axis1=1, axis2=2)[:, None, None] * np.eye(G.shape[1])
+            coef = np.linalg.solve(G, b[..., None])[..., 0]
+        outs.append((yy - np.sum(coef * b, axis=1)).reshape(C, len(j)))
     if many:
-        return np.array(free_out), np.array(rest_out)
-    return free_out[0], rest_out[0]
+        return outs[0], outs[1]
+    return outs[0][0], outs[1][0]
 
 
 def spectral_lines(resid, dt, f_max, count=3):
@@ -141,72 +152,92 @@ def spectral_lines(resid, dt, f_max, count=3):
     return fb[peaks[np.argsort(sb[peaks])[::-1][:count]]]
 
 
+class _Point:
+    """The variable-projection problem at one ``theta = (t0 / dt, log s_k, log f_k)``: the
+    residual ``r`` and full linear coefficients ``coef`` at once, the Kaufman Jacobian on
+    demand (only for accepted Levenberg-Marquardt steps)."""
+
+    __slots__ = ("theta", "r", "cost", "coef", "_parts")
+
+    def __init__(self, t, y, dt, theta, K, continuous):
+        t0 = theta[0] * dt
+        rates = np.exp(theta[1:1 + K])
+        om = 2.0 * np.pi * np.exp(theta[1 + K:])
+        u = (t - t0) * (1.0 / dt) + 0.5
+        h = np.minimum(np.maximum(u, 0.0), 1.0)
+        tau = np.maximum(t - t0, 0.0)
+        E = np.exp(-rates[:, None] * tau)  # (K, N)
+        HE = h * E
+        wt = om[:, None] * tau
+        cs = np.cos(wt)
+        sn = np.sin(wt)
+        A = np.empty((1 + 2 * K, len(t)))  # rows: the columns of the design matrix
+        A[0] = h
+        np.multiply(HE, cs, out=A[1::2])
+        np.multiply(HE, sn, out=A[2::2])
+        if continuous:
+            M = rest_map(K)
+            B = M.T @ A
+        else:
+            M = None
+            B = A
+        G = B @ B.T
+        try:
+            cb = np.linalg.solve(G, B @ y)
+        except np.linalg.LinAlgError:
+            cb = np.linalg.lstsq(B.T, y, rcond=None)[0]
+        self.coef = M @ cb if continuous else cb
+        self.r = y - self.coef @ A
+        self.cost = float(self.r @ self.r)
+        self.theta = theta
+        self._parts = (t, dt, t0, rates, om, u, tau, E, HE, cs, sn, B, G)
+
+    def jacobian(self):
+        """Kaufman's (1975) Jacobian of the projected residual, ``-P_perp (dA/dtheta) coef``
+        (N x (1 + 2K)); the term it drops vanishes with the residual at the optimum."""
+        t, dt, t0, rates, om, u, tau, E, HE, cs, sn, B, G = self._parts
+        coef = self.coef
+        K = len(rates)
+        a = coef[1::2, None]
+        b = coef[2::2, None]
+        s = rates[:, None]
+        w = om[:, None]
+        osc = a * cs + b * sn  # (K, N), without the envelope
+        D = np.empty((1 + 2 * K, len(t)))  # rows: (dA / dtheta_j) @ coef
+        # d / d(t0 / dt): the shift of the damped sinusoids (where t > t0; tau is clamped
+        # before) and, on the one sample of the soft step's ramp, the ramp itself
+        HEa = np.where(t > t0, HE, 0.0)
+        D[0] = dt * np.sum(HEa * ((s * a - w * b) * cs + (s * b + w * a) * sn), axis=0)
+        ramp = np.flatnonzero((u > 0.0) & (u < 1.0))
+        if len(ramp):
+            D[0, ramp] -= coef[0] + np.sum(E[:, ramp] * osc[:, ramp], axis=0)
+        HEt = HE * tau
+        D[1:1 + K] = -s * HEt * osc  # d / d log s_k
+        D[1 + K:] = w * HEt * (b * cs - a * sn)  # d / d log f_k
+        # P_perp D = D - B^T G^-1 B D
+        J = np.linalg.solve(G, B @ D.T).T @ B
+        J -= D
+        return J.T
+
+
 def _projected(t, y, dt, theta, K, continuous, want_jac=True):
-    """Residual of the variable-projection problem at ``theta = (t0 / dt, log s_k, log f_k)``,
-    its Kaufman Jacobian (N x (1 + 2K)), and the full linear coefficients. Normal equations
-    (p <= 7 well-separated columns) and arrays over all modes at once: few numpy calls."""
-    t0 = theta[0] * dt
-    rates = np.exp(theta[1:1 + K])
-    om = 2.0 * np.pi * np.exp(theta[1 + K:])
-    u = (t - t0) / dt + 0.5
-    h = np.minimum(np.maximum(u, 0.0), 1.0)
-    tau = np.maximum(t - t0, 0.0)
-    HE = h * np.exp(-rates[:, None] * tau)  # (K, N)
-    wt = om[:, None] * tau
-    cs = np.cos(wt)
-    sn = np.sin(wt)
-    N = len(t)
-    A = np.empty((1 + 2 * K, N))  # rows: columns of the design matrix
-    A[0] = h
-    A[1::2] = HE * cs
-    A[2::2] = HE * sn
-    if continuous:
-        M = rest_map(K)
-        B = M.T @ A
-    else:
-        B = A
-    G = B @ B.T
-    by = B @ y
-    try:
-        cb = np.linalg.solve(G, by)
-    except np.linalg.LinAlgError:
-        cb = np.linalg.lstsq(B.T, y, rcond=None)[0]
-    coef = M @ cb if continuous else cb
-    r = y - coef @ A
-    if not want_jac:
-        return r, None, coef
-    a = coef[1::2, None]
-    b = coef[2::2, None]
-    s = rates[:, None]
-    w = om[:, None]
-    osc = a * cs + b * sn  # (K, N), without the envelope
-    ramp = (u > 0.0) & (u < 1.0)
-    dh = np.where(ramp, -1.0, 0.0)  # dh / d(t0 / dt)
-    after = t > t0
-    D = np.empty((1 + 2 * K, N))  # rows: (dA / dtheta_j) @ coef
-    # d/dt0 of h E (a cos + b sin): the step's ramp and the shift of the damped sinusoid
-    shift = ((s * a - w * b) * cs + (s * b + w * a) * sn) * HE
-    D[0] = dh * (coef[0] + np.sum(osc * HE / np.where(h > 0, h, 1.0), axis=0)) \
-        + dt * after * np.sum(shift, axis=0)
-    D[1:1 + K] = -s * tau * HE * osc  # d / d log s_k
-    D[1 + K:] = w * tau * HE * (b * cs - a * sn)  # d / d log f_k
-    # Kaufman: J = -P_perp D, P_perp = I - B^T G^-1 B
-    J = -(D - np.linalg.solve(G, B @ D.T).T @ B)
-    return r, J.T, coef
+    """Residual, Kaufman Jacobian (or None) and full coefficients at ``theta``."""
+    p = _Point(t, y, dt, theta, K, continuous)
+    return p.r, (p.jacobian() if want_jac else None), p.coef
 
 
 def refine(t, y, dt, t0, rates, freqs, continuous, max_iter=30):
     """Levenberg-Marquardt on ``(t0 / dt, log s_k, log f_k)`` with the linear part projected
     out. Returns ``t0`` (s), ``rates``, ``freqs``."""
     K = len(rates)
-    theta = np.concatenate(([t0 / dt], np.log(rates), np.log(freqs)))
-    r, J, _ = _projected(t, y, dt, theta, K, continuous)
-    cost = float(r @ r)
+    cur = _Point(t, y, dt, np.concatenate(([t0 / dt], np.log(rates), np.log(freqs))), K,
+                 continuous)
+    J = cur.jacobian()
     tol = 0.01 / len(y)
     lim = np.concatenate(([1.0], np.full(2 * K, 0.5)))
     lam = 1e-2
     for _ in range(max_iter):
-        g = J.T @ r
+        g = J.T @ cur.r
         H = J.T @ J
         dH = np.diag(H).copy()
         dH[dH <= 0] = 1e-12
@@ -220,13 +251,11 @@ def refine(t, y, dt, t0, rates, freqs, continuous, max_iter=30):
             # the cost is smooth in t0 only between samples (the soft step's ramp): at most one
             # sample of onset per step, and a factor e^0.5 in a rate or frequency
             step = np.clip(step, -lim, lim)
-            new = theta + step
-            r2, J2, _ = _projected(t, y, dt, new, K, continuous)
-            c2 = float(r2 @ r2)
-            if np.isfinite(c2) and c2 < cost:
+            new = _Point(t, y, dt, cur.theta + step, K, continuous)
+            if np.isfinite(new.cost) and new.cost < cur.cost:
                 improved = True
-                rel = (cost - c2) / max(cost, 1e-300)
-                theta, r, J, cost = new, r2, J2, c2
+                rel = (cur.cost - new.cost) / max(cur.cost, 1e-300)
+                cur = new
                 lam = max(lam / 10.0, 1e-9)
                 break
             lam *= 10.0
@@ -235,6 +264,8 @@ def refine(t, y, dt, t0, rates, freqs, continuous, max_iter=30):
         # sample / of a per cent
         if not improved or rel < tol or np.max(np.abs(step)) < 1e-4:
             break
+        J = cur.jacobian()
+    theta = cur.theta
     return float(theta[0] * dt), np.exp(theta[1:1 + K]), np.exp(theta[1 + K:])
 
 
@@ -275,10 +306,12 @@ def _result(t, y, dt, t0, rates, freqs, continuous):
 def _onset_refined(t, y, dt, lo, hi, t0, rates, freqs, continuous):
     """Refine from ``t0``; then the onset again on a one-sample grid with the refined modes,
     refined once more when the grid's best lies more than 1.5 samples away (a neighbouring
-    local minimum of the oscillating cost)."""
+    local minimum of the oscillating cost). Returns ``t0, rates, freqs`` and the grid with its
+    two RSS arrays (free, rest) for these modes (None when they changed after it)."""
     t0, rr, ff = refine(t, y, dt, t0, rates, freqs, continuous)
     fine = np.arange(lo, hi + dt / 2, dt)
-    rss = grid_rss(t, y, fine, dt, rr, ff)[int(continuous)]
+    grids = grid_rss(t, y, fine, dt, rr, ff)
+    rss = grids[int(continuous)]
     g_best = float(fine[int(np.argmin(rss))])
     if abs(g_best - t0) > 1.5 * dt:
         t1, r1, f1 = refine(t, y, dt, g_best, rr, ff, continuous)
@@ -286,7 +319,8 @@ def _onset_refined(t, y, dt, lo, hi, t0, rates, freqs, continuous):
         c_new = solve_linear(t, y, t1, dt, r1, f1, continuous)[1]
         if float(c_new @ c_new) < float(c_old @ c_old):
             t0, rr, ff = t1, r1, f1
-    return t0, rr, ff
+            grids = None  # for other modes
+    return t0, rr, ff, (fine, grids)
 
 
 def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None):
@@ -335,14 +369,16 @@ def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None):
         _, t0, freqs = min(trials, key=lambda item: item[0])
         try:
             if best is None:
-                t0, rr, ff = _onset_refined(t, y, dt, lo, hi, t0, rates, freqs, False)
+                t0, rr, ff, grids = _onset_refined(t, y, dt, lo, hi, t0, rates, freqs, False)
             else:
+                grids = (None, None)
                 t0, rr, ff = refine(t, y, dt, t0, rates, freqs, False)
         except (ValueError, np.linalg.LinAlgError):
             break
         if not (lo - dt <= t0 <= hi + 2 * dt) or np.any(ff > f_max):
             break  # wandered off
         cand = _result(t, y, dt, t0, rr, ff, False)
+        cand["grids"] = grids
         if best is not None and cand["rms"] > 0.98 * best["rms"]:
             break  # one more mode did not help
         best = cand
@@ -352,14 +388,18 @@ def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None):
         return None
     free = _snap(t, y, dt, best)
     chosen = free
-    fc = best["coef"]
     # a start from rest (y(t0) = 0) cannot follow a clear jump: past 15 residual sigmas its RSS
     # penalty dwarfs the BIC's one-parameter saving (ln N ~ 6), and the refinement is skipped
+    # (at 5 sigmas a spurious free jump sometimes kept the better onset out)
+    fc = best["coef"]
     if abs(fc[0] + np.sum(fc[1::2])) <= 15.0 * best["rms"]:
         try:
             K = len(best["rates"])
-            fine = np.arange(lo, hi + dt / 2, dt)
-            rss = grid_rss(t, y, fine, dt, best["rates"], best["freqs"])[1]
+            fine, grids = best["grids"]
+            if grids is None:  # the modes changed after the onset grid
+                fine = np.arange(lo, hi + dt / 2, dt)
+                grids = grid_rss(t, y, fine, dt, best["rates"], best["freqs"])
+            rss = grids[1]
             j = int(np.argmin(rss))
             t_rest = float(fine[j])
             # the BIC prefers the start from rest only if its RSS comes within ln(N) / N
@@ -368,8 +408,8 @@ def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None):
             # ragged t0 valley of a jump the model cannot follow)
             if rss[j] > 1.25 * len(y) * best["rms"] ** 2:
                 raise ValueError("start from rest out of reach")
-            t0, rr, ff = _onset_refined(t, y, dt, lo, hi, t_rest, best["rates"], best["freqs"],
-                                        True)
+            t0, rr, ff, _ = _onset_refined(t, y, dt, lo, hi, t_rest, best["rates"],
+                                           best["freqs"], True)
             if (lo - dt <= t0 <= hi + 2 * dt) and not np.any(ff > f_max) and K:
                 rest = _result(t, y, dt, t0, rr, ff, True)
                 if rest["bic"] < best["bic"]:
