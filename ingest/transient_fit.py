@@ -64,11 +64,13 @@ def rest_map(k: int) -> np.ndarray:
 def solve_linear(t, y, t0, dt, rates, freqs, continuous=False, soft=True):
     """Full coefficients ``(delta, a_1, b_1, ...)`` for given nonlinear ones, and the residual."""
     A = basis(t, t0, dt, rates, freqs, soft)
+    B = A @ rest_map(len(rates)) if continuous else A
+    try:  # normal equations: p <= 7 well-separated columns (a quarter of lstsq's time)
+        coef = np.linalg.solve(B.T @ B, B.T @ y)
+    except np.linalg.LinAlgError:
+        coef = np.linalg.lstsq(B, y, rcond=None)[0]
     if continuous:
-        M = rest_map(len(rates))
-        coef = M @ np.linalg.lstsq(A @ M, y, rcond=None)[0]
-    else:
-        coef = np.linalg.lstsq(A, y, rcond=None)[0]
+        coef = rest_map(len(rates)) @ coef
     return coef, y - A @ coef
 
 
