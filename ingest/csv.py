@@ -13,7 +13,7 @@ How a file is read (see ``docs/csv-dialects.md``):
 3. Only if that parse fails does a slow diagnostic pass run, to name the exact line and column
    (a non-numeric cell, a mixed decimal separator, a row with the wrong number of fields).
 4. Columns are mapped to canonical channels (:func:`ingest.channels.map_channels`), converted to
-   SI, the time axis is checked (:func:`ingest.recording.check_time_axis`) and gaps, NaN runs
+   SI, the time axis is checked (:func:`ingest.recording.check_and_scan`) and gaps, NaN runs
    and rate mismatches are reported (:func:`ingest.recording.scan_data_issues`), never repaired.
 
 :func:`write_csv` writes a Recording in three dialects that :func:`read_csv` reads back.
@@ -36,8 +36,7 @@ import pyarrow.csv as pacsv
 
 from ingest.channels import is_time_name, map_channels, split_name_unit
 from ingest.filehash import Fingerprint, HashingReader
-from ingest.recording import (DataIssue, IngestError, Recording, check_time_axis,
-                              measured_rate, processing_step, scan_data_issues)
+from ingest.recording import DataIssue, IngestError, Recording, check_and_scan, processing_step
 from ingest.units import UREG, UnitError, kind_of, parse_unit, si_factor
 
 #: Bytes read to sniff the dialect and the preamble.
@@ -613,11 +612,9 @@ def read_csv(
     # near the parse's own instead of table + arrays + temporaries.
     table = tarr = arr = None
     pa.default_memory_pool().release_unused()
-    time, values, t_issues = check_time_axis(raw_t, values, path=path, locate=locate, sort=sort)
+    time, values, t_issues, rate_measured = check_and_scan(
+        raw_t, values, out_names, path=path, locate=locate, sort=sort, nominal_rate=nominal)
     issues += t_issues
-    rate_measured = measured_rate(time)
-    issues += scan_data_issues(time, values, out_names, nominal_rate=nominal,
-                               measured=rate_measured)
     seg = lay.lvm.get("segment", {}) if lay.lvm else {}
     if "Samples" in seg:
         samples = seg["Samples"] if isinstance(seg["Samples"], list) else [seg["Samples"]]

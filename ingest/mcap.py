@@ -68,10 +68,8 @@ from ingest.recording import (
     DataIssue,
     IngestError,
     Recording,
-    check_time_axis,
-    measured_rate,
+    check_and_scan,
     processing_step,
-    scan_data_issues,
 )
 
 #: The 8 bytes every MCAP file starts (and ends) with.
@@ -411,21 +409,32 @@ class _Topic:
         self.topic, self.layout, self.decode = topic, layout, decode
         cap = max(int(capacity), 16)
         self.table = np.empty((cap, layout.ntime + len(layout.fields)), order="F")
-        self.log = np.empty(cap, np.int64)
+        # blocks keep one log time per message (a row's is its message's), made per row only
+        # if the messages must be reordered; other layouts keep one per row
+        self.blocks = layout.mode == "block"
+        self.log = np.empty(0 if self.blocks else cap, np.int64)
+        self.block_logs: list[int] = []
+        self.block_rows: list[int] = []
         self.n = 0
         self.messages = 0
         self.markers = 0
-        self.first_log: int | None = None
         self.add = {"scalar": self._add_scalar, "arrays": self._add_arrays,
                     "block": self._add_block}[layout.mode]
 
     def _grow(self, need: int) -> None:
-        cap = max(need, int(len(self.log) * 1.5) + 16)
+        cap = max(need, int(self.table.shape[0] * 1.5) + 16)
         table = np.empty((cap, self.table.shape[1]), order="F")
         table[: self.n] = self.table[: self.n]
-        log = np.empty(cap, np.int64)
-        log[: self.n] = self.log[: self.n]
-        self.table, self.log = table, log
+        if not self.blocks:
+            log = np.empty(cap, np.int64)
+            log[: self.n] = self.log[: self.n]
+            self.log = log
+        self.table = table
+
+    @property
+    def first_log(self) -> int:
+        """Log time (ns) of the first row."""
+        return int(self.block_logs[0] if self.blocks else self.log[0])
 
     def _add_scalar(self, message: Message) -> None:
         i = self.n
@@ -433,7 +442,7 @@ class _Topic:
         try:
             self.table[i] = self.layout.get(decoded)
         except IndexError:
-            if i < len(self.log):
+            if i < self.table.shape[0]:
                 raise
             self._grow(i + 1)
             self.table[i] = self.layout.get(decoded)
@@ -466,7 +475,7 @@ class _Topic:
 
     def _reserve(self, k: int) -> int:
         i = self.n
-        if i + k > len(self.log):
+        if i + k > self.table.shape[0]:
             self._grow(i + k)
         self.n = i + k
         return i
@@ -500,21 +509,48 @@ class _Topic:
             lay.rate = 1.0 / dt
         self.messages += 1
 
-    def _add_block(self, message: Message) -> None:
-        block = decode_block(message.data)
-        k = block.shape[1]
-        if block.shape[0] != self.table.shape[1]:
-            raise ValueError(f"block has {block.shape[0]} arrays, the schema {self.table.shape[1]}")
-        i = self._reserve(k)
-        self.table[i:i + k] = block.T
-        self.log[i:i + k] = message.log_time
-        self.messages += 1
+    def _add_block(self, message: Message | _BlockRun) -> None:
+        width = self.table.shape[1]
+        if isinstance(message, _BlockRun):
+            shape = message.regular(width)
+            if shape is not None:  # one strided view and one copy per column for the chunk
+                k, stride = shape
+                nmsg = len(message)
+                blocks = np.ndarray((nmsg, width, k), dtype="<f8", buffer=message.buf,
+                                    offset=message.starts[0] + _BLOCK_HEAD.size,
+                                    strides=(stride, 8 * k, 8))
+                i = self._reserve(nmsg * k)
+                for j in range(width):
+                    self.table[i:i + nmsg * k, j].reshape(nmsg, k)[...] = blocks[:, j, :]
+                self.block_logs += message.logs
+                self.block_rows += [k] * nmsg
+                self.messages += nmsg
+                return
+            runs = message.runs
+        else:
+            runs = ((message.log_time, message.data),)
+        for log_time, payload in runs:
+            block = decode_block(payload)
+            k = block.shape[1]
+            if block.shape[0] != width:
+                raise ValueError(f"block has {block.shape[0]} arrays, the schema {width}")
+            i = self._reserve(k)
+            self.table[i:i + k] = block.T
+            self.block_logs.append(log_time)
+            self.block_rows.append(k)
+        self.messages += len(runs)
 
     # ---- after reading ----
     def sort_by_log(self) -> None:
         """Stream reads come in file order; put rows in log-time order as iter_messages would."""
+        if self.blocks:
+            logs = np.asarray(self.block_logs, dtype=np.int64)
+            if len(logs) < 2 or not (logs[1:] < logs[:-1]).any():
+                return
+            self.log = np.repeat(logs, self.block_rows)
+            self.blocks = False  # rows now carry their own log times
         log = self.log[: self.n]
-        if len(log) > 1 and (np.diff(log) < 0).any():
+        if len(log) > 1 and (log[1:] < log[:-1]).any():
             order = np.argsort(log, kind="stable")
             self.table[: self.n] = self.table[: self.n][order]
             self.log[: self.n] = log[order]
@@ -531,6 +567,62 @@ class _Topic:
 
     def values(self) -> np.ndarray:
         return self.table[: self.n, self.layout.ntime:]
+
+
+class _BlockRun:
+    """The ``clutchbench.block/1`` messages of one channel in one chunk, in chunk order, handed
+    to the collector at once (one Python call per chunk instead of one per message). Looks
+    like its first :class:`Message` where one is needed (``data``, ``log_time``)."""
+
+    __slots__ = ("channel_id", "buf", "logs", "starts", "ends")
+
+    def __init__(self, channel_id: int, buf):
+        self.channel_id, self.buf = channel_id, buf  # buf: the decompressed chunk
+        self.logs: list[int] = []  # log time (ns) of each message
+        self.starts: list[int] = []  # payload start / end offsets in buf
+        self.ends: list[int] = []
+
+    def append(self, log_time: int, start: int, end: int) -> None:
+        self.logs.append(log_time)
+        self.starts.append(start)
+        self.ends.append(end)
+
+    @property
+    def runs(self) -> list[tuple[int, memoryview]]:
+        view = memoryview(self.buf)
+        return [(t, view[a:b]) for t, a, b in zip(self.logs, self.starts, self.ends)]
+
+    @property
+    def data(self):
+        return memoryview(self.buf)[self.starts[0]:self.ends[0]]
+
+    @property
+    def log_time(self) -> int:
+        return self.logs[0]
+
+    def __len__(self) -> int:
+        return len(self.logs)
+
+    def regular(self, width: int) -> tuple[int, int] | None:
+        """``(k, stride)`` if every payload is a valid block of ``width`` arrays of the same
+        ``k`` samples and the payloads lie ``stride`` bytes apart (a writer's usual chunk):
+        then the whole run is one strided array. Else None (read message by message)."""
+        starts, ends, buf = self.starts, self.ends, self.buf
+        if len(starts) < 2:
+            return None
+        size = ends[0] - starts[0]
+        stride = starts[1] - starts[0]
+        head = _BLOCK_HEAD.unpack_from
+        k = None
+        for a, b in zip(starts, ends):
+            magic, ncols, n = head(buf, a)
+            if magic != _BLOCK_MAGIC or ncols + 1 != width or b - a != size or \
+                    size != _BLOCK_HEAD.size + 8 * n * width or (k is not None and n != k):
+                return None
+            k = n
+        if any(b - a != stride for a, b in zip(starts, starts[1:])):
+            return None
+        return k, stride
 
 
 def _axis(raw: np.ndarray, is_ns: bool, origin: Any) -> tuple[np.ndarray, Any, str | None]:
@@ -637,7 +729,9 @@ def _collect(messages: Iterable, plan: _Plan, bar, path, limit: int | None = Non
     adders = plan.adders
     n = 0
     step = 4096
-    for n, (schema, channel, message) in enumerate(messages, 1):
+    shown = 0
+    for schema, channel, message in messages:
+        n += len(message) if isinstance(message, _BlockRun) else 1
         add = adders.get(channel.id)
         if add is None:
             add = plan.adder_for(schema, channel, message)
@@ -649,12 +743,13 @@ def _collect(messages: Iterable, plan: _Plan, bar, path, limit: int | None = Non
             raise IngestError(path, f"message on topic {channel.topic!r} cannot be read as "
                               f"samples: {exc}", where=f"message {n}, log time "
                               f"{message.log_time}") from None
-        if bar is not None and not n % step:
-            bar.update(step)
+        if bar is not None and n - shown >= step:
+            bar.update(n - shown)
+            shown = n
         if limit is not None and n >= limit:
             break
     if bar is not None:
-        bar.update(n % step)
+        bar.update(n - shown)
     return n
 
 
@@ -980,7 +1075,7 @@ def _indexed_messages(fh, summary, selected, lo, hi, validate_crcs, path, state)
         if raw[0] != Opcode.CHUNK:
             raise McapError(f"the chunk index points at a record of opcode {raw[0]:#04x}, "
                             "not a chunk")
-        return raw, _chunk_bytes(Chunk.read(ReadDataStream(io.BytesIO(raw[9:]))), validate_crcs)
+        return raw, _chunk_bytes(_chunk_view(raw), validate_crcs)
 
     # Threads pay off only with several chunks to overlap; a short file is read inline (the
     # pool's start-up costs more than it saves there).
@@ -999,7 +1094,8 @@ def _indexed_messages(fh, summary, selected, lo, hi, validate_crcs, path, state)
             nxt = next(todo, None)
             if nxt is not None:
                 ahead.append((nxt, pool.submit(load, nxt)))
-            found = []
+            found: list = []
+            runs: dict[int, _BlockRun] = {}
             try:
                 raw, data = fut.result()
                 if fingerprint is not None:
@@ -1022,11 +1118,16 @@ def _indexed_messages(fh, summary, selected, lo, hi, validate_crcs, path, state)
                                             "than its 22-byte head")
                         cid, seq, log, pub = message_head.unpack_from(data, body)
                         if cid in ids and (lo is None or log >= lo) and (hi is None or log < hi):
-                            # decoders want bytes; blocks are read through a zero-copy view
-                            payload = view[body + 22:body + length] if cid in blocks else \
-                                data[body + 22:body + length]
-                            found.append(Message(channel_id=cid, sequence=seq, log_time=log,
-                                                 publish_time=pub, data=payload))
+                            if cid in blocks:  # no copy: one run per channel and chunk
+                                run = runs.get(cid)
+                                if run is None:
+                                    run = runs[cid] = _BlockRun(cid, data)
+                                    found.append(run)
+                                run.append(log, body + 22, body + length)
+                            else:  # decoders want bytes
+                                found.append(Message(channel_id=cid, sequence=seq,
+                                                     log_time=log, publish_time=pub,
+                                                     data=data[body + 22:body + length]))
                     elif op == opcode_channel:
                         ch = Channel.read(ReadDataStream(io.BytesIO(data[body:body + length])))
                         channels.setdefault(ch.id, ch)
@@ -1101,6 +1202,29 @@ class _InlinePool:
         return None
 
 
+_CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size and CRC, len(compression)
+
+
+def _chunk_view(raw: bytes) -> Chunk:
+    """A whole chunk record (opcode, length, body) -> :class:`Chunk` whose ``data`` is a
+    zero-copy view on ``raw`` (``Chunk.read`` copies the compressed bytes once more)."""
+    view = memoryview(raw)
+    length = struct.unpack_from("<Q", raw, 1)[0]
+    end = 9 + length
+    if end > len(raw):
+        raise McapError("chunk record runs past its index's chunk length")
+    start, stop, usize, crc, clen = _CHUNK_HEAD.unpack_from(raw, 9)
+    pos = 9 + _CHUNK_HEAD.size
+    compression = bytes(view[pos:pos + clen]).decode()
+    pos += clen
+    (dlen,) = struct.unpack_from("<Q", raw, pos)
+    pos += 8
+    if pos + dlen > end:
+        raise McapError("chunk records run past the end of the chunk record")
+    return Chunk(message_start_time=start, message_end_time=stop, uncompressed_size=usize,
+                 uncompressed_crc=crc, compression=compression, data=view[pos:pos + dlen])
+
+
 def _chunk_bytes(chunk: Chunk, validate_crc: bool) -> bytes:
     """A chunk's records, decompressed, CRC-checked (as ``mcap.stream_reader`` does)."""
     if chunk.compression == "zstd":
@@ -1112,7 +1236,7 @@ def _chunk_bytes(chunk: Chunk, validate_crc: bool) -> bytes:
             raise McapError("lz4 chunk but the lz4 package is not installed")
         data = lz4.decompress(chunk.data)
     elif chunk.compression == "":
-        data = chunk.data
+        data = bytes(chunk.data)  # decoders want bytes, not a view
     else:
         raise McapError(f"unknown chunk compression {chunk.compression!r}")
     if len(data) != chunk.uncompressed_size:
@@ -1223,7 +1347,7 @@ def _build(path, state, sha256, fingerprint, *, channels, start, end, sort, unit
     if stored is not None:
         start_time, start_time_source = stored.get("start_time"), None
     elif start_time is None:  # payload time relative: the log time says when it began
-        first_log = state.get("first_log", int(cols[0].log[0]))
+        first_log = state.get("first_log", cols[0].first_log)
         if first_log >= EPOCH_THRESHOLD_S * _NS:
             start_time, start_time_source = _iso(first_log), "log time of the first message"
 
@@ -1272,18 +1396,15 @@ def _build(path, state, sha256, fingerprint, *, channels, start, end, sort, unit
         if not len(time):
             raise IngestError(path, f"no samples in the window [{s}, {e}) s")
     first_topic = cols[0].topic
-    time, values, issues = check_time_axis(
-        time, values, path=path, sort=sort,
-        locate=lambda i: f"sample {i} of topic {first_topic!r}")
     if rate:
         nominal = float(rate)
     elif stored is not None:
         nominal = stored.get("nominal_rate")
     else:
         nominal = next((c.layout.rate for c in cols if c.layout.rate), None)
-    rate_measured = measured_rate(time)
-    issues += scan_data_issues(time, values, out_names, nominal_rate=nominal,
-                               measured=rate_measured)
+    time, values, issues, rate_measured = check_and_scan(
+        time, values, out_names, path=path, sort=sort, nominal_rate=nominal,
+        locate=lambda i: f"sample {i} of topic {first_topic!r}")
     markers = sum(c.markers for c in cols)
     if markers:
         issues.append(DataIssue("error_marker", f"{markers} non-numeric value(s) in numeric "

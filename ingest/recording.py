@@ -242,7 +242,8 @@ class Recording:
         index = data.index
         if index.dtype != np.float64:
             raise ValueError("Recording time index must be float64 seconds")
-        if len(index) > 1 and not bool(np.all(np.diff(index.to_numpy()) > 0)):
+        t = index.to_numpy()
+        if len(t) > 1 and not bool((t[1:] > t[:-1]).all()):  # no float temporary
             raise ValueError("Recording time index must be strictly increasing")
         if "torque" not in data.columns:
             raise ValueError("Recording needs a 'torque' channel")
@@ -352,19 +353,30 @@ def check_time_axis(
         true; with ``sort`` the rows are reordered, the first of each repeated time is kept and
         both are reported.
     """
+    time, values, issues, _ = _check_time_axis(time, values, path=path, locate=locate,
+                                               sort=sort)
+    return time, values, issues
+
+
+def _check_time_axis(time, values, *, path, locate, sort):
+    """:func:`check_time_axis`, also returning ``np.diff`` of the returned time when it was
+    computed on the way (else None)."""
     issues: list[DataIssue] = []
     time = np.asarray(time, dtype=np.float64)
     values = np.asarray(values, dtype=np.float64)
     if values.ndim == 1:
         values = values[:, None]
+    if len(time) >= 2:
+        step = np.diff(time)
+        if step.min() > 0:  # the usual case, one reduction: increasing, no NaN (NaN -> min NaN)
+            return time, values, issues, step
     if np.isnan(time).any():
         i = int(np.flatnonzero(np.isnan(time))[0])
         raise IngestError(path, "time is missing or not a number", where=locate(i))
     if len(time) < 2:
-        return time, values, issues
+        return time, values, issues, None
 
     order = np.arange(len(time))
-    step = np.diff(time)
     if (step < 0).any():
         i = int(np.flatnonzero(step < 0)[0]) + 1
         if not sort:
@@ -413,14 +425,57 @@ def check_time_axis(
         keep = np.ones(len(time), dtype=bool)
         keep[same] = False
         time, values = time[keep], values[keep]
-    return time, values, issues
+    return time, values, issues, None
 
 
-def measured_rate(time: np.ndarray) -> float | None:
-    """1 / median time step, Hz (robust to gaps and jitter)."""
+def check_and_scan(time, values, channel_names, *, path, locate, sort=False,
+                   nominal_rate=None) -> tuple[np.ndarray, np.ndarray, list[DataIssue], float | None]:
+    """:func:`check_time_axis`, :func:`measured_rate` and :func:`scan_data_issues` in one, with
+    one ``np.diff`` of the axis shared by the three (3.6 M rows: each pass is ~30 MB).
+
+    Returns
+    -------
+    time, values, issues, measured_rate
+    """
+    time, values, issues, step = _check_time_axis(time, values, path=path, locate=locate,
+                                                  sort=sort)
+    if step is None and len(time) >= 2:
+        step = np.diff(time)
+    rate = measured_rate(time, step)
+    issues += scan_data_issues(time, values, channel_names, nominal_rate=nominal_rate,
+                               measured=rate, step=step)
+    return time, values, issues, rate
+
+
+def measured_rate(time: np.ndarray, step: np.ndarray | None = None) -> float | None:
+    """1 / median time step, Hz (robust to gaps and jitter).
+
+    ``step`` is ``np.diff(time)`` when the caller has it already.
+    """
     if len(time) < 2:
         return None
-    return float(1.0 / np.median(np.diff(time)))
+    return float(1.0 / median(np.diff(time) if step is None else step))
+
+
+def median(x: np.ndarray) -> float:
+    """``np.median(x)`` exactly, without sorting a copy of ``x`` when a sample tells it.
+
+    A time step takes few distinct values (a regular clock), so the median of a strided sample
+    is usually an element ``c`` that sits at both middle ranks of ``x``: that is checked
+    exactly by counting (``#(x < c) <= k < #(x <= c)`` for both middle ranks ``k``), and then
+    ``c`` is the median numpy would give. Otherwise (or with NaN) ``np.median`` decides.
+    """
+    n = len(x)
+    if n < 20_000:
+        return float(np.median(x))
+    c = np.median(x[:: max(1, n // 4001)])
+    if np.isfinite(c):
+        below = int(np.count_nonzero(x < c))
+        at_most = int(np.count_nonzero(x <= c))
+        if below <= (n - 1) // 2 and n // 2 < at_most and \
+                at_most + int(np.count_nonzero(x > c)) == n:  # else a NaN: numpy gives NaN
+            return float(c)
+    return float(np.median(x))
 
 
 def scan_data_issues(
@@ -431,17 +486,19 @@ def scan_data_issues(
     nominal_rate: float | None,
     max_listed: int = 20,
     measured: float | None = None,
+    step: np.ndarray | None = None,
 ) -> list[DataIssue]:
     """Gaps, NaN runs and a rate mismatch, reported (never repaired). Vectorised.
 
-    ``measured`` is :func:`measured_rate` of ``time`` when the caller has it already (it costs
-    a pass and a median over the whole axis).
+    ``measured`` is :func:`measured_rate` of ``time`` and ``step`` is ``np.diff(time)`` when
+    the caller has them already (each costs a pass over the whole axis).
     """
     issues: list[DataIssue] = []
     if len(time) < 2:
         return issues
-    step = np.diff(time)
-    rate = measured if measured is not None else float(1.0 / np.median(step))
+    if step is None:
+        step = np.diff(time)
+    rate = measured if measured is not None else float(1.0 / median(step))
     dt_nom = 1.0 / nominal_rate if nominal_rate else 1.0 / rate
     if nominal_rate and abs(rate - nominal_rate) > 0.01 * nominal_rate:
         issues.append(DataIssue("rate_mismatch",

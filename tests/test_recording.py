@@ -99,3 +99,29 @@ def test_every_reader_returns_the_same_contract(path):
     assert all(i["kind"] in ISSUE_KINDS and i["message"] for i in m["issues"])
     assert [s["step"] for s in m["processing"]][-1] in ("read_csv", "read_mcap")
     assert isinstance(m["header"], dict)
+
+
+@pytest.mark.parametrize("case", ["regular", "jitter", "two_values", "gaps", "nan", "odd",
+                                  "constant", "small"])
+def test_fast_median_equals_numpy_median_exactly(case):
+    from ingest.recording import median
+
+    rng = np.random.default_rng(7)
+    n = 200_001 if case == "odd" else 200_000
+    t = np.arange(n) / 1000.0
+    if case == "jitter":
+        t = t + rng.normal(0, 1e-6, n)
+    step = np.diff(t) if case not in ("two_values", "constant", "small") else None
+    if case == "two_values":  # half the steps one value, half another: the median is the mean
+        step = np.where(np.arange(n) < n // 2, 1e-3, 2e-3)
+    if case == "constant":
+        step = np.full(n, 1e-3)
+    if case == "small":
+        step = rng.random(101)
+    if case == "gaps":
+        step[::1000] = 0.5
+    if case == "nan":
+        step[5] = np.nan
+    expected = np.median(step)
+    got = median(step)
+    assert got == expected or (np.isnan(got) and np.isnan(expected))
