@@ -50,7 +50,7 @@ from scipy import signal
 
 from ingest.amplitude import DEFINITIONS, amplitude, peak_index
 from ingest.recording import IngestError, Recording
-from ingest.transient_fit import fit_transient, model as fit_model
+from ingest.transient_fit import fit_transient, model as fit_model, second_step
 
 #: 1 / Phi^-1(3/4): MAD -> standard deviation for Gaussian noise.
 MAD_TO_SIGMA = 1.482602218505602
@@ -77,10 +77,15 @@ DEFAULTS = {
     "glitch_threshold": 8.0,  # |x - median3| in noise sigmas for a glitch
     "sensor_range": None,  # N·m, |x| >= this is clipped
     # "fit" (step + damped modes), "filtered" (the despiked window, low-passed at 100 Hz), or
-    # "auto": the fit below `fit_below_snr` dB, the filtered window above (where its noise bias
-    # is < 0.5 % and a fit buys nothing, while costing most of the run time)
+    # "auto": the fit's curve below `fit_below_snr` dB, the filtered window above (where its
+    # noise bias is < 0.5 % and the fit buys nothing); "auto" and "fit" fit every event (the
+    # merged-pair check needs the fit's residual), "filtered" none
     "estimator": "auto",
     "fit_below_snr": 45.0,  # dB, 20 log10(max |x - pre| / noise) of the raw window
+    # merged_suspect: a second step in the fit residual lowering its RSS by more than this
+    # fraction of the raw peak squared (and by 50 noise variances); calibrated: single
+    # transients (synthetic and the bundled campaigns) < 0.01, pairs 0.1-0.2 s apart 0.03-0.05
+    "merged_fraction": 0.015,
     "modes": "auto",  # damped modes in the fit: int, or "auto" (1..3 until the residual is noise)
     "split_width": 0.1,  # s, envelope window for splitting close events (one 10 Hz period)
     "split_factor": 4.0,  # a rise above 4 x the envelope's low since the last peak: a new event
@@ -427,10 +432,11 @@ COLUMN_UNITS = {
     "amplitude_overshoot": "N·m", "amplitude_half_pp": "N·m", "duration": "s", "noise": "N·m",
     "snr_db": "dB", "frequency": "Hz", "fit_rms": "N·m", "estimator": "", "clipped": "",
     "dropout": "", "overlap": "", "truncated": "", "glitch_removed": "", "fit_poor": "",
-    "no_sync": "", "quality": "",
+    "no_sync": "", "merged_suspect": "", "quality": "",
 }
 COLUMNS = list(COLUMN_UNITS)
-FLAGS = ("clipped", "dropout", "overlap", "truncated", "glitch_removed", "fit_poor", "no_sync")
+FLAGS = ("clipped", "dropout", "overlap", "truncated", "glitch_removed", "fit_poor", "no_sync",
+         "merged_suspect")
 
 
 @functools.lru_cache(maxsize=16)
@@ -490,12 +496,13 @@ def _measure(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
     # residual at the noise (within the scatter of a MAD over ~500 samples): the model is enough
     target = 1.25 * max(noise, sigma_x, 1e-12)
     f_max = min(fs / 4.0, 200.0)
-    use_fit = opts["estimator"] == "fit"
+    use_fit = opts["estimator"] == "fit"  # the amplitudes from the fit
+    level = max(noise, sigma_x, 1e-12)
+    raw_peak = float(np.max(np.abs(ys[ok]))) if ok.any() else 0.0
     if opts["estimator"] == "auto" and ok.sum() > 20:
-        level = max(noise, sigma_x, 1e-12)
-        raw_peak = float(np.max(np.abs(ys[ok])))
         use_fit = 20.0 * math.log10(max(raw_peak, 1e-300) / level) < opts["fit_below_snr"]
-    if use_fit and ok.sum() > 20:
+    # "auto" fits every event: above fit_below_snr only for the merged-pair check below
+    if opts["estimator"] != "filtered" and ok.sum() > 20:
         modes = 3 if opts["modes"] == "auto" else int(opts["modes"])
         t0_range = (float(t[lo_i]), float(t[min(hi_i, n - 1)]))
         with warnings.catch_warnings():
@@ -505,6 +512,19 @@ def _measure(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
             span = (ts <= t0_range[1] + min(0.4, opts["window"])) & ok
             fit = fit_transient(ts[span], ys[span], t0_range=t0_range, dt=dt, modes=modes,
                                 f_max=f_max, target=target)
+    # two engagements closer than the statistic resolves (onsets < ~0.3 s apart) come out as
+    # one candidate: the second steps the level again, which the one-onset fit cannot follow.
+    # Flagged when the residual's best two-mean split (from 20 ms after the onset) lowers its
+    # RSS by more than 50 noise variances (noise alone: ~15 at the maximum over 400 splits)
+    # and by more than 1.5 % of the raw peak squared (single transients, even ones the model
+    # fits poorly, stay below 1 %; pairs of similar size 0.1-0.2 s apart reach 3-5 %)
+    merged = False
+    if fit is not None:
+        fr = fit["free"]
+        _, drop = second_step(ts[span], fr, fr["t0"] + 0.02, ts[span][-1] - 0.03)
+        merged = bool(drop > 50.0 * level ** 2 and drop > opts["merged_fraction"] * raw_peak ** 2)
+    if not use_fit:
+        fit = None
     fit_poor = fit is None or fit["free"]["rms"] > 1.5 * max(noise, sigma_x) + 1e-12
     if not fit_poor:
         # the onset from the variant the BIC prefers (free start or start from rest), the
@@ -580,6 +600,7 @@ def _measure(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
         "glitch_removed": glitch_removed,
         "fit_poor": bool(fit_poor and use_fit),
         "no_sync": no_sync,
+        "merged_suspect": merged,
     }
     row["quality"] = ",".join(f for f in FLAGS if row[f])
     return row

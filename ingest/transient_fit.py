@@ -419,3 +419,32 @@ def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None):
         except (ValueError, np.linalg.LinAlgError):
             pass
     return dict(chosen, free=free)
+
+
+def second_step(t, fit, lo, hi):
+    """A second engagement inside a one-onset fit's span, seen as a second step in its
+    residual: for each split time ``t_b`` in ``[lo, hi]`` (s), the drop of the residual sum of
+    squares over ``t >= fit["t0"]`` when its two sides get their own means,
+    ``n1 n2 / (n1 + n2) (m2 - m1)^2`` (the two-sample statistic; one reversed cumulative sum).
+    Returns ``(t_b, drop)`` at the largest drop (N·m^2), or ``(nan, 0)``.
+
+    A second engagement steps the level again (its own load share), which a single step with
+    decaying modes cannot follow; a misfit of the modes oscillates and hardly shifts a mean.
+    """
+    t = np.asarray(t)
+    after = t >= fit["t0"]
+    r = fit["resid"][after]
+    ta = t[after]
+    n = len(r)
+    if n < 4:
+        return float("nan"), 0.0
+    c = np.cumsum(r)
+    k = np.arange(1, n)  # n1: samples before the split
+    m1 = c[:-1] / k
+    m2 = (c[-1] - c[:-1]) / (n - k)
+    drop = k * (n - k) / n * (m2 - m1) ** 2
+    ok = (ta[1:] >= lo) & (ta[1:] <= hi)
+    if not ok.any():
+        return float("nan"), 0.0
+    j = int(np.argmax(np.where(ok, drop, -np.inf)))
+    return float(ta[j + 1]), float(drop[j])

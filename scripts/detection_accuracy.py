@@ -49,6 +49,84 @@ def noise_for(snr_db: float, rng: np.random.Generator) -> tuple[float, float]:
     return sigma, sigma * hum_factor * ratio
 
 
+def crb_peak(row, sigma: float, rate: float = 1000.0, pre: float = 0.5,
+             window: float = 0.5) -> float:
+    """Cramer-Rao lower bound (standard deviation, N·m) of the ``peak`` amplitude of one
+    synthetic engagement, for any unbiased estimator using the samples from ``pre`` seconds
+    before the onset to ``window`` seconds after it, in white Gaussian noise of ``sigma`` N·m.
+
+    The model is the generator's own (tests/engagement_traces.py), with all its parameters
+    unknown: ``x = p0 + H(tau) [L + exp(-s tau) (A cos(w tau) + B sin(w tau))]``, ``tau = t -
+    t0``, theta = (p0, t0, L, A, B, s, w). Fisher information ``F = J^T J / sigma^2`` from the
+    Jacobian of the noise-free samples (the sampled hard step is smooth in t0 between samples:
+    only the shift of the waveform under the samples carries t0); the peak functional
+    ``P = max_i |x_i - p0|`` by the delta method, its gradient that of the sample setting the
+    maximum: ``var P >= g^T F^-1 g``. The hum (0.3 sigma at 50 Hz) and the drift are treated as
+    known, so the bound is (slightly) optimistic for the recordings, never pessimistic.
+    """
+    dt = 1.0 / rate
+    t0 = float(row.onset_time)
+    s = math.log(10.0) / float(row.impact)
+    w = 2.0 * math.pi * float(row.frequency)
+    a = -(1.0 - float(row.jump))
+    L = float(row.scale)
+    A = L * a
+    B = L * (s * a / w + float(row.c))
+    i = np.arange(math.ceil((t0 - pre) * rate - 1e-9), math.ceil((t0 + window) * rate - 1e-9))
+    tau = i * dt - t0
+    H = (tau >= 0.0).astype(np.float64)
+    tp = np.maximum(tau, 0.0)
+    e = np.exp(-s * tp)
+    cs, sn = np.cos(w * tp), np.sin(w * tp)
+    osc = e * (A * cs + B * sn)
+    f = H * (L + osc)
+    J = np.column_stack([
+        np.ones_like(tau),                                           # p0
+        -H * e * ((-s * A + w * B) * cs + (-s * B - w * A) * sn),    # t0
+        H,                                                           # L
+        H * e * cs,                                                  # A
+        H * e * sn,                                                  # B
+        -tp * H * osc,                                               # s
+        H * tp * e * (B * cs - A * sn),                              # w
+    ])
+    k = int(np.argmax(np.abs(f)))
+    g = np.sign(f[k]) * J[k]
+    g[0] = 0.0  # the peak is measured from p0
+    # g^T (J^T J)^-1 g = |R^-T g|^2 with J = QR, the columns scaled to unit norm first (their
+    # sizes differ by orders of magnitude)
+    norm = np.linalg.norm(J, axis=0)
+    R = np.linalg.qr(J / norm, mode="r")
+    z = np.linalg.solve(R.T, g / norm)
+    return float(sigma * np.linalg.norm(z))
+
+
+def crb_share_within(sd_rel: np.ndarray, tol: float) -> float:
+    """Share of events whose error would fall within ``tol`` (relative) for an unbiased
+    Gaussian estimator at the bound: mean of erf(tol / (sd sqrt 2))."""
+    from scipy.special import erf
+
+    return float(np.mean(erf(tol / (np.asarray(sd_rel) * math.sqrt(2.0)))))
+
+
+def crb_quantile(sd_rel: np.ndarray, q: float = 0.95) -> float:
+    """q-quantile of |error| over the events (a mixture of zero-mean Gaussians at the bound)."""
+    from scipy.optimize import brentq
+
+    sd_rel = np.asarray(sd_rel)
+    return float(brentq(lambda x: crb_share_within(sd_rel, x) - q, 0.0, 20.0 * sd_rel.max()))
+
+
+def snr_for_target(sd_rel_at: np.ndarray, snr_at: float, tol: float = 0.02,
+                   share: float = 0.95) -> float:
+    """SNR (dB, this page's definition) at which the bound lets ``share`` of the events fall
+    within ``tol``: the bound scales as the noise, 10^(-dSNR / 20)."""
+    from scipy.optimize import brentq
+
+    sd = np.asarray(sd_rel_at)
+    return float(brentq(lambda d: crb_share_within(sd * 10 ** (-d / 20.0), tol) - share,
+                        -40.0, 60.0)) + snr_at
+
+
 def match(truth: pd.DataFrame, found: pd.DataFrame):
     """Pairs (truth row, found row) by nearest onset within MATCH; unmatched on both sides."""
     pairs, used = [], set()
@@ -82,6 +160,7 @@ def run(records: int, seed: int = 2026, method: str = "mad") -> pd.DataFrame:
                 tr, fd = trace.truth.iloc[i], found.iloc[j]
                 row = {"snr_db": snr, "record": rs, "found": True,
                        "fit": fd.estimator == "fit",
+                       "crb_peak": crb_peak(tr, sigma) / tr.amplitude_peak,
                        "onset_error": fd.onset_time - tr.onset_time,
                        "sync_error": fd.sync_time - tr.sync_time}
                 for d in ("peak", "overshoot", "half_pp"):
@@ -113,6 +192,10 @@ def summarise(raw: pd.DataFrame) -> pd.DataFrame:
             "peak |err| p95 (%)": peak.quantile(0.95),
             "peak |err| max (%)": peak.max(),
             "peak within 2 %": (peak <= 2.0).mean(),
+            "CRB: peak |err| p95 (%)": 100 * crb_quantile(hit["crb_peak"]) if len(hit) else np.nan,
+            "CRB: within 2 %": crb_share_within(hit["crb_peak"], 0.02) if len(hit) else np.nan,
+            "MSE / CRB": (float(np.mean(hit["err_peak"] ** 2) / np.mean(hit["crb_peak"] ** 2))
+                          if len(hit) else np.nan),
             "overshoot |err| p95 (%)": 100 * hit["err_overshoot"].abs().quantile(0.95),
             "half_pp |err| p95 (%)": 100 * hit["err_half_pp"].abs().quantile(0.95),
             "sync |err| p95 (ms)": 1e3 * hit["sync_error"].abs().quantile(0.95),

@@ -152,6 +152,11 @@ def engagement_trace(
             "amplitude_overshoot": float(amplitude(w, "overshoot", post=level)),
             "amplitude_half_pp": float(amplitude(w, "half_pp")),
             "peak_time": float(t[i0 - 1 + int(np.argmax(np.abs(w)))]),
+            # the shape's own parameters: y = scale * transient(tau; level=1, ...) (for the
+            # Cramer-Rao bound in scripts/detection_accuracy.py)
+            "scale": float(scale),
+            "jump": float(shape.jump),
+            "c": float(shape.c),
         })
     truth = pd.DataFrame(rows)
 

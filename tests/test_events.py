@@ -231,6 +231,28 @@ def test_close_events_reported_as_overlapping_not_merged():
                                rtol=AMP_TOL)
 
 
+@pytest.mark.parametrize("gap", [0.1, 0.2])
+@pytest.mark.parametrize("noise", [0.1, 1.0])
+def test_engagements_too_close_to_resolve_are_flagged_merged(gap, noise):
+    """Onsets 0.1 and 0.2 s apart come out as one candidate (the statistic cannot split them):
+    that event is flagged merged_suspect, never reported silently as one engagement; the single
+    engagement of the same record is not flagged (SNR 50 dB and 30 dB)."""
+    shapes = et.random_shapes(3, np.random.default_rng(3), (30.0, 30.0))
+    onsets = [5.0, 5.0 + gap, 15.0]
+    trace = et.engagement_trace(onsets, shapes, duration=25.0, noise=noise, seed=3)
+    df = detect_events(trace.recording)
+    assert len(df) == 2
+    np.testing.assert_allclose(df["onset_time"], [5.0, 15.0], atol=ONSET_TOL)
+    assert list(df["merged_suspect"]) == [True, False]
+    assert "merged_suspect" in df["quality"][0]
+    assert df["quality"][1] == ""
+
+
+def test_single_engagements_are_not_flagged_merged(clean_events, messy):
+    assert not clean_events["merged_suspect"].any()
+    assert not detect_events(messy.recording)["merged_suspect"].any()
+
+
 # -- quality flags ----------------------------------------------------------------------------
 
 def test_clipped_flag(clean):
