@@ -3,10 +3,11 @@
 One row per engagement (``detect_events``), one table per campaign (``detect_campaign``). The
 amplitude of an event is computed by :func:`ingest.amplitude.amplitude`, the function the model's
 traces go through too (``docs/amplitude.md``), applied to a noise-free estimate of the event:
-below 45 dB SNR a least-squares fit of a step plus damped modes (the free response of a lightly
-damped shaft line to the spline impact, Eqs. (16)-(17)); above it, or where the fit does not
-reach the noise (``fit_poor``), the despiked window low-passed at 100 Hz (zero phase). The
-``estimator`` column says which. The raw trace is kept for the flags.
+below 45 dB SNR the least-squares fit of a step plus damped modes (the free response of a
+lightly damped shaft line to the spline impact, Eqs. (16)-(17); :mod:`ingest.transient_fit`),
+its free-start variant; above it, or where the fit does not reach the noise (``fit_poor``),
+the despiked window low-passed at 100 Hz (zero phase). The ``estimator`` column says which.
+The raw trace is kept for the flags.
 
 Detection (vectorised numpy over the whole record; loops run over candidate events only):
 
@@ -19,7 +20,8 @@ Detection (vectorised numpy over the whole record; loops run over candidate even
    straight-line baseline (``baseline`` seconds, ending ``guard`` seconds earlier, extrapolated):
    slow drift and slow load ramps cancel, a step or an impact does not. ``method="mad"``
    thresholds it in units of its own robust spread (1.4826 MAD); ``method="sta_lta"`` thresholds
-   the ratio of its short- to long-term mean square (ObsPy's classic STA/LTA idea, cumsum-based);
+   the ratio of its short- to long-term mean square (ObsPy's classic STA/LTA idea, cumsum-based;
+   the LTA seeded with the noise level before the record, so it works from the start);
 4. hysteresis: an event starts where the statistic leaves the "off" level and holds while it
    stays above it, and counts only if it reaches the "on" level; quiet spells shorter than
    ``hold`` do not split an event; a candidate must rise to its maximum within ``rise`` seconds
@@ -30,8 +32,10 @@ Detection (vectorised numpy over the whole record; loops run over candidate even
 
 Events closer together than ``window`` are both kept and flagged (``overlap``), and the earlier
 one's measurement window stops at the later one's onset. Onsets less than about 0.25-0.3 s
-apart (the first one's peak, plus ``split_width``, plus the rise of the second) are NOT
-resolved: they come out as one event, and no flag says so (a known limit; see
+apart (the first one's peak, plus ``split_width``, plus the rise of the second) are not
+resolved into two: they come out as one event, flagged ``merged_suspect`` when the one-onset
+fit's residual shows a second step (:func:`ingest.transient_fit.second_step`; pairs of
+similar size; not with ``estimator="filtered"``, which fits nothing; see
 docs/detection-accuracy.md).
 
 Speed channels, when present, give the synchronisation time (the driving side catching the
@@ -242,18 +246,31 @@ def split_runs(adev: np.ndarray, starts, ends, first_on, *, on: float, width: in
     return np.asarray(out_s, dtype=np.int64), np.asarray(out_f, dtype=np.int64)
 
 
-def sta_lta(cf: np.ndarray, nsta: int, nlta: int) -> np.ndarray:
+def sta_lta(cf: np.ndarray, nsta: int, nlta: int, seed: float | None = None) -> np.ndarray:
     """Ratio of the short-term mean of ``cf`` over ``[i - nsta + 1, i]`` to the long-term mean over
-    the ``nlta`` samples before that (ObsPy ``classic_sta_lta`` idea, delayed LTA). Vectorised;
-    the first ``nsta + nlta`` samples get 0."""
+    the ``nlta`` samples before that (ObsPy ``classic_sta_lta`` idea, delayed LTA). Vectorised.
+
+    ``seed`` None: the first ``nsta + nlta`` samples get 0 (no full LTA window yet). ``seed``
+    a number: the record is taken to be preceded by ``cf = seed`` (the expected value of ``cf``
+    in noise), so that the ratio exists from the first sample and an engagement in the first
+    ``nlta`` samples still triggers; as the record grows the seed's share of the LTA falls to 0.
+    """
     n = len(cf)
-    c = np.concatenate(([0.0], np.cumsum(cf)))
+    pad = 0 if seed is None else nsta + nlta
+    c = np.empty(n + pad + 1)
+    c[0] = 0.0
+    if pad:
+        c[1:pad + 1] = float(seed) * np.arange(1, pad + 1)
+    np.cumsum(cf, out=c[pad + 1:])
+    if pad:
+        c[pad + 1:] += c[pad]
     out = np.zeros(n)
-    i = np.arange(nsta + nlta - 1, n)
+    first = max(0, nsta + nlta - 1 - pad)
+    i = np.arange(first, n) + pad
     sta = (c[i + 1] - c[i + 1 - nsta]) / nsta
     lta = (c[i + 1 - nsta] - c[i + 1 - nsta - nlta]) / nlta
     with np.errstate(divide="ignore", invalid="ignore"):
-        out[i] = np.where(lta > 0, sta / lta, 0.0)
+        out[first:] = np.where(lta > 0, sta / lta, 0.0)
     return out
 
 
@@ -298,8 +315,9 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         mode), ``fit_rms`` (N·m), ``estimator`` (what the amplitudes were measured on: "fit" or
         "filtered"), flags ``clipped``, ``dropout``, ``overlap`` (the next event starts inside
         the window), ``truncated`` (the record ends inside it),
-        ``glitch_removed``, ``fit_poor``, ``no_sync``, and ``quality`` (their names joined by
-        commas). ``df.attrs`` holds ``definition``, ``method``, ``options``, ``threshold``,
+        ``glitch_removed``, ``fit_poor``, ``no_sync``, ``merged_suspect`` (a second step in the
+        fit residual: two engagements too close to split, measured as one), and ``quality``
+        (their names joined by commas). ``df.attrs`` holds ``definition``, ``method``, ``options``, ``threshold``,
         ``statistic_sigma``, ``noise_sigma``, ``glitches``, ``source``.
     """
     if definition not in DEFINITIONS:
@@ -374,8 +392,12 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     else:
         thr = 25.0 if opts["threshold"] is None else float(opts["threshold"])
         cf = np.square(dev / sigma_s)
-        stat = sta_lta(cf, max(1, int(round(opts["sta"] * fs))), max(2, int(round(opts["lta"] *
-                                                                                    fs))))
+        # cf is 1 on average in noise (dev / its robust sigma, squared): the LTA is seeded with
+        # 1 before the record and over the first g + b samples, where the statistic does not
+        # exist yet, so that STA/LTA works from the start (an engagement at 0.5 s is found)
+        cf[:g + b] = 1.0
+        stat = sta_lta(cf, max(1, int(round(opts["sta"] * fs))),
+                       max(2, int(round(opts["lta"] * fs))), seed=1.0)
         on, off = thr, opts["off_fraction"] * thr
     hold = max(1, int(round(opts["hold"] * fs)))
     starts, ends, first_on = hysteresis_runs(stat, on, off, hold)

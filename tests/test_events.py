@@ -348,6 +348,30 @@ def test_sta_lta_method(clean, messy):
     assert len(detect_events(noise.recording, method="sta_lta")) == 0
 
 
+@pytest.mark.parametrize("method", ["mad", "sta_lta"])
+def test_engagement_half_a_second_into_the_record(method):
+    """An engagement at 0.5 s, inside STA/LTA's 2 s LTA window (seeded with the noise level)
+    and just after the 0.21 s the detrended statistic needs: found, onset and amplitude within
+    the issue's tolerances (SNR 28 and 48 dB)."""
+    for noise in (0.1, 1.0):
+        shapes = et.random_shapes(2, np.random.default_rng(7), (20.0, 30.0))
+        trace = et.engagement_trace([0.5, 8.0], shapes, duration=15.0, noise=noise,
+                                    hum=0.3 * noise, seed=7)
+        df = detect_events(trace.recording, method=method)
+        assert len(df) == 2
+        np.testing.assert_allclose(df["onset_time"], [0.5, 8.0], atol=ONSET_TOL)
+        np.testing.assert_allclose(df["amplitude_peak"], trace.truth["amplitude_peak"],
+                                   rtol=AMP_TOL)
+
+
+def test_seeded_sta_lta_is_the_record_preceded_by_the_seed():
+    cf = np.random.default_rng(0).random(3000)
+    seeded = sta_lta(cf, 20, 200, seed=1.0)
+    padded = sta_lta(np.concatenate((np.ones(220), cf)), 20, 200)[220:]
+    np.testing.assert_allclose(seeded, padded, rtol=1e-12)
+    assert (seeded[:219] > 0).all() and (sta_lta(cf, 20, 200)[:219] == 0).all()
+
+
 def test_lowpass_recorded_in_processing_trail(clean):
     rec = Recording(clean.recording.data.copy(), dict(clean.recording.meta, processing=[]))
     df = detect_events(rec, lowpass=100.0)
