@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.csv as pacsv
 
 from ingest.channels import is_time_name, map_channels, split_name_unit
@@ -565,14 +566,8 @@ def read_csv(
             start_time = stamp.tz_convert("UTC").isoformat()
             time_meta.update(form="iso8601", unit="s")
         else:
-            raw = np.empty(n, dtype=np.float64)
-            _fill(raw, tarr, 1.0)
-            tunit, assumed = _time_unit(path, names[tcol], units[tcol], time_unit, raw, nominal)
-            factor = si_factor(tunit, "time")
-            raw_t = raw * factor if factor != 1.0 else raw
-            time_meta.update(form="relative", unit=tunit)
-            if assumed:
-                time_meta["unit_assumed"] = assumed
+            raw_t = None  # converted with the channels below, in one block
+            time_meta.update(form="relative")
     else:
         if not nominal:
             raise IngestError(path, "no time column and no sample rate in the header; pass "
@@ -595,15 +590,25 @@ def read_csv(
                         units=options.get("units"), assume_si=bool(options.get("assume_si")))
     src_index = {names[k]: k for k in data_cols}
     out_names = list(cmap)
-    values = np.empty((n, len(out_names)), dtype=np.float64, order="F")  # columns contiguous
+    src_cols = [col[src_index[cmap[out][0]]] for out in out_names]
+    relative = raw_t is None
+    full = _float_block(table, ([col[tcol]] if relative else []) + src_cols,
+                        [1.0] * relative + [cmap.factor(out) for out in out_names])
+    values = full[:, 1:] if relative else full  # (n, m), columns contiguous, no copy
+    if relative:
+        raw = full[:, 0]
+        tunit, assumed = _time_unit(path, names[tcol], units[tcol], time_unit, raw, nominal)
+        factor = si_factor(tunit, "time")
+        raw_t = raw * factor if factor != 1.0 else raw
+        time_meta["unit"] = tunit
+        if assumed:
+            time_meta["unit_assumed"] = assumed
     issues: list[DataIssue] = []
-    for j, out in enumerate(out_names):
-        k = src_index[cmap[out][0]]
-        arr = table.column(col[k])
-        _fill(values[:, j], arr, cmap.factor(out))
+    for out, c in zip(out_names, src_cols):
+        arr = table.column(c)
         if arr.null_count:
-            issues += _marker_issues(path, lay, col[k], out, arr, raw_t, locate)
-    if tcol is not None and not iso and table.column(col[tcol]).null_count:
+            issues += _marker_issues(path, lay, c, out, arr, raw_t, locate)
+    if relative and table.column(col[tcol]).null_count:
         i = int(np.flatnonzero(np.isnan(raw_t))[0])
         raise IngestError(path, "time is missing or not a number", where=locate(i))
 
@@ -645,18 +650,23 @@ def read_csv(
     return Recording(data, meta)
 
 
-def _fill(out: np.ndarray, arr: pa.ChunkedArray, factor: float) -> None:
-    """Copy a float64 column into ``out`` chunk by chunk, times ``factor`` (one pass, NaN for
-    nulls)."""
-    pos = 0
-    for chunk in arr.chunks:
-        m = len(chunk)
-        src = chunk.to_numpy(zero_copy_only=False)
-        if factor == 1.0:
-            out[pos:pos + m] = src
-        else:
-            np.multiply(src, factor, out=out[pos:pos + m])
-        pos += m
+def _float_block(table: pa.Table, names: list[str], factors: list[float]) -> np.ndarray:
+    """Columns ``names`` of the parsed table (float64, nulls as NaN) times ``factors``, as one
+    ``(n, len(names))`` column-contiguous float64 array.
+
+    Arrow's own conversion to pandas builds the one 2-D block in C++ (one pass, threads,
+    memory from Arrow's pool) -- several times faster here than copying the ~200 chunks of each
+    column with numpy. A unit factor is applied in Arrow first (an IEEE multiply, the same bits
+    as numpy's).
+    """
+    cols = []
+    for name, f in zip(names, factors):
+        c = table.column(name)
+        cols.append(c if f == 1.0 else pc.multiply(c, pa.scalar(f, pa.float64())))
+    frame = pa.table(cols, names=[f"v{k}" for k in range(len(cols))]).to_pandas(
+        use_threads=True)
+    out = frame.to_numpy(dtype=np.float64, copy=False)
+    return out
 
 
 def _find_time_column(path, lay, names, units, keep, time_column) -> int | None:

@@ -19,6 +19,8 @@ csv        text (UTF-8 or Latin-1, no NUL bytes, few control bytes)     :func:`i
 from __future__ import annotations
 
 import dataclasses
+import functools
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
@@ -60,7 +62,17 @@ def _is_mcap(fh: IO[bytes]) -> bool:
 
 def _text_head(fh: IO[bytes]) -> str | None:
     """The start of the file as text, or None if it is binary."""
-    head = fh.read(SNIFF_BYTES)
+    return _decode_head(fh.read(SNIFF_BYTES))
+
+
+#: Control characters that do not occur in text: C0 except tab, LF, VT, FF, CR; DEL; C1
+#: (not Latin-1 text either).
+_CONTROL = re.compile("[\x00-\x08\x0e-\x1f\x7f-\x9f]")
+
+
+@functools.lru_cache(maxsize=8)
+def _decode_head(head: bytes) -> str | None:
+    """Cached: the three text checks of one :func:`sniff` look at the same head."""
     if not head or b"\x00" in head:
         return None
     if head.startswith(b"\xef\xbb\xbf"):
@@ -70,8 +82,7 @@ def _text_head(fh: IO[bytes]) -> str | None:
     except UnicodeDecodeError as exc:
         text = head[:exc.start].decode("utf-8") if exc.start >= len(head) - 4 else \
             head.decode("latin-1")
-    control = sum(1 for ch in text if ord(ch) < 32 and ch not in "\t\r\n\f\v")
-    control += sum(1 for ch in text if 0x7F <= ord(ch) < 0xA0)  # C1 controls: not Latin-1 text
+    control = len(_CONTROL.findall(text))
     return None if control > max(2, len(text) // 200) else text
 
 
