@@ -231,7 +231,7 @@ def test_convert_failure_leaves_no_partial_file(capsys, tmp_path, monkeypatch, k
 
 def test_write_mcap_failure_leaves_no_partial_file(tmp_path, monkeypatch):
     """The library writer itself: an error after some chunks were written leaves nothing."""
-    import ingest.mcap as im
+    import ingest.mcap_writer as im
 
     rec = ingest.read(DATA / "csv" / "plain_comma.csv")
     calls = {"n": 0}

@@ -39,7 +39,7 @@ INDEXED = ["json_single", "json_arrays", "ros2_float64", "ros2_wrench", "protobu
 def chunk_threads(request, monkeypatch):
     """Run a test with the chunk reader decompressing inline and in its worker threads (the
     sample files are short: without this they would only ever take the inline path)."""
-    import ingest.mcap as im
+    import ingest.mcap_chunks as im
 
     monkeypatch.setattr(im, "INLINE_CHUNKS", 10**9 if request.param == "inline" else 0)
     return request.param

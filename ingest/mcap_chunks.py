@@ -1,0 +1,304 @@
+"""Where an MCAP file's messages come from: the chunks the index selects (read by two
+threads, parsed in place, fingerprinted as they are consumed), the mcap library's
+``iter_messages``, or record by record for an unindexed or truncated file. Used by
+:mod:`ingest.mcap`.
+"""
+
+from __future__ import annotations
+
+import collections
+import concurrent.futures
+import io
+import itertools
+import os
+import struct
+import zlib
+from collections.abc import Iterator
+
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
+from mcap.opcode import Opcode
+from mcap.reader import make_reader
+from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema
+from mcap.stream_reader import MAGIC_SIZE, StreamReader, breakup_chunk, lz4, zstandard
+
+from ingest.filehash import Fingerprint
+from ingest.recording import IngestError
+from ingest.mcap_collect import _BlockRun
+from ingest.mcap_layouts import BLOCK_ENCODING
+
+
+def _selected_chunks(summary, selected, lo, hi) -> list:
+    """Chunk indexes overlapping ``[lo, hi)`` (ns) that may hold a selected topic: the same
+    choice as the mcap library's ``_chunks_matching_topics`` (a chunk without message indexes
+    may hold anything)."""
+    ids = {ch.id for ch in summary.channels.values() if ch.topic in selected}
+    out = []
+    for ci in summary.chunk_indexes:
+        if lo is not None and ci.message_end_time < lo:
+            continue
+        if hi is not None and ci.message_start_time >= hi:
+            continue
+        if ci.message_index_offsets and not ids & set(ci.message_index_offsets):
+            continue
+        out.append(ci)
+    return out
+
+
+def _indexed_messages(fh, summary, selected, lo, hi, validate_crcs, path, state) -> Iterator:
+    """Messages of the selected topics with ``lo <= log_time < hi`` (ns), through the index.
+
+    The chunks read are those whose ``[message_start_time, message_end_time]`` overlaps the
+    window and whose message index lists a selected channel: the selection
+    ``McapReader.iter_messages(topics, starting_at=lo, ending_before=hi)`` makes. They are read
+    in file order and their message records parsed in place (payloads are zero-copy views on
+    the decompressed chunk), which skips the per-message heap ``iter_messages`` keeps for log
+    time order; the collectors restore that order afterwards (:meth:`_Topic.sort_by_log`,
+    stable, so ties keep file order exactly as ``iter_messages`` does).
+    """
+    ids = {ch.id for ch in summary.channels.values() if ch.topic in selected}
+    blocks = {ch.id for ch in summary.channels.values() if ch.message_encoding == BLOCK_ENCODING}
+    channels = dict(summary.channels)
+    schemas = dict(summary.schemas)
+    chunks = sorted(_selected_chunks(summary, selected, lo, hi),
+                    key=lambda ci: ci.chunk_start_offset)
+    state["chunks_read"] = len(chunks)
+    record, message_head = struct.Struct("<BQ"), struct.Struct("<HIQQ")
+    opcode_message, opcode_channel, opcode_schema = Opcode.MESSAGE, Opcode.CHANNEL, Opcode.SCHEMA
+    fd = fh.fileno()
+
+    def load(ci) -> bytes:  # in a worker thread: positional read, decompress, CRC (GIL freed)
+        raw = os.pread(fd, ci.chunk_length, ci.chunk_start_offset)
+        if len(raw) < ci.chunk_length:
+            raise McapError(f"chunk runs past the end of the file ({len(raw)} of "
+                            f"{ci.chunk_length} bytes)")
+        if raw[0] != Opcode.CHUNK:
+            raise McapError(f"the chunk index points at a record of opcode {raw[0]:#04x}, "
+                            "not a chunk")
+        return raw, _chunk_bytes(_chunk_view(raw), validate_crcs)
+
+    # Threads pay off only with several chunks to overlap; a short file is read inline (the
+    # pool's start-up costs more than it saves there).
+    pool = concurrent.futures.ThreadPoolExecutor(2) if len(chunks) > INLINE_CHUNKS else \
+        _InlinePool()
+    ahead: collections.deque = collections.deque()
+    todo = iter(chunks)
+    # chunks are consumed in file order: the fingerprint takes each chunk's bytes as decoded
+    # and reads the bytes between chunks (message indexes, summary) as it goes
+    fingerprint: Fingerprint | None = Fingerprint(path)
+    try:
+        for ci in itertools.islice(todo, 3):  # keep three chunks in flight
+            ahead.append((ci, pool.submit(load, ci)))
+        while ahead:
+            ci, fut = ahead.popleft()
+            nxt = next(todo, None)
+            if nxt is not None:
+                ahead.append((nxt, pool.submit(load, nxt)))
+            found: list = []
+            runs: dict[int, _BlockRun] = {}
+            try:
+                raw, data = fut.result()
+                if fingerprint is not None:
+                    if ci.chunk_start_offset < fingerprint.size:  # overlapping index entries
+                        fingerprint = None
+                    else:
+                        fingerprint.update_range(fd, ci.chunk_start_offset)
+                        fingerprint.update(raw)
+                        raw = None
+                pos, end = 0, len(data)
+                while pos < end:
+                    op, length = record.unpack_from(data, pos)
+                    body = pos + 9
+                    if body + length > end:
+                        raise McapError("a record runs past the end of its chunk")
+                    if op == opcode_message:
+                        if length < 22:
+                            raise McapError(f"message record of {length} bytes is shorter "
+                                            "than its 22-byte head")
+                        cid, seq, log, pub = message_head.unpack_from(data, body)
+                        if cid in ids and (lo is None or log >= lo) and (hi is None or log < hi):
+                            if cid in blocks:  # no copy: one run per channel and chunk
+                                run = runs.get(cid)
+                                if run is None:
+                                    run = runs[cid] = _BlockRun(cid, data)
+                                    found.append(run)
+                                run.append(log, body + 22, body + length)
+                            else:  # decoders want bytes
+                                found.append(Message(channel_id=cid, sequence=seq,
+                                                     log_time=log, publish_time=pub,
+                                                     data=data[body + 22:body + length]))
+                    elif op == opcode_channel:
+                        ch = Channel.read(ReadDataStream(io.BytesIO(data[body:body + length])))
+                        channels.setdefault(ch.id, ch)
+                    elif op == opcode_schema:
+                        sc = Schema.read(ReadDataStream(io.BytesIO(data[body:body + length])))
+                        schemas.setdefault(sc.id, sc)
+                    pos = body + length
+            except Exception as exc:
+                raise IngestError(path, f"chunk is corrupt ({_why(exc)})",
+                                  where=f"byte {ci.chunk_start_offset}") from None
+            for m in found:
+                ch = channels[m.channel_id]
+                yield schemas.get(ch.schema_id), ch, m
+        if fingerprint is not None:
+            state["fingerprint"] = fingerprint.finish(fd)
+    finally:
+        for _, fut in ahead:
+            fut.cancel()
+        pool.shutdown(wait=True)
+
+
+def _library_messages(fh, summary, selected, lo, hi, validate_crcs, path, state) -> Iterator:
+    """The same messages as :func:`_indexed_messages`, through ``McapReader.iter_messages``.
+
+    Log-time order (ties by chunk offset, then position in the chunk) comes from the library's
+    heap. A chunk that fails to decode is found again by reading the selected chunks one by
+    one, so that the error names its byte offset.
+    """
+    state["chunks_read"] = len(_selected_chunks(summary, selected, lo, hi))
+    fh.seek(0)
+    reader = make_reader(fh, validate_crcs=validate_crcs)
+    try:
+        yield from reader.iter_messages(topics=selected, starting_at=lo, ending_before=hi)
+    except Exception as exc:
+        offset, why = _find_bad_chunk(fh, _selected_chunks(summary, selected, lo, hi))
+        if offset is None:
+            raise IngestError(path, f"cannot read messages ({_why(exc)})") from None
+        raise IngestError(path, f"chunk is corrupt ({why})", where=f"byte {offset}") from None
+
+
+def _find_bad_chunk(fh, chunk_indexes) -> tuple[int | None, str]:
+    """After a failed read: the byte offset of the first chunk that does not decode."""
+    for ci in sorted(chunk_indexes, key=lambda c: c.chunk_start_offset):
+        try:
+            fh.seek(ci.chunk_start_offset + 9)  # opcode (1 byte) and record length (8)
+            breakup_chunk(Chunk.read(ReadDataStream(fh)), validate_crc=True)
+        except Exception as exc:
+            return ci.chunk_start_offset, _why(exc)
+    return None, ""
+
+
+#: ``read_mcap(reader=...)``: how the messages of an indexed file are read.
+MESSAGE_READERS = {"chunks": _indexed_messages, "iter_messages": _library_messages}
+
+
+#: Up to this many chunks, :func:`_indexed_messages` decompresses in the calling thread.
+INLINE_CHUNKS = 4
+
+
+class _InlinePool:
+    """The part of ``ThreadPoolExecutor`` :func:`_indexed_messages` uses, run in the caller."""
+
+    def submit(self, fn, *args) -> concurrent.futures.Future:
+        fut: concurrent.futures.Future = concurrent.futures.Future()
+        try:
+            fut.set_result(fn(*args))
+        except Exception as exc:
+            fut.set_exception(exc)
+        return fut
+
+    def shutdown(self, wait: bool = True) -> None:
+        return None
+
+
+_CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size and CRC, len(compression)
+
+
+def _chunk_view(raw: bytes) -> Chunk:
+    """A whole chunk record (opcode, length, body) -> :class:`Chunk` whose ``data`` is a
+    zero-copy view on ``raw`` (``Chunk.read`` copies the compressed bytes once more)."""
+    view = memoryview(raw)
+    length = struct.unpack_from("<Q", raw, 1)[0]
+    end = 9 + length
+    if end > len(raw):
+        raise McapError("chunk record runs past its index's chunk length")
+    start, stop, usize, crc, clen = _CHUNK_HEAD.unpack_from(raw, 9)
+    pos = 9 + _CHUNK_HEAD.size
+    compression = bytes(view[pos:pos + clen]).decode()
+    pos += clen
+    (dlen,) = struct.unpack_from("<Q", raw, pos)
+    pos += 8
+    if pos + dlen > end:
+        raise McapError("chunk records run past the end of the chunk record")
+    return Chunk(message_start_time=start, message_end_time=stop, uncompressed_size=usize,
+                 uncompressed_crc=crc, compression=compression, data=view[pos:pos + dlen])
+
+
+def _chunk_bytes(chunk: Chunk, validate_crc: bool) -> bytes:
+    """A chunk's records, decompressed, CRC-checked (as ``mcap.stream_reader`` does)."""
+    if chunk.compression == "zstd":
+        if zstandard is None:
+            raise McapError("zstd chunk but the zstandard package is not installed")
+        data = zstandard.decompress(chunk.data, chunk.uncompressed_size)
+    elif chunk.compression == "lz4":
+        if lz4 is None:
+            raise McapError("lz4 chunk but the lz4 package is not installed")
+        data = lz4.decompress(chunk.data)
+    elif chunk.compression == "":
+        data = bytes(chunk.data)  # decoders want bytes, not a view
+    else:
+        raise McapError(f"unknown chunk compression {chunk.compression!r}")
+    if len(data) != chunk.uncompressed_size:
+        raise McapError(f"chunk decompresses to {len(data)} bytes, its header says "
+                        f"{chunk.uncompressed_size}")
+    if validate_crc and chunk.uncompressed_crc != 0 and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise McapError(f"CRC mismatch (stored {chunk.uncompressed_crc:#010x}, computed "
+                        f"{zlib.crc32(data):#010x})")
+    return data
+
+
+def _stream_messages(fh, size, path, state, topics) -> Iterator:
+    """Messages in file order, record by record, stopping at the first incomplete record."""
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    seen: set[str] = set()
+    state["topics_seen"] = seen
+    records = StreamReader(fh, skip_magic=False, emit_chunks=True).records
+    pos = MAGIC_SIZE
+    chunks = 0
+    while True:
+        try:
+            record = next(records)
+            inner = breakup_chunk(record, validate_crc=True) if isinstance(record, Chunk) \
+                else [record]
+        except StopIteration:
+            break
+        except Exception as exc:
+            _damage(fh, pos, size, path, state, exc)
+            break
+        chunks += isinstance(record, Chunk)
+        state["chunks_seen"] = chunks
+        pos = fh.tell()
+        for r in inner:
+            if isinstance(r, Schema):
+                schemas[r.id] = r
+            elif isinstance(r, Channel):
+                channels[r.id] = r
+                seen.add(r.topic)
+            elif isinstance(r, Message):
+                ch = channels.get(r.channel_id)
+                if ch is None:
+                    raise IngestError(path, f"message refers to channel {r.channel_id}, which "
+                                      "no channel record defines", where=f"byte {pos}")
+                if topics is not None and ch.topic not in topics:
+                    continue
+                yield schemas.get(ch.schema_id), ch, r
+            elif isinstance(r, Metadata):
+                state["metadata"][r.name] = dict(r.metadata)
+            elif isinstance(r, Header):
+                state["header"] = r
+
+
+def _damage(fh, pos, size, path, state, exc) -> None:
+    """Truncated (the record at ``pos`` runs past the end of the file) or corrupt (raise)."""
+    fh.seek(pos)
+    head = fh.read(9)
+    if len(head) < 9 or pos + 9 + struct.unpack("<BQ", head)[1] > size:
+        state["truncated"] = pos
+        return
+    raise IngestError(path, f"record is corrupt ({_why(exc)})", where=f"byte {pos}")
+
+
+def _why(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__

@@ -1,0 +1,144 @@
+"""``ingest.write_mcap``: a Recording as MCAP in clutchbench's batched schema
+(``clutchbench.block/1``, docs/formats.md), zstd chunks, the metadata in a metadata record.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from mcap.writer import CompressionType, Writer
+
+from ingest.recording import Recording, processing_step
+from ingest.mcap_layouts import (
+    BLOCK_ENCODING,
+    BLOCK_SCHEMA,
+    BLOCK_TOPIC,
+    META_RECORD,
+    _BLOCK_HEAD,
+    _BLOCK_MAGIC,
+    _NS,
+)
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, (Path, _dt.datetime, _dt.date, pd.Timestamp)):
+        return str(obj)
+    return obj
+
+
+def write_mcap(recording: Recording, path: str | Path, *, force: bool = False,
+               block: int = 1000, chunk_size: int = 1 << 20,
+               trail: Mapping[str, Any] | None = None) -> Path:
+    """Write a Recording as MCAP in clutchbench's batched schema (docs/formats.md).
+
+    One message per ``block`` samples on topic ``/clutchbench/recording``: a 16-byte header
+    then raw little-endian float64 arrays of time (s) and of each channel; zstd chunks of
+    about ``chunk_size`` bytes; the Recording's ``meta`` as JSON in the metadata record
+    ``clutchbench.recording``. :func:`read_mcap` gives the same data (bit for bit), channel map,
+    start time, header, issues and processing trail back.
+
+    Parameters
+    ----------
+    recording : Recording
+    path : str or Path
+        The output file; written to a temporary file in the same directory and renamed, so a
+        failure never leaves a half-written file.
+    force : bool
+        Overwrite an existing file (default: refuse, :class:`FileExistsError`).
+    block : int
+        Samples per message (default 1000 = 1 s at 1 kHz).
+    chunk_size : int
+        Uncompressed chunk size in bytes.
+    trail : mapping, optional
+        Replacements for this write's processing-trail entry, e.g. ``{"at": ..., "path": ...}``:
+        by default it records the time of writing and ``path`` as given, so two writes of one
+        Recording differ in those bytes; fixed values make the file byte-reproducible (the
+        bundled example campaigns use this).
+
+    Returns
+    -------
+    Path
+    """
+    path = Path(path)
+    if path.exists() and not force:
+        raise FileExistsError(f"{path} exists; pass force=True (--force) to overwrite it")
+    if block < 1:
+        raise ValueError("block must be at least 1 sample")
+    data = recording.data
+    if not len(data):
+        raise ValueError("cannot write an empty recording")
+    names = [str(c) for c in data.columns]
+    dtypes = [str(data[c].dtype) for c in data.columns]
+    try:
+        values = data.to_numpy(dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"every channel must be numeric to be written as MCAP: {exc}") from None
+    for j, (name, dt, col) in enumerate(zip(names, dtypes, data.columns)):
+        if dt != "float64" and not np.array_equal(values[:, j], data[col].to_numpy(),
+                                                  equal_nan=True):
+            raise ValueError(f"channel {name!r} ({dt}) is not exactly representable as float64")
+    time = recording.time
+    chmeta = recording.meta.get("channels") or {}
+    columns = [{"name": n, "unit": (chmeta.get(n) or {}).get("si_unit")} for n in names]
+    spec = {"format": BLOCK_ENCODING, "byte_order": "little", "dtype": "float64",
+            "time": {"name": "time", "unit": "s"}, "columns": columns, "dtypes": dtypes}
+    stored = _jsonable(dict(recording.meta))
+    step = processing_step("write_mcap", path=str(path), block=block)
+    if trail:
+        step["params"]["path"] = str(trail.get("path", step["params"]["path"]))
+        step["at"] = str(trail.get("at", step["at"]))
+    stored["processing"] = list(stored.get("processing") or []) + [step]
+    base = 0
+    if recording.meta.get("start_time"):
+        try:
+            base = int(pd.Timestamp(recording.meta["start_time"]).value)
+        except (ValueError, TypeError):
+            base = 0
+        base = max(base, 0)
+    t0 = float(time[0])
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "wb") as out:
+            writer = Writer(out, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+            writer.start(profile="clutchbench", library=f"clutchbench ingest.mcap ({BLOCK_ENCODING})")
+            writer.add_metadata(META_RECORD, {"meta": json.dumps(stored, allow_nan=True),
+                                              "samples": str(len(time)), "block": str(block),
+                                              "format": BLOCK_ENCODING})
+            schema_id = writer.register_schema(BLOCK_SCHEMA, BLOCK_ENCODING,
+                                               json.dumps(spec).encode())
+            nominal = recording.meta.get("nominal_rate")
+            channel_id = writer.register_channel(
+                BLOCK_TOPIC, BLOCK_ENCODING, schema_id,
+                metadata={"rate": repr(float(nominal))} if nominal else {})
+            m = values.shape[1]
+            for seq, i in enumerate(range(0, len(time), block)):
+                t = time[i:i + block]
+                k = len(t)
+                payload = b"".join((_BLOCK_HEAD.pack(_BLOCK_MAGIC, m, k),
+                                    t.astype("<f8", copy=False).tobytes(),
+                                    values[i:i + k].T.astype("<f8", copy=False).tobytes()))
+                log_time = base + int(round((float(t[0]) - t0) * _NS))
+                writer.add_message(channel_id, log_time, payload, log_time, sequence=seq)
+            writer.finish()
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
