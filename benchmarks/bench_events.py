@@ -6,9 +6,10 @@ Targets: ``detect_events`` <= 0.3 s and <= 30 x the cumsum pass, both measured i
 The record comes from the labelled generator ``tests/engagement_traces.py`` (Fig. 12-shaped
 transients of 5-60 N·m, 0.3 N·m noise, 0.1 N·m of 50 Hz hum, 0.5 N·m drift, 50 single-sample
 glitches, 5 dropouts, speed channels), so the run also checks that all 20 are found. Each timing
-is the median of ``--repeats`` runs after one warm-up; ``detect_events`` is also split into its
-whole-record part (the statistic and the hysteresis, ``estimator="filtered"`` without the
-per-event fit measured separately) and the per-event measurement.
+is the median of ``--repeats`` runs after one warm-up, on Recordings built before the clock
+starts; ``detect_events`` is also timed on an hour with no engagement (the whole-record part:
+the statistic and the hysteresis) and with ``estimator="filtered"`` (no fit), so that the
+per-event cost of the fit shows.
 
 Run: ``python benchmarks/bench_events.py [--repeats N] [--write]``; ``--write`` replaces the
 ``## Events`` section of benchmarks/RESULTS.md with the table printed.
@@ -107,22 +108,24 @@ def main() -> int:
     for name, sec, ratio, target in rows:
         lines.append(f"| {name} | {sec:.4f} | {ratio:.1f} | {target} |")
     fitted = int((df["estimator"] == "fit").sum())
-    per_event_ms = 1e3 * (full_s - filtered_s) / max(fitted, 1)
+    per_event_ms = 1e3 * (full_s - filtered_s) / max(found, 1)
     met = full_s <= 0.3 and full_s / cumsum_s <= 30.0
+    try:
+        load = "load average %.2f / %.2f / %.2f (1 / 5 / 15 min) at the end" % os.getloadavg()
+    except OSError:  # pragma: no cover
+        load = "load average unknown"
     lines += [
         "",
-        f"Target {'met' if met else 'NOT met'} by the default. The whole-record pass (NaN fill, "
-        "glitch search, the one-cumsum detrended statistic, MAD, hysteresis) takes "
-        f"{whole_s / cumsum_s:.0f} cumsum passes. The rest is per engagement: here {fitted} of "
-        f"{found} are below 45 dB and get the least-squares fit (Levenberg-Marquardt on onset, "
-        "decay and frequency with the linear part projected out; the start from rest tried "
-        f"unless the jump is clear), about {per_event_ms:.0f} ms more each than the filtered "
-        "estimate. The fit is what holds the "
-        "amplitude error to 2 % at 30 dB and ~7 % (p95) at 20 dB (docs/detection-accuracy.md); "
-        "the filtered window alone scatters about twice as much at 30 dB. With "
-        "`estimator='filtered'` the target ratio is met. Timings on this shared 2-core "
-        "machine vary by 2x between runs with the other jobs on it; the ratios are measured in "
-        "the same run.",
+        f"Target {'met' if met else 'NOT met'} by the default ({full_s:.3f} s, "
+        f"{full_s / cumsum_s:.1f} x cumsum); {load}. The whole-record pass (NaN fill, glitch "
+        "search, the one-cumsum detrended statistic in cache-sized blocks, MAD, hysteresis) "
+        f"takes {whole_s / cumsum_s:.0f} cumsum passes. The rest is per engagement: the default "
+        f"fits every one (ingest/transient_fit.py: variable projection, Levenberg-Marquardt with "
+        f"Kaufman's analytic Jacobian on onset, decay rates and frequencies, the onset grid one "
+        f"sliding-window product), {per_event_ms:.1f} ms more per event than the filtered "
+        f"estimate; {fitted} of {found} are below 45 dB and are measured on the fit. Timings on "
+        "this shared 2-core machine vary by up to 2x with the other jobs on it; the ratios are "
+        "measured in the same run.",
         "",
     ]
     section = "\n".join(lines)

@@ -243,11 +243,14 @@ def main(argv=None) -> int:
         print(f"wrote the bench table of {args.doc}")
         return 0
     records = 3 if args.quick else args.records
-    tables = {}
+    tables, raws = {}, {}
     for method in ("mad", "sta_lta"):
-        tables[method] = summarise(run(records, method=method))
+        raws[method] = run(records, method=method)
+        tables[method] = summarise(raws[method])
         print(f"method={method}")
         print(tables[method].to_string(index=False))
+    crb_text = crb_summary(raws["mad"])
+    print(crb_text)
     if args.quick:
         return 0
     text = args.doc.read_text(encoding="utf-8")
@@ -257,9 +260,47 @@ def main(argv=None) -> int:
     text = replace_block(text, "mad", stamp + "\n\n" + markdown(tables["mad"]))
     text = replace_block(text, "sta_lta", markdown(tables["sta_lta"]))
     text = replace_block(text, "bench", bench_table())
+    text = replace_block(text, "crb", crb_text)
     args.doc.write_text(text, encoding="utf-8")
     print(f"wrote {args.doc}")
     return 0
+
+
+#: SNR offset of an in-band (10-50 Hz) definition over the full-band one, white noise at 1 kHz:
+#: the noise power in 40 Hz of the 500 Hz Nyquist band
+IN_BAND_DB = 10.0 * math.log10(500.0 / 40.0)
+
+
+def crb_summary(raw: pd.DataFrame, at: float = 20.0) -> str:
+    """The bound against the issue's "amplitude within 2 % at SNR >= 20 dB", in words and
+    numbers (from the MAD run's matched events)."""
+    hit = raw[raw["found"] == True]  # noqa: E712
+    g = hit[hit["snr_db"] == at]
+    if len(g) == 0:
+        return "_No matched event at the reference SNR._"
+    sd = g["crb_peak"].to_numpy()
+    z = (g["err_peak"] / g["crb_peak"]).to_numpy()
+    s95 = snr_for_target(sd, at, 0.02, 0.95)
+    s99 = snr_for_target(sd, at, 0.02, 0.99)
+    reached = [snr for snr, gg in hit.groupby("snr_db")
+               if np.quantile(np.abs(gg["err_peak"]), 0.95) <= 0.02]
+    lines = [
+        f"* At {at:g} dB the Cramer-Rao bound of the `peak` amplitude is {100 * np.median(sd):.2f} % "
+        f"(median over {len(g)} events; {100 * sd.min():.2f}-{100 * sd.max():.2f} %): an unbiased "
+        f"estimator at the bound has {100 * crb_share_within(sd, 0.02):.0f} % of the events within "
+        f"2 % and a p95 of {100 * crb_quantile(sd):.1f} %. The estimator's errors in units of the "
+        f"bound (z = error / bound): mean {z.mean():+.2f}, standard deviation {z.std(ddof=1):.2f} "
+        f"(0 and 1 for an efficient unbiased estimator), MSE / CRB "
+        f"{np.mean(g['err_peak'] ** 2) / np.mean(sd ** 2):.2f}.",
+        f"* The bound lets 95 % of the events fall within 2 % from {s95:.1f} dB, 99 % from "
+        f"{s99:.1f} dB (the {at:g} dB events' bounds scaled with the noise). The estimator's p95 "
+        f"is within 2 % at " + (", ".join(f"{v:g}" for v in sorted(reached, reverse=True))
+                                 or "no level") + " dB in the table.",
+        f"* Under an in-band SNR (noise counted in 10-50 Hz only, +{IN_BAND_DB:.1f} dB for white "
+        f"noise) the same events would read {at + IN_BAND_DB:.1f} dB, and the bound's 95 % "
+        f"level {s95 + IN_BAND_DB:.1f} dB.",
+    ]
+    return "\n".join(lines)
 
 
 def bench_expected(folder: Path) -> pd.DataFrame:
