@@ -23,9 +23,9 @@ from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema
 from mcap.stream_reader import MAGIC_SIZE, StreamReader, breakup_chunk, lz4, zstandard
 
 from ingest.filehash import Fingerprint
-from ingest.recording import IngestError
 from ingest.mcap_collect import _BlockRun
 from ingest.mcap_layouts import BLOCK_ENCODING
+from ingest.recording import IngestError
 
 
 def _selected_chunks(summary, selected, lo, hi) -> list:

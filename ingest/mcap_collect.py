@@ -12,7 +12,6 @@ import numpy as np
 import pandas as pd
 from mcap.records import Channel, Message, Schema
 
-from ingest.recording import IngestError
 from ingest.mcap_layouts import (
     BLOCK_ENCODING,
     EPOCH_THRESHOLD_S,
@@ -31,6 +30,7 @@ from ingest.mcap_layouts import (
     decode_block,
     decoder_factories,
 )
+from ingest.recording import IngestError
 
 
 class _Topic:

@@ -16,7 +16,6 @@ import numpy as np
 import pandas as pd
 from mcap.writer import CompressionType, Writer
 
-from ingest.recording import Recording, processing_step
 from ingest.mcap_layouts import (
     BLOCK_ENCODING,
     BLOCK_SCHEMA,
@@ -26,6 +25,7 @@ from ingest.mcap_layouts import (
     _BLOCK_MAGIC,
     _NS,
 )
+from ingest.recording import Recording, processing_step
 
 
 def _jsonable(obj: Any) -> Any:

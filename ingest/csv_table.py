@@ -1,0 +1,152 @@
+"""The table body of a CSV file: the one vectorised parse (``pyarrow.csv.read_csv``, the bytes
+fingerprinted on the way), its conversion to one float64 block, the slow diagnostic pass that
+names the bad line and column when the parse fails, and the DAQ error markers where it found
+nulls. Used by :mod:`ingest.csv`.
+"""
+
+from __future__ import annotations
+
+import csv as _csv
+import io
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.csv as pacsv
+
+from ingest.csv_preamble import _ISO
+from ingest.csv_sniff import _Layout, _NUM_COMMA, _NUM_DOT
+from ingest.filehash import HashingReader
+from ingest.recording import DataIssue, IngestError
+
+
+def _float_block(table: pa.Table, names: list[str], factors: list[float]) -> np.ndarray:
+    """Columns ``names`` of the parsed table (float64, nulls as NaN) times ``factors``, as one
+    ``(n, len(names))`` column-contiguous float64 array.
+
+    Arrow's own conversion to pandas builds the one 2-D block in C++ (one pass, threads,
+    memory from Arrow's pool) -- several times faster here than copying the ~200 chunks of each
+    column with numpy. A unit factor is applied in Arrow first (an IEEE multiply, the same bits
+    as numpy's).
+    """
+    cols = []
+    for name, f in zip(names, factors):
+        c = table.column(name)
+        cols.append(c if f == 1.0 else pc.multiply(c, pa.scalar(f, pa.float64())))
+    frame = pa.table(cols, names=[f"v{k}" for k in range(len(cols))]).to_pandas(
+        use_threads=True)
+    out = frame.to_numpy(dtype=np.float64, copy=False)
+    return out
+
+
+def _parse(path, lay: _Layout, col, types, include, markers, fingerprint=None) -> pa.Table:
+    read_opts = pacsv.ReadOptions(column_names=col, encoding=lay.encoding)
+    parse_opts = pacsv.ParseOptions(delimiter=lay.delimiter, ignore_empty_lines=True)
+    conv = pacsv.ConvertOptions(column_types=types, null_values=list(markers) + [""],
+                                strings_can_be_null=True, include_columns=include,
+                                decimal_point=lay.decimal,
+                                timestamp_parsers=[pacsv.ISO8601])
+    try:
+        with open(path, "rb", buffering=0) as raw:
+            raw.seek(lay.data_offset)
+            src = pa.PythonFile(HashingReader(raw, fingerprint), mode="r") \
+                if fingerprint is not None else pa.PythonFile(raw, mode="r")
+            return pacsv.read_csv(src, read_options=read_opts, parse_options=parse_opts,
+                                  convert_options=conv)
+    except (pa.ArrowInvalid, UnicodeDecodeError) as exc:
+        _diagnose(path, lay, col, types, set(markers))
+        raise IngestError(path, f"cannot parse the table: {exc}") from None
+
+
+def _diagnose(path, lay: _Layout, col, types, markers) -> None:
+    """The slow pass, run only after the fast parse failed: name the line and column."""
+    other = "," if lay.decimal == "." else "."
+    num = _NUM_DOT if lay.decimal == "." else _NUM_COMMA
+    with open(path, "rb") as fh:
+        fh.seek(lay.data_offset)
+        body = io.TextIOWrapper(fh, encoding=lay.encoding, errors="replace", newline="")
+        reader = _csv.reader(body, delimiter=lay.delimiter)
+        for row in reader:
+            line = lay.data_line + reader.line_num
+            if not row or all(not c.strip() for c in row) and len(row) <= 1:
+                continue
+            if len(row) != lay.n_fields:
+                joined = lay.delimiter.join(row)
+                if "End_of_Header" in joined or "LabVIEW" in joined:
+                    raise IngestError(path, "a second LVM segment starts here; only "
+                                      "single-segment LVM files are read", where=f"line {line}")
+                raise IngestError(path, f"{len(row)} fields where the header has "
+                                  f"{lay.n_fields}", where=f"line {line}")
+            for k, cell in enumerate(row):
+                t = types.get(col[k])
+                if t is None:
+                    continue
+                c = cell.strip()
+                if c == "" or c in markers:
+                    continue
+                name = lay.names[k] if k < len(lay.names) and lay.names[k] else f"#{k + 1}"
+                where = f"line {line}, column {k + 1} ({name!r})"
+                if pa.types.is_timestamp(t):
+                    if not _ISO.match(c):
+                        raise IngestError(path, f"{c!r} is not an ISO 8601 time like the first "
+                                          "row's", where=where)
+                    if bool(_ISO.match(c).group("tz")) != (t.tz is not None):
+                        raise IngestError(path, "ISO 8601 times with and without a zone "
+                                          "offset mixed", where=where)
+                    continue
+                if num.match(c):
+                    continue
+                alt = _NUM_COMMA if other == "," else _NUM_DOT
+                if alt.match(c) and (other in c):
+                    raise IngestError(path, f"mixed decimal separators: {c!r} uses "
+                                      f"{other!r} but the file uses {lay.decimal!r}",
+                                      where=where)
+                raise IngestError(path, f"non-numeric cell {c!r} (expected a number or a DAQ "
+                                  "error marker)", where=where)
+
+
+class _Locator:
+    """Row index of the table -> ``"line N"`` of the file (built lazily: issue path only)."""
+
+    def __init__(self, path, lay: _Layout):
+        self.path, self.lay, self.lines = path, lay, None
+
+    def __call__(self, i: int) -> str:
+        if self.lines is None:
+            with open(self.path, "rb") as fh:
+                fh.seek(self.lay.data_offset)
+                buf = np.frombuffer(fh.read(), dtype=np.uint8)
+            nl = np.flatnonzero(buf == 10)
+            starts = np.concatenate(([0], nl + 1))
+            ends = np.concatenate((nl, [len(buf)]))
+            length = ends - starts
+            cr = (length > 0) & (buf[np.minimum(np.maximum(ends - 1, 0), len(buf) - 1)] == 13)
+            nonblank = (length - cr) > 0
+            self.lines = np.flatnonzero(nonblank) + self.lay.data_line + 1
+        return f"line {int(self.lines[i])}" if i < len(self.lines) else f"data row {i + 1}"
+
+
+def _marker_issues(path, lay, cname, out, arr, time, locate) -> list[DataIssue]:
+    """Which error markers stand where the fast parse found nulls (second, narrow parse)."""
+    read_opts = pacsv.ReadOptions(column_names=[f"c{k}" for k in range(lay.n_fields)],
+                                  encoding=lay.encoding)
+    conv = pacsv.ConvertOptions(column_types={cname: pa.string()}, include_columns=[cname],
+                                null_values=[], strings_can_be_null=False)
+    with pa.OSFile(str(path)) as fh:
+        fh.seek(lay.data_offset)
+        raw = pacsv.read_csv(fh, read_options=read_opts, convert_options=conv,
+                             parse_options=pacsv.ParseOptions(delimiter=lay.delimiter))
+    isnull = arr.is_null().to_numpy(zero_copy_only=False)
+    text = raw.column(cname).to_numpy(zero_copy_only=False)[isnull]
+    rows = np.flatnonzero(isnull)
+    issues = []
+    stripped = np.array([s.strip() for s in text], dtype=object)
+    for marker in sorted(set(stripped) - {""}):
+        where_rows = rows[stripped == marker]
+        issues.append(DataIssue(
+            "error_marker", f"{len(where_rows)} cell(s) {marker!r} in {out!r} read as NaN",
+            start=float(time[where_rows[0]]), end=float(time[where_rows[-1]]),
+            count=int(len(where_rows)), channel=out, where=locate(int(where_rows[0]))))
+    return issues
+
+
