@@ -162,10 +162,17 @@ def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0) -> np.ndarray:
     if n < 5 or not np.isfinite(sigma) or sigma <= 0:
         return np.zeros(0, dtype=np.int64)
     lim = k * sigma
-    d = np.diff(x)
     # necessary: steps into and out of the sample of opposite sign, their product beyond lim^2
-    prod = d[:-1] * d[1:]
-    cand = np.flatnonzero(prod < -lim * lim) + 1
+    # (in cache-sized blocks: three whole-record temporaries cost more than the arithmetic)
+    found = []
+    block = 1 << 15
+    for s in range(1, n - 1, block):
+        e = min(n - 1, s + block)
+        seg = x[s - 1:e + 1]
+        d = seg[1:] - seg[:-1]
+        prod = d[:-1] * d[1:]
+        found.append(np.flatnonzero(prod < -lim * lim) + s)
+    cand = np.concatenate(found) if found else np.zeros(0, dtype=np.int64)
     cand = cand[(cand >= 2) & (cand < n - 2)]
     if len(cand) == 0:
         return cand
@@ -533,7 +540,7 @@ def _measure(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
             # 2.7 x the ~0.15 s impact of Fig. 12) or the window, whichever is shorter
             span = (ts <= t0_range[1] + min(0.4, opts["window"])) & ok
             fit = fit_transient(ts[span], ys[span], t0_range=t0_range, dt=dt, modes=modes,
-                                f_max=f_max, target=target)
+                                f_max=f_max, target=target, rest=use_fit)
     # two engagements closer than the statistic resolves (onsets < ~0.3 s apart) come out as
     # one candidate: the second steps the level again, which the one-onset fit cannot follow.
     # Flagged when the residual's best two-mean split (from 20 ms after the onset) lowers its

@@ -26,6 +26,16 @@ import math
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
+from scipy.linalg.lapack import dposv
+
+
+def _spd_solve(G, b):
+    """Solve ``G x = b`` for a small symmetric positive definite ``G`` (Cholesky, LAPACK dposv:
+    a fifth of numpy.linalg.solve's call overhead at p <= 7); LinAlgError when not SPD."""
+    _, x, info = dposv(G, b)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"dposv info {info}")
+    return x
 
 #: initial decay rate of a new mode, 1/s: the envelope to 10 % in 0.15 s (Fig. 12's impact)
 INITIAL_RATE = math.log(10.0) / 0.15
@@ -65,8 +75,8 @@ def solve_linear(t, y, t0, dt, rates, freqs, continuous=False, soft=True):
     """Full coefficients ``(delta, a_1, b_1, ...)`` for given nonlinear ones, and the residual."""
     A = basis(t, t0, dt, rates, freqs, soft)
     B = A @ rest_map(len(rates)) if continuous else A
-    try:  # normal equations: p <= 7 well-separated columns (a quarter of lstsq's time)
-        coef = np.linalg.solve(B.T @ B, B.T @ y)
+    try:  # normal equations: p <= 7 well-separated columns (a small fraction of lstsq's time)
+        coef = _spd_solve(B.T @ B, B.T @ y)
     except np.linalg.LinAlgError:
         coef = np.linalg.lstsq(B, y, rcond=None)[0]
     if continuous:
@@ -185,7 +195,7 @@ class _Point:
             B = A
         G = B @ B.T
         try:
-            cb = np.linalg.solve(G, B @ y)
+            cb = _spd_solve(G, B @ y)
         except np.linalg.LinAlgError:
             cb = np.linalg.lstsq(B.T, y, rcond=None)[0]
         self.coef = M @ cb if continuous else cb
@@ -217,7 +227,10 @@ class _Point:
         D[1:1 + K] = -s * HEt * osc  # d / d log s_k
         D[1 + K:] = w * HEt * (b * cs - a * sn)  # d / d log f_k
         # P_perp D = D - B^T G^-1 B D
-        J = np.linalg.solve(G, B @ D.T).T @ B
+        try:
+            J = _spd_solve(G, B @ D.T).T @ B
+        except np.linalg.LinAlgError:
+            J = np.linalg.lstsq(G, B @ D.T, rcond=None)[0].T @ B
         J -= D
         return J.T
 
@@ -246,7 +259,7 @@ def refine(t, y, dt, t0, rates, freqs, continuous, max_iter=30):
         improved = False
         for _inner in range(10):
             try:
-                step = np.linalg.solve(H + lam * np.diag(dH), -g)
+                step = _spd_solve(H + lam * np.diag(dH), -g)
             except np.linalg.LinAlgError:
                 lam *= 10.0
                 continue
@@ -325,7 +338,7 @@ def _onset_refined(t, y, dt, lo, hi, t0, rates, freqs, continuous):
     return t0, rr, ff, (fine, grids)
 
 
-def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None):
+def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None, rest=True):
     """Fit the step-plus-damped-modes model to ``y`` (pre level removed; ``t`` in s).
 
     The free start is fitted first: modes are added one at a time (up to ``modes``), each
@@ -333,7 +346,8 @@ def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None):
     onset from a two-sample grid over ``t0_range``), until the residual RMS is at or below
     ``target`` (N·m) or one more mode no longer lowers it by 2 %. Then the start from rest is
     refined with the same modes (unless the free start's jump exceeds 15 residual sigmas, where
-    it cannot win) and the two compared by the Bayesian information criterion.
+    it cannot win) and the two compared by the Bayesian information criterion; ``rest=False``
+    skips that (the free start alone, when only its curve or residual is wanted).
 
     Returns
     -------
@@ -394,7 +408,7 @@ def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None):
     # penalty dwarfs the BIC's one-parameter saving (ln N ~ 6), and the refinement is skipped
     # (at 5 sigmas a spurious free jump sometimes kept the better onset out)
     fc = best["coef"]
-    if abs(fc[0] + np.sum(fc[1::2])) <= 15.0 * best["rms"]:
+    if rest and abs(fc[0] + np.sum(fc[1::2])) <= 15.0 * best["rms"]:
         try:
             K = len(best["rates"])
             fine, grids = best["grids"]
