@@ -96,17 +96,47 @@ def timed(fn, repeat: int) -> float:
 def timed_pair(fa, fb, repeat: int) -> tuple[float, float]:
     """Best of ``repeat`` for each, run alternately (a, b, a, b, ...) so that a change in the
     machine's load during the run falls on both."""
-    best_a = best_b = float("inf")
+    return tuple(timed_alternately([fa, fb], repeat))
+
+
+def timed_alternately(fns, repeat: int) -> list[float]:
+    """Best of ``repeat`` for each of ``fns``, run in turn (a, b, c, a, b, c, ...)."""
+    best = [float("inf")] * len(fns)
     for _ in range(repeat):
-        for fn, which in ((fa, "a"), (fb, "b")):
+        for k, fn in enumerate(fns):
             t = time.perf_counter()
             fn()
-            dt_ = time.perf_counter() - t
-            if which == "a":
-                best_a = min(best_a, dt_)
-            else:
-                best_b = min(best_b, dt_)
-    return best_a, best_b
+            best[k] = min(best[k], time.perf_counter() - t)
+    return best
+
+
+def read_and_hash(path, **kw):
+    """``ingest.read`` and then the first access to ``meta["sha256"]`` (the file is read again
+    and hashed then, checked against the fingerprint taken by the read)."""
+    import ingest
+
+    rec = ingest.read(path, **kw)
+    return rec.meta["sha256"]
+
+
+def decompress_all(path: Path) -> int:
+    """Decompress every chunk of an MCAP file and check its CRC, in one thread: the least
+    work any reader of the file must do (what the chunk reader's threads share)."""
+    import zlib
+
+    import zstandard
+    from mcap.reader import make_reader
+
+    from ingest.mcap_chunks import _chunk_view
+
+    n = 0
+    with open(path, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+        for ci in summary.chunk_indexes:
+            chunk = _chunk_view(os.pread(fh.fileno(), ci.chunk_length, ci.chunk_start_offset))
+            data = zstandard.decompress(chunk.data, chunk.uncompressed_size)
+            n += zlib.crc32(data) != chunk.uncompressed_crc
+    return n
 
 
 def loadavg() -> str:
@@ -193,11 +223,12 @@ def main() -> int:
         print(f"wrote CSV x2, MCAP, npy in {time.perf_counter() - t:.1f} s", file=sys.stderr)
 
         def row(name, ours, base, base_name, target, path, base_kind, extra="", base_path=None,
-                n_decoded=decoded):
+                n_decoded=decoded, with_sha=None):
             mem = child("ingest", path)
             bmem = child(base_kind, base_path or path)
             results.append({"case": name, "ours_s": ours, "baseline": base_name,
                             "baseline_s": base, "ratio": ours / base, "target": target,
+                            "sha_s": with_sha, "sha_ratio": with_sha / base,
                             "peak_mb": mem["peak_bytes"] / 1e6,
                             "baseline_peak_mb": bmem["peak_bytes"] / 1e6,
                             "peak_x_decoded": mem["peak_bytes"] / n_decoded, "extra": extra,
@@ -210,16 +241,18 @@ def main() -> int:
             sha = timed(lambda: file_sha256(path), args.repeat)
             return f"SHA-256 of the file alone {sha:.3f} s = {sha / base:.2f} x baseline;"
 
-        ours, base = timed_pair(lambda: ingest.read(plain), lambda: pyarrow.csv.read_csv(plain),
-                                args.repeat)
+        ours, hashed, base = timed_alternately(
+            [lambda: ingest.read(plain), lambda: read_and_hash(plain),
+             lambda: pyarrow.csv.read_csv(plain)], args.repeat)
         row("CSV `,` `.`", ours, base, "pyarrow.csv.read_csv", 1.5, plain, "pyarrow",
-            extra=sha_note(plain, base))
+            extra=sha_note(plain, base), with_sha=hashed)
 
-        ours, base = timed_pair(lambda: ingest.read(semi),
-                                lambda: pd.read_csv(semi, engine="c", sep=";", decimal=",",
-                                                    skiprows=[1]), args.repeat)
+        ours, hashed, base = timed_alternately(
+            [lambda: ingest.read(semi), lambda: read_and_hash(semi),
+             lambda: pd.read_csv(semi, engine="c", sep=";", decimal=",", skiprows=[1])],
+            args.repeat)
         row("CSV `;` decimal comma", ours, base, 'pandas.read_csv(engine="c")', 1.5, semi,
-            "pandas_semicolon", extra=sha_note(semi, base))
+            "pandas_semicolon", extra=sha_note(semi, base), with_sha=hashed)
 
         def reader_pair(name, path, n_rows, n_decoded, repeat):
             chunks, library = timed_pair(
@@ -235,12 +268,16 @@ def main() -> int:
             print(readers[-1], file=sys.stderr)
 
         reader_pair("MCAP clutchbench.block/1 zstd", block, rows, decoded, args.repeat)
-        ours, base = timed_pair(lambda: ingest.read(block, progress=False),
-                                lambda: np.load(npy), args.repeat)
+        floor = timed(lambda: decompress_all(block), args.repeat)
+        ours, hashed, base = timed_alternately(
+            [lambda: ingest.read(block, progress=False),
+             lambda: read_and_hash(block, progress=False), lambda: np.load(npy)], args.repeat)
         row("MCAP clutchbench.block/1 zstd", ours, base, "numpy.load (.npy)", 3.0, block,
-            "numpy", extra=f"{rows / ours / 1e6:.1f} M rows/s (target >= 10); "
+            "numpy", extra=f"{rows / ours / 1e6:.1f} M rows/s (target >= 10), "
+            f"{rows / hashed / 1e6:.1f} M rows/s with the SHA-256; zstd decompression + CRC "
+            f"of the chunks alone, one thread: {floor:.3f} s = {floor / base:.2f} x baseline; "
             + sha_note(block, base),
-            base_path=npy)
+            base_path=npy, with_sha=hashed)
 
         if not args.skip_json:
             t = time.perf_counter()
@@ -253,10 +290,13 @@ def main() -> int:
                     for _, _, m in mcap.reader.make_reader(fh).iter_messages():
                         json.loads(m.data)
 
-            ours, base = timed_pair(lambda: ingest.read(js, progress=False), bare, 2)
+            ours, hashed, base = timed_alternately(
+                [lambda: ingest.read(js, progress=False),
+                 lambda: read_and_hash(js, progress=False), bare], 2)
             row(f"MCAP one JSON message per sample ({jrows:,} rows)", ours, base,
                 "iter_messages + json.loads loop", 1.2, js, "json_loop",
-                extra=f"{jrows / ours / 1e3:.0f} k rows/s;", n_decoded=jrows * 32)
+                extra=f"{jrows / ours / 1e3:.0f} k rows/s;", n_decoded=jrows * 32,
+                with_sha=hashed)
             reader_pair(f"MCAP one JSON message per sample ({jrows:,} rows)", js, jrows,
                         jrows * 32, 2)
 
@@ -281,16 +321,24 @@ def report(results, readers, rows, load_before, load_after) -> str:
         "shared, so absolute times are noisy; each ratio is of two times measured in the "
         "same run.",
         "",
-        "| case | ingest.read (s) | baseline | baseline (s) | ratio | target | peak MB "
-        "(x decoded) | baseline peak MB | notes |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "`meta[\"sha256\"]` is computed on first access (docs/formats.md): *ingest.read* is "
+        "the read alone, as a user who never looks at the hash pays it; *read + sha256* is the "
+        "read followed by the first `meta[\"sha256\"]` (the file read again and hashed, "
+        "checked against the read's XXH3-128 fingerprint), as `clutchbench info` or a report "
+        "pays it. The target applies to the read; both are ratios against the same baseline, "
+        "timed in turn (read, read + sha256, baseline, ...).",
+        "",
+        "| case | ingest.read (s) | baseline | baseline (s) | ratio | target | read + sha256 (s) "
+        "| ratio with sha256 | peak MB (x decoded) | baseline peak MB | notes |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         ok = "ok" if r["ratio"] <= r["target"] else "MISSED"
         mem_ok = "" if r["peak_x_decoded"] <= 3 else " MISSED (> 3x)"
         lines.append(
             f"| {r['case']} | {r['ours_s']:.3f} | {r['baseline']} | {r['baseline_s']:.3f} | "
-            f"{r['ratio']:.2f} ({ok}) | <= {r['target']:g} | {r['peak_mb']:.0f} "
+            f"{r['ratio']:.2f} ({ok}) | <= {r['target']:g} | {r['sha_s']:.3f} | "
+            f"{r['sha_ratio']:.2f} | {r['peak_mb']:.0f} "
             f"({r['peak_x_decoded']:.2f}x){mem_ok} | {r['baseline_peak_mb']:.0f} | "
             f"{r['extra']} file {r['file_mb']:.0f} MB |")
     if readers:
@@ -321,32 +369,38 @@ def report(results, readers, rows, load_before, load_after) -> str:
 
 
 #: What the figures mean (no numbers here: those are in the tables above, from the run).
-NOTES = """Reading the figures. (1) The machine may be shared (the load average is given above); with
-a load well above its 2 cores every absolute time is inflated, and ratios of times taken
-alternately in one run are the meaningful figures.
-(2) CSV: `ingest.read` does more than the baseline parse: the SHA-256 of the file that
-`meta["sha256"]` needs (this CPU has no SHA instructions; its cost alone is in the notes
-column, as a fraction of the baseline), the copy into one float64 block in SI units and the
-time-axis checks. The hash runs in a thread beside the parse, but on 2 cores pyarrow's own
-parsing threads already use both, so most of the margin the 1.5 target leaves goes to it. (3) Peak memory of the CSV path is
-set by the parse itself (`pyarrow.csv.read_csv` alone peaks higher, baseline column) and by
-the parsed table and the float64 block side by side while it is copied out; the reader hands
-the parse's scratch buffers and then the table back to Arrow's pool (`release_unused`) before
-the checks allocate their temporaries. A streaming parse (`pyarrow.csv.open_csv`) would lower
-the peak further but was slower in a trial on this machine (not part of this script), so the
-one-shot parse is kept. (4) MCAP batched schema: beyond `numpy.load` (one read into one
-array) the reader decompresses each zstd chunk into a new buffer (in two threads), copies each
-block into the preallocated arrays, hashes the file and checks the time axis. The target is
-not reached: the SHA-256 of the file that `meta["sha256"]` needs costs by itself about what
-the whole ratio target allows (notes column). A profile on this machine puts the largest single cost in the block copy
-(`_Topic._add_block`), and a micro-test shows it is the first touch of fresh memory (the same
-copy into pre-touched memory is several times faster), which is at its worst when the machine
-is this loaded. Decompressing the chunks alone (one thread) also takes longer than
-`numpy.load` in a micro-test here, and decompressing into one reused buffer per worker
-(`zstandard` `stream_reader(...).readinto`) made no difference there, so it is not used. (5) One JSON message per sample: most of the time
-is `json.loads` itself, which both sides pay; the chunk reader saves the library's
-per-message heap. A small file's peak memory is dominated by fixed costs (imports, one
-decompressed chunk, the thread pool), not by the arrays."""
+NOTES = """Reading the figures. (1) The machine is shared (the load average is given above); with
+a load near or above its 2 cores every absolute time is inflated, and ratios of times taken in
+turn in one run are the meaningful figures. Both the readers and the baselines use both cores
+(pyarrow's parse, the chunk reader's two decompressing threads), so the ratios also depend on
+how much of the second core the other jobs leave.
+(2) The SHA-256: this CPU has no SHA instructions, so hashing the file alone costs about the
+whole 1.5 target for CSV and more than the whole 3x target for MCAP (notes column). The read
+therefore takes only an XXH3-128 fingerprint of the bytes it uses (several GB/s) and
+`meta["sha256"]` is computed on first access, from the file read again and checked against
+that fingerprint; the *read + sha256* columns show what a caller who asks for the hash pays.
+(3) CSV: beyond the baseline parse, `ingest.read` sniffs the head, fingerprints the bytes the
+parser reads (a file object between pyarrow and the file), turns the parsed columns into one
+float64 block with Arrow's own conversion (C++, threads; a numpy copy per chunk was several
+times slower), and checks the time axis with one `np.diff` shared by every check and an
+exact median that does not sort a copy. The baseline infers the column types; the reader
+gives them, which is why it can come out faster than `pyarrow.csv.read_csv`. Peak memory is
+set by the parse itself (`pyarrow.csv.read_csv` alone peaks higher, baseline column) and the
+table and the float64 block side by side while it is converted; the reader hands the parse's
+scratch buffers and then the table back to Arrow's pool (`release_unused`).
+(4) MCAP batched schema: beyond `numpy.load` (one read into one array) the reader must
+decompress every zstd chunk and check its CRC (two threads), fingerprint the bytes, copy the
+blocks into the arrays (one strided copy per column and chunk) and check the time axis. The
+decompression and CRC alone, in one thread, take several times `numpy.load` (notes column):
+on 2 cores that bounds the ratio from below near half of that, above the 3x target, so the
+target is not reachable with zstd-compressed float64 on this machine (random-looking mantissa
+bytes decompress at ~0.5 GB/s here). A faster zstd level (negative levels decompress ~3x
+faster, files ~14 % larger) was measured in a trial but would still leave the ratio above 3
+and change the bytes of every written file (and the bundled campaigns), so the writer is
+unchanged. (5) One JSON message per sample: most of the time is `json.loads` itself, which
+both sides pay; the chunk reader saves the library's per-message heap. A small file's peak
+memory is dominated by fixed costs (imports, one decompressed chunk, the thread pool), not by
+the arrays."""
 
 
 SECTION = "## Ingest (`bench_ingest.py`, issue 2)"
