@@ -139,7 +139,7 @@ def detrended_deviation(x: np.ndarray, m: int, b: int, g: int, block: int = 1 <<
     return out
 
 
-def _robust_sigma(x: np.ndarray, max_samples: int = 200_000) -> float:
+def _robust_sigma(x: np.ndarray, max_samples: int = 100_000) -> float:
     """1.4826 MAD of ``x`` (a strided subsample of at most ``max_samples`` for speed)."""
     step = max(1, len(x) // max_samples)
     sub = x[::step]
@@ -358,7 +358,7 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         x[nan_idx] = x[src]
 
     # 1. glitches
-    step = max(1, n // 400_000)  # pairs of neighbours, strided: the white-noise sigma
+    step = max(1, n // 100_000)  # pairs of neighbours, strided: the white-noise sigma
     sigma_x = _robust_sigma(x[1::step] - x[:-1:step]) / math.sqrt(2.0)
     glitches = np.zeros(0, dtype=np.int64)
     if opts["despike"]:

@@ -419,13 +419,15 @@ def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None, rest=True):
             j = int(np.argmin(rss))
             t_rest = float(fine[j])
             # the BIC prefers the start from rest only if its RSS comes within ln(N) / N
-            # (~1.4 %) of the free start's: 25 % above it on the grid (with the free start's
-            # modes), the refinement cannot get there and is skipped (it crawls along the
-            # ragged t0 valley of a jump the model cannot follow)
-            if rss[j] > 1.25 * len(y) * best["rms"] ** 2:
+            # (~1.4 %) of the free start's: 10 % above it on the grid (with the free start's
+            # modes), the refinement does not get there and is skipped (on the accuracy
+            # records every start from rest the BIC chose lay within 3 % on the grid, and the
+            # refinement lowered the RSS by at most 13 %; without the skip it crawls along the
+            # ragged t0 valley of a jump the model cannot follow). The start is the best of a
+            # one-sample grid already: no second grid after the refinement.
+            if rss[j] > 1.10 * len(y) * best["rms"] ** 2:
                 raise ValueError("start from rest out of reach")
-            t0, rr, ff, _ = _onset_refined(t, y, dt, lo, hi, t_rest, best["rates"],
-                                           best["freqs"], True)
+            t0, rr, ff = refine(t, y, dt, t_rest, best["rates"], best["freqs"], True)
             if (lo - dt <= t0 <= hi + 2 * dt) and not np.any(ff > f_max) and K:
                 rest = _result(t, y, dt, t0, rr, ff, True)
                 if rest["bic"] < best["bic"]:
