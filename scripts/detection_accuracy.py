@@ -28,6 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 import engagement_traces as et  # noqa: E402
+from engagement_traces import crb_peak  # noqa: E402,F401  (the bound of each event)
 
 from ingest.events import detect_events  # noqa: E402
 
@@ -47,57 +48,6 @@ def noise_for(snr_db: float, rng: np.random.Generator) -> tuple[float, float]:
     hi = min(2.0, 60.0 / ratio / hum_factor)
     sigma = math.exp(rng.uniform(math.log(lo), math.log(hi))) if lo < hi else min(lo, 2.0)
     return sigma, sigma * hum_factor * ratio
-
-
-def crb_peak(row, sigma: float, rate: float = 1000.0, pre: float = 0.5,
-             window: float = 0.5) -> float:
-    """Cramer-Rao lower bound (standard deviation, N·m) of the ``peak`` amplitude of one
-    synthetic engagement, for any unbiased estimator using the samples from ``pre`` seconds
-    before the onset to ``window`` seconds after it, in white Gaussian noise of ``sigma`` N·m.
-
-    The model is the generator's own (tests/engagement_traces.py), with all its parameters
-    unknown: ``x = p0 + H(tau) [L + exp(-s tau) (A cos(w tau) + B sin(w tau))]``, ``tau = t -
-    t0``, theta = (p0, t0, L, A, B, s, w). Fisher information ``F = J^T J / sigma^2`` from the
-    Jacobian of the noise-free samples (the sampled hard step is smooth in t0 between samples:
-    only the shift of the waveform under the samples carries t0); the peak functional
-    ``P = max_i |x_i - p0|`` by the delta method, its gradient that of the sample setting the
-    maximum: ``var P >= g^T F^-1 g``. The hum (0.3 sigma at 50 Hz) and the drift are treated as
-    known, so the bound is (slightly) optimistic for the recordings, never pessimistic.
-    """
-    dt = 1.0 / rate
-    t0 = float(row.onset_time)
-    s = math.log(10.0) / float(row.impact)
-    w = 2.0 * math.pi * float(row.frequency)
-    a = -(1.0 - float(row.jump))
-    L = float(row.scale)
-    A = L * a
-    B = L * (s * a / w + float(row.c))
-    i = np.arange(math.ceil((t0 - pre) * rate - 1e-9), math.ceil((t0 + window) * rate - 1e-9))
-    tau = i * dt - t0
-    H = (tau >= 0.0).astype(np.float64)
-    tp = np.maximum(tau, 0.0)
-    e = np.exp(-s * tp)
-    cs, sn = np.cos(w * tp), np.sin(w * tp)
-    osc = e * (A * cs + B * sn)
-    f = H * (L + osc)
-    J = np.column_stack([
-        np.ones_like(tau),                                           # p0
-        -H * e * ((-s * A + w * B) * cs + (-s * B - w * A) * sn),    # t0
-        H,                                                           # L
-        H * e * cs,                                                  # A
-        H * e * sn,                                                  # B
-        -tp * H * osc,                                               # s
-        H * tp * e * (B * cs - A * sn),                              # w
-    ])
-    k = int(np.argmax(np.abs(f)))
-    g = np.sign(f[k]) * J[k]
-    g[0] = 0.0  # the peak is measured from p0
-    # g^T (J^T J)^-1 g = |R^-T g|^2 with J = QR, the columns scaled to unit norm first (their
-    # sizes differ by orders of magnitude)
-    norm = np.linalg.norm(J, axis=0)
-    R = np.linalg.qr(J / norm, mode="r")
-    z = np.linalg.solve(R.T, g / norm)
-    return float(sigma * np.linalg.norm(z))
 
 
 def crb_share_within(sd_rel: np.ndarray, tol: float) -> float:

@@ -219,3 +219,57 @@ def campaign(n_events: int = 6, *, spacing: float = 12.0, amplitudes=(5.0, 60.0)
     onsets = spacing / 2 + spacing * np.arange(n_events) + rng.uniform(0, 0.5, n_events)
     onsets = np.round(onsets, 4)
     return engagement_trace(onsets, shapes, duration=spacing * n_events, seed=seed, **options)
+
+
+def crb_peak(row, sigma: float, rate: float = 1000.0, pre: float = 0.5,
+             window: float = 0.5) -> float:
+    """Cramer-Rao lower bound (standard deviation, N·m) of the ``peak`` amplitude of one
+    engagement of :func:`engagement_trace` (``row``: its truth row), for any unbiased estimator
+    using the samples from ``pre`` seconds before the onset to ``window`` seconds after it, in
+    white Gaussian noise of ``sigma`` N·m.
+
+    The model is the generator's own (:func:`transient`, scaled):
+    ``x = p0 + H(tau) [L + exp(-s tau) (A cos(w tau) + B sin(w tau))]``, ``tau = t - t0``, with
+    theta = (p0, L, A, B, s, w) unknown. The onset t0 is not among them: between two samples a
+    shift of t0 moves no sample of the step and only delays the damped sinusoid, which is
+    exactly a change of A and B (``e^{s d} (A cos(w (tau - d)) ...)``), so on the samples t0 is
+    not identifiable beyond which sample comes first, the Fisher matrix with it is singular, and
+    the bound of anything computed from the samples (the peak is) is the same with t0 held.
+    Fisher information ``F = J^T J / sigma^2`` from the Jacobian of the noise-free samples; the
+    peak functional ``P = max_i |x_i - p0|`` by the delta method, its gradient that of the
+    sample setting the maximum: ``var P >= g^T F^-1 g``. Hum and drift, where the record has them, are treated as
+    known, so the bound is (slightly) optimistic for such records, never pessimistic.
+    """
+    dt = 1.0 / rate
+    t0 = float(row.onset_time)
+    s = math.log(10.0) / float(row.impact)
+    w = 2.0 * math.pi * float(row.frequency)
+    a = -(1.0 - float(row.jump))
+    L = float(row.scale)
+    A = L * a
+    B = L * (s * a / w + float(row.c))
+    i = np.arange(math.ceil((t0 - pre) * rate - 1e-9), math.ceil((t0 + window) * rate - 1e-9))
+    tau = i * dt - t0
+    H = (tau >= 0.0).astype(np.float64)
+    tp = np.maximum(tau, 0.0)
+    e = np.exp(-s * tp)
+    cs, sn = np.cos(w * tp), np.sin(w * tp)
+    osc = e * (A * cs + B * sn)
+    f = H * (L + osc)
+    J = np.column_stack([
+        np.ones_like(tau),                                           # p0
+        H,                                                           # L
+        H * e * cs,                                                  # A
+        H * e * sn,                                                  # B
+        -tp * H * osc,                                               # s
+        H * tp * e * (B * cs - A * sn),                              # w
+    ])
+    k = int(np.argmax(np.abs(f)))
+    g = np.sign(f[k]) * J[k]
+    g[0] = 0.0  # the peak is measured from p0
+    # g^T (J^T J)^-1 g = |R^-T g|^2 with J = QR, the columns scaled to unit norm first (their
+    # sizes differ by orders of magnitude)
+    norm = np.linalg.norm(J, axis=0)
+    R = np.linalg.qr(J / norm, mode="r")
+    z = np.linalg.solve(R.T, g / norm)
+    return float(sigma * np.linalg.norm(z))
