@@ -102,6 +102,102 @@ def test_bad_criteria_files(tmp_path, body, word):
         load_criteria(_write(tmp_path, body))
 
 
+HOLM = """
+[meta]
+multiplicity = "holm"
+[criteria.a]
+metric = "p.a"
+comparison = ">="
+threshold = 0.05
+family = "fit"
+[criteria.b]
+metric = "p.b"
+comparison = ">="
+threshold = 0.05
+family = "fit"
+[criteria.c]
+metric = "p.c"
+comparison = ">="
+threshold = 0.05
+family = "fit"
+[criteria.d]
+metric = "p.d"
+comparison = ">="
+threshold = 0.05
+"""
+
+
+def test_holm_family_adjusts_its_p_values_together(tmp_path):
+    """Holm by hand. A p-value criterion passes when p >= 0.05 (no evidence against the model);
+    in a Holm family it passes when its adjusted p-value does. Sorted p (0.01, 0.02, 0.04) give
+    adjusted values running-max(3 p1, 2 p2, 1 p3) = (0.03, 0.04, 0.04): all below 0.05, all fail.
+    Sorted (0.02, 0.03, 0.04) give (0.06, 0.06, 0.06): all pass, although each fails alone.
+    The criterion outside the family is compared raw."""
+    c = load_criteria(_write(tmp_path, HOLM))
+    assert c.multiplicity == "holm"
+    res = evaluate(c, {"p": {"a": 0.04, "b": 0.01, "c": 0.02, "d": 0.03}})
+    adj = {o.id: o.adjusted for o in res.outcomes}
+    assert adj["b"] == pytest.approx(0.03) and adj["c"] == pytest.approx(0.04)
+    assert adj["a"] == pytest.approx(0.04) and adj["d"] is None
+    assert res.outcomes[0].value == 0.04  # the raw value is kept
+    assert [o.passed for o in res.outcomes] == [False, False, False, False]
+    res = evaluate(c, {"p": {"a": 0.04, "b": 0.02, "c": 0.03, "d": 0.5}})
+    assert {o.id: o.adjusted for o in res.outcomes if o.family} == {
+        "a": pytest.approx(0.06), "b": pytest.approx(0.06), "c": pytest.approx(0.06)}
+    assert res.verdict == "ACCEPT"
+    # the same p-values without the family: each fails alone
+    plain = load_criteria(_write(tmp_path, HOLM.replace('multiplicity = "holm"', "").replace(
+        'family = "fit"\n', "")))
+    assert evaluate(plain, {"p": {"a": 0.04, "b": 0.02, "c": 0.03, "d": 0.5}}).verdict == "REJECT"
+    # one small p-value among large ones: Holm multiplies the smallest by the family size
+    res = evaluate(c, {"p": {"a": 0.6, "b": 0.03, "c": 0.7, "d": 0.5}})
+    assert next(o for o in res.outcomes if o.id == "b").adjusted == pytest.approx(0.09)
+    assert res.verdict == "ACCEPT"
+    res = evaluate(c, {"p": {"a": 0.6, "b": 0.01, "c": 0.7, "d": 0.5}})
+    assert res.verdict == "REJECT"
+    # a missing member is not evaluated (INCONCLUSIVE) and the rest adjust among themselves
+    res = evaluate(c, {"p": {"a": 0.6, "b": None, "c": 0.04, "d": 0.5}})
+    assert res.verdict == "INCONCLUSIVE"
+    assert next(o for o in res.outcomes if o.id == "c").adjusted == pytest.approx(0.08)
+    assert next(o for o in res.outcomes if o.id == "b").passed is None
+
+
+def test_bonferroni_family(tmp_path):
+    c = load_criteria(_write(tmp_path, HOLM.replace('"holm"', '"bonferroni"')))
+    res = evaluate(c, {"p": {"a": 0.04, "b": 0.01, "c": 0.02, "d": 0.03}})
+    adj = {o.id: o.adjusted for o in res.outcomes}
+    assert adj == {"a": pytest.approx(0.12), "b": pytest.approx(0.03), "c": pytest.approx(0.06),
+                   "d": None}
+
+
+@pytest.mark.parametrize("old, new, word", [
+    ('multiplicity = "holm"', 'multiplicity = "none"', "multiplicity is 'none'"),
+    ('multiplicity = "holm"', 'multiplicity = "fdr"', "not one of"),
+    ('threshold = 0.05\nfamily', 'threshold = 0.10\nfamily', "mixes thresholds"),
+    ('comparison = ">="\nthreshold = 0.05\nfamily', 'comparison = "<="\nthreshold = 0.05\nfamily',
+     "not p-value criteria"),
+    ('family = "fit"', 'family = ""', "non-empty name"),
+])
+def test_bad_families(tmp_path, old, new, word):
+    body = HOLM.replace(old, new, 1)
+    assert body != HOLM
+    with pytest.raises(InputError, match=word):
+        load_criteria(_write(tmp_path, body))
+
+
+def test_familywise_file_is_the_default_with_holm_families():
+    """data/criteria/familywise.toml differs from the default only by the Holm families."""
+    d, f = load_criteria(), load_criteria("familywise")
+    assert f.multiplicity == "holm" and d.multiplicity == "none"
+    strip = [dict(k.to_dict(), family=None) for k in f.criteria]
+    assert strip == [k.to_dict() for k in d.criteria]
+    assert {k.id for k in f.criteria if k.family == "fit"} == {
+        "max_of_n", "min_of_n", "area_metric", "cramer_von_mises"}
+    assert {k.id for k in f.criteria if k.family == "paper_fit"} == {
+        "paper_max_of_n", "paper_min_of_n"}
+    assert f.provenance() == d.provenance()
+
+
 def test_default_criteria_file_is_complete():
     c = load_criteria()
     assert c.name == "default"

@@ -24,6 +24,16 @@ A criteria file is a parameter file (:mod:`toolkit.params` format) with two part
 
 Verdict: ``ACCEPT`` when every required criterion of the section passes, ``REJECT`` when one fails,
 ``INCONCLUSIVE`` when a required metric could not be computed (missing or not finite).
+
+Multiplicity. Several required p-value criteria, each at 5 %, reject a right model in more than
+5 % of campaigns (docs/report.md measures it for the bundled default file). A file may
+put p-value criteria into one ``family = "<name>"`` and set ``[meta] multiplicity = "holm"`` (or
+``"bonferroni"``): the p-values of a family's criteria in a section are then adjusted together
+(``statsmodels.stats.multitest.multipletests``) and each criterion passes when its *adjusted*
+p-value meets the threshold, so the family rejects a right model in at most ``threshold`` of
+campaigns. Family members must compare ``>=`` against one common threshold. The outcome keeps
+the raw value and gives the adjusted one (``adjusted``). ``data/criteria/familywise.toml`` is the
+default file with its four p-value criteria in one Holm family.
 """
 
 from __future__ import annotations
@@ -34,6 +44,8 @@ import operator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from statsmodels.stats.multitest import multipletests
 
 from toolkit.errors import InputError
 from toolkit.params import ParameterSet, load_params
@@ -54,6 +66,7 @@ COMPARISONS = {">=": operator.ge, ">": operator.gt, "<=": operator.le, "<": oper
                "==": operator.eq}
 SECTIONS = ("like_with_like", "paper")
 VERDICTS = ("ACCEPT", "REJECT", "INCONCLUSIVE")
+MULTIPLICITY = ("none", "holm", "bonferroni")
 
 
 @dataclass(frozen=True)
@@ -67,6 +80,7 @@ class Criterion:
     section: str = "like_with_like"
     required: bool = True
     description: str = ""
+    family: str | None = None
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -81,6 +95,7 @@ class Criteria:
     path: Path | None
     sha256: str
     name: str
+    multiplicity: str = "none"
 
     def for_section(self, section: str) -> tuple:
         return tuple(c for c in self.criteria if c.section == section)
@@ -111,7 +126,8 @@ class Criteria:
 
     def to_dict(self) -> dict:
         return {"name": self.name, "path": str(self.path) if self.path else None,
-                "sha256": self.sha256, "criteria": [c.to_dict() for c in self.criteria],
+                "sha256": self.sha256, "multiplicity": self.multiplicity,
+                "criteria": [c.to_dict() for c in self.criteria],
                 "parameters": {k: self.params.get(k).to_dict() for k in self.params}}
 
 
@@ -120,8 +136,16 @@ def default_criteria_path() -> Path:
 
 
 def load_criteria(path: str | Path | None = None) -> Criteria:
-    """Load a criteria file (default: the bundled ``data/criteria/default.toml``)."""
+    """Load a criteria file (default: the bundled ``data/criteria/default.toml``).
+
+    ``path`` may also be the name of a bundled file without its extension (``"default"``,
+    ``"familywise"``) when no file of that name exists.
+    """
     p = Path(path) if path is not None else default_criteria_path()
+    if path is not None and not p.exists() and not p.suffix and p.name == str(path):
+        named = bundled("criteria", f"{p.name}.toml")
+        if Path(named).is_file():
+            p = Path(named)
     ps = load_params(p)
     ids = list(dict.fromkeys(k.split(".")[1] for k in ps.options if k.startswith("criteria.")))
     crits = []
@@ -132,7 +156,7 @@ def load_criteria(path: str | Path | None = None) -> Criteria:
             if needed not in opts:
                 raise InputError(f"{p}: criterion {cid!r} has no {needed!r}")
         extra = set(opts) - {"metric", "comparison", "threshold", "section", "required",
-                             "description"}
+                             "description", "family"}
         if extra:
             raise InputError(f"{p}: criterion {cid!r} has unknown field(s) {sorted(extra)}")
         if opts["comparison"] not in COMPARISONS:
@@ -145,11 +169,36 @@ def load_criteria(path: str | Path | None = None) -> Criteria:
         thr = opts["threshold"]
         if not isinstance(thr, (bool, int, float)):
             raise InputError(f"{p}: criterion {cid!r} threshold must be a number or a boolean")
+        family = opts.get("family")
+        if family is not None and (not isinstance(family, str) or not family.strip()):
+            raise InputError(f"{p}: criterion {cid!r} family must be a non-empty name")
         crits.append(Criterion(cid, str(opts["metric"]), opts["comparison"], thr, section,
-                               bool(opts.get("required", True)), str(opts.get("description", ""))))
+                               bool(opts.get("required", True)), str(opts.get("description", "")),
+                               family))
     if not crits:
         raise InputError(f"{p}: no [criteria.<id>] tables")
-    return Criteria(tuple(crits), ps, p, ps.sha256, str(ps.option("meta.name", p.stem)))
+    multiplicity = str(ps.option("meta.multiplicity", "none"))
+    if multiplicity not in MULTIPLICITY:
+        raise InputError(f"{p}: [meta] multiplicity {multiplicity!r} is not one of "
+                         f"{', '.join(MULTIPLICITY)}")
+    families: dict[tuple[str, str], list[Criterion]] = {}
+    for c in crits:
+        if c.family is not None:
+            families.setdefault((c.section, c.family), []).append(c)
+    for (section, family), members in families.items():
+        bad = [c.id for c in members if c.comparison != ">=" or isinstance(c.threshold, bool)
+               or not 0 < c.threshold < 1]
+        if bad:
+            raise InputError(f"{p}: family {family!r}: criteria {bad} are not p-value criteria "
+                             "(comparison '>=' a threshold between 0 and 1)")
+        if len({c.threshold for c in members}) > 1:
+            raise InputError(f"{p}: family {family!r} ({section}) mixes thresholds "
+                             f"{sorted({c.threshold for c in members})}; give its criteria one")
+    if families and multiplicity == "none":
+        raise InputError(f"{p}: criteria have families but [meta] multiplicity is 'none'; set "
+                         "'holm' or 'bonferroni', or drop the family fields")
+    return Criteria(tuple(crits), ps, p, ps.sha256, str(ps.option("meta.name", p.stem)),
+                    multiplicity)
 
 
 def lookup(data: Any, dotted: str) -> Any:
@@ -179,6 +228,8 @@ class Outcome(_AsDict):
     required: bool
     section: str
     description: str
+    family: str | None = None
+    adjusted: float | None = None  # the family's multiplicity-adjusted p-value (None: no family)
 
 
 @dataclass(frozen=True)
@@ -196,26 +247,31 @@ class CriteriaResult(_AsDict):
         for o in self.outcomes:
             mark = "not evaluated" if o.passed is None else ("pass" if o.passed else "FAIL")
             tag = "" if o.required else " (advisory)"
-            lines.append(f"  [{mark}] {o.id}: {o.metric} = {_fmt(o.value)} {o.comparison} "
+            adj = "" if o.adjusted is None else f" (adjusted {_fmt(o.adjusted)})"
+            lines.append(f"  [{mark}] {o.id}: {o.metric} = {_fmt(o.value)}{adj} {o.comparison} "
                          f"{_fmt(o.threshold)}{tag}")
         return "\n".join(lines)
 
 
 def evaluate(criteria: Criteria, result: dict, section: str = "like_with_like") -> CriteriaResult:
     """Evaluate the criteria of ``section`` on a validation result dict (``to_dict()`` output)."""
+    crits = criteria.for_section(section)
+    values = [lookup(result, c.metric) for c in crits]
+    adjusted = _adjusted(criteria, crits, values)
     outcomes = []
-    for c in criteria.for_section(section):
-        value = lookup(result, c.metric)
+    for c, value in zip(crits, values):
+        tested = adjusted.get(c.id, value)
         passed: bool | None
         if isinstance(value, bool) or isinstance(c.threshold, bool):
             passed = None if not isinstance(value, bool) else bool(
                 COMPARISONS[c.comparison](value, c.threshold))
-        elif isinstance(value, (int, float)) and math.isfinite(value):
-            passed = bool(COMPARISONS[c.comparison](value, c.threshold))
+        elif isinstance(tested, (int, float)) and math.isfinite(tested):
+            passed = bool(COMPARISONS[c.comparison](tested, c.threshold))
         else:
             passed = None
         outcomes.append(Outcome(c.id, c.metric, c.comparison, c.threshold, value, passed,
-                                c.required, c.section, c.description))
+                                c.required, c.section, c.description, c.family,
+                                adjusted.get(c.id)))
     required = [o for o in outcomes if o.required]
     if any(o.passed is False for o in required):
         verdict = "REJECT"
@@ -224,3 +280,21 @@ def evaluate(criteria: Criteria, result: dict, section: str = "like_with_like") 
     else:
         verdict = "ACCEPT"
     return CriteriaResult(section, criteria.name, criteria.sha256, outcomes, verdict)
+
+
+def _adjusted(criteria: Criteria, crits, values) -> dict[str, float]:
+    """Criterion id -> multiplicity-adjusted p-value, per family (only finite p-values count;
+    a family member whose p-value is missing is not evaluated and adjusts nothing)."""
+    if criteria.multiplicity == "none":
+        return {}
+    families: dict[str, list[tuple[str, float]]] = {}
+    for c, v in zip(crits, values):
+        if c.family is not None and isinstance(v, (int, float)) and not isinstance(v, bool) \
+                and math.isfinite(v):
+            families.setdefault(c.family, []).append((c.id, float(v)))
+    out: dict[str, float] = {}
+    for members in families.values():
+        ids, p = zip(*members)
+        adj = multipletests(list(p), method=criteria.multiplicity)[1]
+        out.update({i: float(a) for i, a in zip(ids, adj)})
+    return out
