@@ -673,9 +673,10 @@ def _sync_time(recording: Recording, onset: float, peak_time: float, opts,
     ok = np.isfinite(d)
     if ok.sum() < 50:
         return float("nan"), True
+    gappy = not ok.all()
     d, ts = d[ok], ts[ok]
     n = len(d)
-    dt = float(np.median(np.diff(ts)))
+    dt = float(ts[-1] - ts[0]) / (n - 1) if not gappy else float(np.median(np.diff(ts)))
     m = max(3, int(round(0.02 / dt)))
     h = m // 2
     sm = np.convolve(d, np.ones(m) / m, mode="same")
@@ -695,7 +696,13 @@ def _sync_time(recording: Recording, onset: float, peak_time: float, opts,
         w = int(round(np.clip(20.0 * sigma / slope, 0.02, 0.5) / dt))
         a = max(0, b - w)
         if b - a >= 3:
-            s1, icpt = np.polyfit(ts[a:b + 1] - ts[b], d[a:b + 1], 1)
+            # straight line by its closed form (np.polyfit's overhead was most of this call)
+            u = ts[a:b + 1] - ts[b]
+            v = d[a:b + 1]
+            um, vm = u.mean(), v.mean()
+            uu = u - um
+            s1 = float(uu @ (v - vm)) / float(uu @ uu)
+            icpt = vm - s1 * um
             zero = float(ts[b] - icpt / s1) if s1 > 0 else float("nan")
             if ts[a] <= zero <= ts[min(n - 1, up + h)]:
                 return zero, False

@@ -151,7 +151,9 @@ def grid_rss(t, y, grid, dt, rates, freqs):
 
 def spectral_lines(resid, dt, f_max, count=3):
     """Frequencies (Hz) of the ``count`` strongest local maxima of the windowed spectrum."""
-    nfft = 1 << (max(12, int(np.ceil(np.log2(len(resid))))) + 1)
+    # zero-padded to 4096+ points: 0.24 Hz bins at 1 kHz, an eighth of the ~3 Hz width of a line
+    # of a 0.3 s window (the refinement moves the frequency on from there)
+    nfft = 1 << max(12, int(np.ceil(np.log2(len(resid)))) + 1)
     spec = np.abs(np.fft.rfft((resid - resid.mean()) * np.hanning(len(resid)), nfft))
     fr = np.fft.rfftfreq(nfft, dt)
     band = (fr >= 2.0) & (fr <= f_max)
