@@ -41,13 +41,22 @@ SECTION_TITLE = "## Events (`bench_events.py`, issue 5)"
 
 
 def _median_time(fn, repeats: int) -> float:
+    """Median wall time (s) of ``fn`` over ``repeats`` runs after a warm-up; the median CPU time
+    of this process over the same runs is kept in ``_LAST_CPU[0]`` (the share of the wall time the
+    other jobs on a shared machine cannot take)."""
     fn()  # warm-up (imports, page faults, caches)
-    times = []
+    times, cpu = [], []
     for _ in range(repeats):
+        c = time.process_time()
         t = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    _LAST_CPU[0] = statistics.median(cpu)
     return statistics.median(times)
+
+
+_LAST_CPU = [float("nan")]
 
 
 def main() -> int:
@@ -76,21 +85,28 @@ def main() -> int:
                                 duration=n / 1000.0, noise=0.3, hum=0.1, drift=0.5,
                                 glitches=50, dropouts=5, seed=2027).recording
 
+    load0 = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     cumsum_s = _median_time(lambda: np.cumsum(x, out=out), max(args.repeats, 20))
+    cumsum_cpu = _LAST_CPU[0]
     whole_s = timed(lambda: Recording(quiet.data, dict(quiet.meta, processing=[])))
+    whole_cpu = _LAST_CPU[0]
     full_s = timed(fresh)
+    full_cpu = _LAST_CPU[0]
     filtered_s = timed(fresh, estimator="filtered")
+    filtered_cpu = _LAST_CPU[0]
     df = detect_events(fresh())
     found = len(df)
     onset_err = np.max(np.abs(df["onset_time"].to_numpy() - trace.truth["onset_time"].to_numpy())) \
         if found == len(trace.truth) else float("nan")
 
     rows = [
-        ("one numpy.cumsum pass (baseline)", cumsum_s, 1.0, ""),
-        ("whole-record pass (same hour, no engagement)", whole_s, whole_s / cumsum_s, ""),
-        ("detect_events, default (estimator='auto')", full_s, full_s / cumsum_s,
+        ("one numpy.cumsum pass (baseline)", cumsum_s, 1.0, cumsum_cpu, ""),
+        ("whole-record pass (same hour, no engagement)", whole_s, whole_s / cumsum_s, whole_cpu,
+         ""),
+        ("detect_events, default (estimator='auto')", full_s, full_s / cumsum_s, full_cpu,
          "<= 0.3 s and <= 30 x"),
-        ("detect_events (estimator='filtered')", filtered_s, filtered_s / cumsum_s, ""),
+        ("detect_events (estimator='filtered')", filtered_s, filtered_s / cumsum_s,
+         filtered_cpu, ""),
     ]
     lines = [
         SECTION_TITLE,
@@ -102,16 +118,17 @@ def main() -> int:
         f"One hour at 1 kHz ({n:,} samples), 20 engagements, 0.3 N·m noise, hum, drift, 50 "
         f"glitches, 5 dropouts: {found} of 20 found, onset error max {1e3 * onset_err:.2f} ms.",
         "",
-        "| step | median time (s) | x cumsum | target |",
-        "|---|---|---|---|",
+        "| step | median wall time (s) | x cumsum | median CPU time (s) | target |",
+        "|---|---|---|---|---|",
     ]
-    for name, sec, ratio, target in rows:
-        lines.append(f"| {name} | {sec:.4f} | {ratio:.1f} | {target} |")
+    for name, sec, ratio, cpu, target in rows:
+        lines.append(f"| {name} | {sec:.4f} | {ratio:.1f} | {cpu:.4f} | {target} |")
     fitted = int((df["estimator"] == "fit").sum())
     per_event_ms = 1e3 * (full_s - filtered_s) / max(found, 1)
     met = full_s <= 0.3 and full_s / cumsum_s <= 30.0
     try:
-        load = "load average %.2f / %.2f / %.2f (1 / 5 / 15 min) at the end" % os.getloadavg()
+        load = ("1-minute load average %.2f at the start, %.2f / %.2f / %.2f (1 / 5 / 15 min) "
+                "at the end" % ((load0,) + os.getloadavg()))
     except OSError:  # pragma: no cover
         load = "load average unknown"
     lines += [

@@ -250,7 +250,7 @@ def refine(t, y, dt, t0, rates, freqs, continuous, max_iter=30):
     cur = _Point(t, y, dt, np.concatenate(([t0 / dt], np.log(rates), np.log(freqs))), K,
                  continuous)
     J = cur.jacobian()
-    tol = 0.01 / len(y)
+    tol = 0.05 / len(y)
     lim = np.concatenate(([1.0], np.full(2 * K, 0.5)))
     lam = 1e-2
     for _ in range(max_iter):
@@ -276,8 +276,8 @@ def refine(t, y, dt, t0, rates, freqs, continuous, max_iter=30):
                 lam = max(lam / 10.0, 1e-9)
                 break
             lam *= 10.0
-        # converged: the cost (~N sigma^2) falls by less than a hundredth of one sample's noise
-        # variance (parameter changes of ~0.1 of their standard error), or the step is 1e-4 of a
+        # converged: the cost (~N sigma^2) falls by less than 1/20 of one sample's noise
+        # variance (a parameter change of ~0.2 of its standard error), or the step is 1e-4 of a
         # sample / of a per cent
         if not improved or rel < tol or np.max(np.abs(step)) < 1e-4:
             break
