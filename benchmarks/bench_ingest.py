@@ -93,20 +93,28 @@ def timed(fn, repeat: int) -> float:
     return best
 
 
-def timed_pair(fa, fb, repeat: int) -> tuple[float, float]:
+def timed_pair(fa, fb, repeat: int, cpu: list | None = None) -> tuple[float, float]:
     """Best of ``repeat`` for each, run alternately (a, b, a, b, ...) so that a change in the
     machine's load during the run falls on both."""
-    return tuple(timed_alternately([fa, fb], repeat))
+    return tuple(timed_alternately([fa, fb], repeat, cpu))
 
 
-def timed_alternately(fns, repeat: int) -> list[float]:
-    """Best of ``repeat`` for each of ``fns``, run in turn (a, b, c, a, b, c, ...)."""
+def timed_alternately(fns, repeat: int, cpu: list | None = None) -> list[float]:
+    """Best wall time of ``repeat`` for each of ``fns``, run in turn (a, b, c, a, b, c, ...).
+
+    ``cpu``, if given, receives the best CPU time of this process (all its threads) for each:
+    on a machine other jobs keep busy, the work done is steadier than the wall time.
+    """
     best = [float("inf")] * len(fns)
+    best_cpu = [float("inf")] * len(fns)
     for _ in range(repeat):
         for k, fn in enumerate(fns):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             fn()
             best[k] = min(best[k], time.perf_counter() - t)
+            best_cpu[k] = min(best_cpu[k], time.process_time() - c)
+    if cpu is not None:
+        cpu[:] = best_cpu
     return best
 
 
@@ -223,12 +231,13 @@ def main() -> int:
         print(f"wrote CSV x2, MCAP, npy in {time.perf_counter() - t:.1f} s", file=sys.stderr)
 
         def row(name, ours, base, base_name, target, path, base_kind, extra="", base_path=None,
-                n_decoded=decoded, with_sha=None):
+                n_decoded=decoded, with_sha=None, cpu=None):
             mem = child("ingest", path)
             bmem = child(base_kind, base_path or path)
             results.append({"case": name, "ours_s": ours, "baseline": base_name,
                             "baseline_s": base, "ratio": ours / base, "target": target,
                             "sha_s": with_sha, "sha_ratio": with_sha / base,
+                            "cpu_ratio": cpu[0] / cpu[-1],
                             "peak_mb": mem["peak_bytes"] / 1e6,
                             "baseline_peak_mb": bmem["peak_bytes"] / 1e6,
                             "peak_x_decoded": mem["peak_bytes"] / n_decoded, "extra": extra,
@@ -241,43 +250,49 @@ def main() -> int:
             sha = timed(lambda: file_sha256(path), args.repeat)
             return f"SHA-256 of the file alone {sha:.3f} s = {sha / base:.2f} x baseline;"
 
+        cpu: list = []
         ours, hashed, base = timed_alternately(
             [lambda: ingest.read(plain), lambda: read_and_hash(plain),
-             lambda: pyarrow.csv.read_csv(plain)], args.repeat)
+             lambda: pyarrow.csv.read_csv(plain)], args.repeat, cpu)
         row("CSV `,` `.`", ours, base, "pyarrow.csv.read_csv", 1.5, plain, "pyarrow",
-            extra=sha_note(plain, base), with_sha=hashed)
+            extra=sha_note(plain, base), with_sha=hashed, cpu=cpu)
 
+        cpu = []
         ours, hashed, base = timed_alternately(
             [lambda: ingest.read(semi), lambda: read_and_hash(semi),
              lambda: pd.read_csv(semi, engine="c", sep=";", decimal=",", skiprows=[1])],
-            args.repeat)
+            args.repeat, cpu)
         row("CSV `;` decimal comma", ours, base, 'pandas.read_csv(engine="c")', 1.5, semi,
-            "pandas_semicolon", extra=sha_note(semi, base), with_sha=hashed)
+            "pandas_semicolon", extra=sha_note(semi, base), with_sha=hashed, cpu=cpu)
 
         def reader_pair(name, path, n_rows, n_decoded, repeat):
+            cpu: list = []
             chunks, library = timed_pair(
                 lambda: ingest.read(path, progress=False, reader="chunks"),
-                lambda: ingest.read(path, progress=False, reader="iter_messages"), repeat)
+                lambda: ingest.read(path, progress=False, reader="iter_messages"), repeat, cpu)
             a = ingest.read(path, progress=False, reader="chunks")
             b = ingest.read(path, progress=False, reader="iter_messages")
             same = a.data.equals(b.data) and a.meta["issues"] == b.meta["issues"]
             mem = child("ingest_iter_messages", path)
             readers.append({"case": name, "chunks_s": chunks, "iter_messages_s": library,
                             "ratio": chunks / library, "rows": n_rows, "same": same,
+                            "cpu_ratio": cpu[0] / cpu[1],
                             "iter_peak_x_decoded": mem["peak_bytes"] / n_decoded})
             print(readers[-1], file=sys.stderr)
 
         reader_pair("MCAP clutchbench.block/1 zstd", block, rows, decoded, args.repeat)
         floor = timed(lambda: decompress_all(block), args.repeat)
+        cpu = []
         ours, hashed, base = timed_alternately(
             [lambda: ingest.read(block, progress=False),
-             lambda: read_and_hash(block, progress=False), lambda: np.load(npy)], args.repeat)
+             lambda: read_and_hash(block, progress=False), lambda: np.load(npy)], args.repeat,
+            cpu)
         row("MCAP clutchbench.block/1 zstd", ours, base, "numpy.load (.npy)", 3.0, block,
             "numpy", extra=f"{rows / ours / 1e6:.1f} M rows/s (target >= 10), "
             f"{rows / hashed / 1e6:.1f} M rows/s with the SHA-256; zstd decompression + CRC "
             f"of the chunks alone, one thread: {floor:.3f} s = {floor / base:.2f} x baseline; "
             + sha_note(block, base),
-            base_path=npy, with_sha=hashed)
+            base_path=npy, with_sha=hashed, cpu=cpu)
 
         if not args.skip_json:
             t = time.perf_counter()
@@ -290,13 +305,14 @@ def main() -> int:
                     for _, _, m in mcap.reader.make_reader(fh).iter_messages():
                         json.loads(m.data)
 
+            cpu = []
             ours, hashed, base = timed_alternately(
                 [lambda: ingest.read(js, progress=False),
-                 lambda: read_and_hash(js, progress=False), bare], 2)
+                 lambda: read_and_hash(js, progress=False), bare], 2, cpu)
             row(f"MCAP one JSON message per sample ({jrows:,} rows)", ours, base,
                 "iter_messages + json.loads loop", 1.2, js, "json_loop",
                 extra=f"{jrows / ours / 1e3:.0f} k rows/s;", n_decoded=jrows * 32,
-                with_sha=hashed)
+                with_sha=hashed, cpu=cpu)
             reader_pair(f"MCAP one JSON message per sample ({jrows:,} rows)", js, jrows,
                         jrows * 32, 2)
 
@@ -309,6 +325,8 @@ def main() -> int:
 
 
 def report(results, readers, rows, load_before, load_after) -> str:
+    busy_load = [float(x) for x in (load_before + " / " + load_after).split(" / ")[::3]
+                 if x.replace(".", "", 1).isdigit()] or [0.0]
     machine = f"{os.cpu_count()}-core {platform.machine()} python {platform.python_version()}"
     lines = [
         SECTION,
@@ -329,8 +347,9 @@ def report(results, readers, rows, load_before, load_after) -> str:
         "timed in turn (read, read + sha256, baseline, ...).",
         "",
         "| case | ingest.read (s) | baseline | baseline (s) | ratio | target | read + sha256 (s) "
-        "| ratio with sha256 | peak MB (x decoded) | baseline peak MB | notes |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| ratio with sha256 | CPU-time ratio (read) | peak MB (x decoded) | baseline peak MB "
+        "| notes |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         ok = "ok" if r["ratio"] <= r["target"] else "MISSED"
@@ -338,7 +357,7 @@ def report(results, readers, rows, load_before, load_after) -> str:
         lines.append(
             f"| {r['case']} | {r['ours_s']:.3f} | {r['baseline']} | {r['baseline_s']:.3f} | "
             f"{r['ratio']:.2f} ({ok}) | <= {r['target']:g} | {r['sha_s']:.3f} | "
-            f"{r['sha_ratio']:.2f} | {r['peak_mb']:.0f} "
+            f"{r['sha_ratio']:.2f} | {r['cpu_ratio']:.2f} | {r['peak_mb']:.0f} "
             f"({r['peak_x_decoded']:.2f}x){mem_ok} | {r['baseline_peak_mb']:.0f} | "
             f"{r['extra']} file {r['file_mb']:.0f} MB |")
     if readers:
@@ -349,21 +368,26 @@ def report(results, readers, rows, load_before, load_after) -> str:
             "`read_mcap(reader=\"iter_messages\")` (the mcap library's "
             "`make_reader(...).iter_messages`), timed alternately:",
             "",
-            "| case | rows | chunks (s) | iter_messages (s) | chunks / iter_messages | same "
-            "Recording | iter_messages peak (x decoded) |",
-            "|---|---|---|---|---|---|---|",
+            "| case | rows | chunks (s) | iter_messages (s) | chunks / iter_messages | CPU-time "
+            "ratio | same Recording | iter_messages peak (x decoded) |",
+            "|---|---|---|---|---|---|---|---|",
         ]
         for r in readers:
             lines.append(f"| {r['case']} | {r['rows']:,} | {r['chunks_s']:.3f} | "
-                         f"{r['iter_messages_s']:.3f} | {r['ratio']:.2f} | "
+                         f"{r['iter_messages_s']:.3f} | {r['ratio']:.2f} | {r['cpu_ratio']:.2f} | "
                          f"{'yes' if r['same'] else 'NO'} | {r['iter_peak_x_decoded']:.2f}x |")
         slower = [r["case"] for r in readers if r["ratio"] >= 1 or not r["same"]]
+        busy = max(busy_load) > 0.75 * (os.cpu_count() or 1)
         lines += ["", "Verdict: " + (
             "the chunk reader gives the same Recording and is faster in every case, so it "
             "stays the default (`reader=\"chunks\"`); `reader=\"iter_messages\"` remains as "
             "the reference the tests compare it with." if not slower else
-            "the chunk reader is NOT faster (or not the same) in: " + ", ".join(slower) +
-            "; the library path should be the default.")]
+            "the chunk reader is NOT faster (or not the same) in this run in: "
+            + ", ".join(slower) + (
+                "; the machine was busy (load average above), so its two decompressing "
+                "threads had no free core to overlap on: this run does not decide the "
+                "default, an idle run does." if busy else
+                "; the library path should be the default."))]
     lines += ["", NOTES]
     return "\n".join(lines) + "\n"
 
@@ -397,7 +421,9 @@ target is not reachable with zstd-compressed float64 on this machine (random-loo
 bytes decompress at ~0.5 GB/s here). A faster zstd level (negative levels decompress ~3x
 faster, files ~14 % larger) was measured in a trial but would still leave the ratio above 3
 and change the bytes of every written file (and the bundled campaigns), so the writer is
-unchanged. (5) One JSON message per sample: most of the time is `json.loads` itself, which
+unchanged. The *CPU-time ratio* is of the CPU time of this process (all threads) for the read and for the
+baseline: the work each does, which other jobs on the machine disturb less than the wall time.
+(5) One JSON message per sample: most of the time is `json.loads` itself, which
 both sides pay; the chunk reader saves the library's per-message heap. A small file's peak
 memory is dominated by fixed costs (imports, one decompressed chunk, the thread pool), not by
 the arrays."""
