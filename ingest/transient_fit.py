@@ -245,7 +245,8 @@ def _projected(t, y, dt, theta, K, continuous, want_jac=True):
 
 def refine(t, y, dt, t0, rates, freqs, continuous, max_iter=30):
     """Levenberg-Marquardt on ``(t0 / dt, log s_k, log f_k)`` with the linear part projected
-    out. Returns ``t0`` (s), ``rates``, ``freqs``."""
+    out. Returns ``t0`` (s), ``rates``, ``freqs`` and the final point (its residual ``r``, cost
+    and full coefficients ``coef``)."""
     K = len(rates)
     cur = _Point(t, y, dt, np.concatenate(([t0 / dt], np.log(rates), np.log(freqs))), K,
                  continuous)
@@ -283,7 +284,7 @@ def refine(t, y, dt, t0, rates, freqs, continuous, max_iter=30):
             break
         J = cur.jacobian()
     theta = cur.theta
-    return float(theta[0] * dt), np.exp(theta[1:1 + K]), np.exp(theta[1 + K:])
+    return float(theta[0] * dt), np.exp(theta[1:1 + K]), np.exp(theta[1 + K:]), cur
 
 
 def _bic(rss, npts, nparam):
@@ -295,7 +296,11 @@ def _snap(t, y, dt, fit):
     optimum) or left where the fit put it, whichever leaves the smaller residual."""
     npts = len(y)
     k = (fit["t0"] - t[0]) / dt
-    cands = {fit["t0"]} | {t[0] + (math.floor(k) + j + 0.5) * dt for j in (-1, 0, 1)}
+    # the midpoint with the same samples after it as the fit's t0 is left out: between two
+    # samples a shift of t0 is a change of the linear coefficients, the residual is the same
+    same = math.ceil(k) - 1 - math.floor(k)  # -1 when k is a sample, else 0
+    cands = {fit["t0"]} | {t[0] + (math.floor(k) + j + 0.5) * dt for j in (-1, 0, 1)
+                           if j != same}
     scored = []
     for t0 in sorted(cands):
         coef, res = solve_linear(t, y, t0, dt, fit["rates"], fit["freqs"], fit["continuous"],
@@ -310,8 +315,13 @@ def _snap(t, y, dt, fit):
     return dict(fit, t0=float(t0), coef=coef, resid=res, rms=math.sqrt(rss / npts))
 
 
-def _result(t, y, dt, t0, rates, freqs, continuous):
-    coef, res = solve_linear(t, y, t0, dt, rates, freqs, continuous)
+def _result(t, y, dt, t0, rates, freqs, continuous, point=None):
+    """The fit's record at these parameters (``point``: the refinement's final point there, whose
+    residual and coefficients are reused)."""
+    if point is not None and point.theta[0] * dt == t0:
+        coef, res = point.coef, point.r
+    else:
+        coef, res = solve_linear(t, y, t0, dt, rates, freqs, continuous)
     rss = float(np.dot(res, res))
     k = len(rates)
     nparam = 1 + 2 * k + (2 * k if continuous else 1 + 2 * k)
@@ -323,21 +333,20 @@ def _result(t, y, dt, t0, rates, freqs, continuous):
 def _onset_refined(t, y, dt, lo, hi, t0, rates, freqs, continuous):
     """Refine from ``t0``; then the onset again on a one-sample grid with the refined modes,
     refined once more when the grid's best lies more than 1.5 samples away (a neighbouring
-    local minimum of the oscillating cost). Returns ``t0, rates, freqs`` and the grid with its
-    two RSS arrays (free, rest) for these modes (None when they changed after it)."""
-    t0, rr, ff = refine(t, y, dt, t0, rates, freqs, continuous)
+    local minimum of the oscillating cost). Returns ``t0, rates, freqs``, the grid with its
+    two RSS arrays (free, rest) for these modes (None when they changed after it), and the
+    refinement's final point."""
+    t0, rr, ff, point = refine(t, y, dt, t0, rates, freqs, continuous)
     fine = np.arange(lo, hi + dt / 2, dt)
     grids = grid_rss(t, y, fine, dt, rr, ff)
     rss = grids[int(continuous)]
     g_best = float(fine[int(np.argmin(rss))])
     if abs(g_best - t0) > 1.5 * dt:
-        t1, r1, f1 = refine(t, y, dt, g_best, rr, ff, continuous)
-        c_old = solve_linear(t, y, t0, dt, rr, ff, continuous)[1]
-        c_new = solve_linear(t, y, t1, dt, r1, f1, continuous)[1]
-        if float(c_new @ c_new) < float(c_old @ c_old):
-            t0, rr, ff = t1, r1, f1
+        t1, r1, f1, p1 = refine(t, y, dt, g_best, rr, ff, continuous)
+        if p1.cost < point.cost:
+            t0, rr, ff, point = t1, r1, f1, p1
             grids = None  # for other modes
-    return t0, rr, ff, (fine, grids)
+    return t0, rr, ff, (fine, grids), point
 
 
 def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None, rest=True):
@@ -387,15 +396,16 @@ def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None, rest=True):
         _, t0, freqs = min(trials, key=lambda item: item[0])
         try:
             if best is None:
-                t0, rr, ff, grids = _onset_refined(t, y, dt, lo, hi, t0, rates, freqs, False)
+                t0, rr, ff, grids, point = _onset_refined(t, y, dt, lo, hi, t0, rates, freqs,
+                                                          False)
             else:
                 grids = (None, None)
-                t0, rr, ff = refine(t, y, dt, t0, rates, freqs, False)
+                t0, rr, ff, point = refine(t, y, dt, t0, rates, freqs, False)
         except (ValueError, np.linalg.LinAlgError):
             break
         if not (lo - dt <= t0 <= hi + 2 * dt) or np.any(ff > f_max):
             break  # wandered off
-        cand = _result(t, y, dt, t0, rr, ff, False)
+        cand = _result(t, y, dt, t0, rr, ff, False, point)
         cand["grids"] = grids
         if best is not None and cand["rms"] > 0.98 * best["rms"]:
             break  # one more mode did not help
@@ -429,9 +439,9 @@ def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None, rest=True):
             # one-sample grid already: no second grid after the refinement.
             if rss[j] > 1.10 * len(y) * best["rms"] ** 2:
                 raise ValueError("start from rest out of reach")
-            t0, rr, ff = refine(t, y, dt, t_rest, best["rates"], best["freqs"], True)
+            t0, rr, ff, point = refine(t, y, dt, t_rest, best["rates"], best["freqs"], True)
             if (lo - dt <= t0 <= hi + 2 * dt) and not np.any(ff > f_max) and K:
-                rest = _result(t, y, dt, t0, rr, ff, True)
+                rest = _result(t, y, dt, t0, rr, ff, True, point)
                 if rest["bic"] < best["bic"]:
                     chosen = _snap(t, y, dt, rest)
         except (ValueError, np.linalg.LinAlgError):
