@@ -10,12 +10,15 @@ Three questions, each answered by running the toolkit:
 2. Whether the campaign's own random draws look like their distribution: the 20 ratchet-pawl
    angles phi_r / phi_rmax of the manifest against Uniform(0, 1) (Eq. (18)), by the same
    Cramer-von Mises and Kolmogorov-Smirnov tests (``scipy.stats``).
-3. The size of the verdict: how often the default criteria REJECT n = 20 amplitudes drawn from
-   the model itself (an independent Monte Carlo, so the model is exactly right), over
-   ``--replicates`` campaigns. Several required criteria at 5 % each reject a right model more
+3. The size of the verdict: how often the default criteria, and the family-wise ones
+   (``data/criteria/familywise.toml``: Holm across the p-value criteria), REJECT n = 20
+   amplitudes drawn from the model itself (an independent Monte Carlo, so the model is exactly
+   right), over ``--replicates`` campaigns, against predictions of several seeds
+   (``--prediction-seeds``: the top of a 2,000-sample prediction is sparse, so the maximum's
+   p-value moves with its luck). Several required criteria at 5 % each reject a right model more
    often than 5 % in all.
 
-    /work/venv/bin/python scripts/example_verdict.py               # written (~3 min, 2 cores)
+    /work/venv/bin/python scripts/example_verdict.py               # written (~10 min, 2 cores)
     /work/venv/bin/python scripts/example_verdict.py --print       # print, do not write
 """
 
@@ -37,7 +40,7 @@ DOC = ROOT / "docs" / "report.md"
 MARKER = "example-verdict"
 
 from toolkit import engagement  # noqa: E402
-from toolkit.criteria import load_criteria  # noqa: E402
+from toolkit.criteria import evaluate, load_criteria  # noqa: E402
 from toolkit.report import build_report  # noqa: E402
 from toolkit.resources import bundled  # noqa: E402
 from toolkit.synth import DEFAULT_SPREADS  # noqa: E402
@@ -52,8 +55,9 @@ SPREAD_NAMES = {"clutch.c": "c", "clutch.f_h": "f_h", "clutch.f_p": "f_p", "clut
 
 
 def bench_spreads() -> dict[str, str]:
-    """The simulated bench's spreads as ``uncertain=`` (synth draws value = nominal * exp(N(0, sd)))."""
-    return {SPREAD_NAMES[s.key]: f"lognormal:{s.sd}" for s in DEFAULT_SPREADS if s.key in SPREAD_NAMES}
+    """The simulated bench's spreads as ``uncertain=`` (synth: value = nominal * exp(N(0, sd)))."""
+    return {SPREAD_NAMES[s.key]: f"lognormal:{s.sd}" for s in DEFAULT_SPREADS
+            if s.key in SPREAD_NAMES}
 
 
 def verdict_rows(n_mc: int, seed: int) -> list[dict]:
@@ -63,71 +67,101 @@ def verdict_rows(n_mc: int, seed: int) -> list[dict]:
         r = build_report(None, n_mc=n_mc, seed=seed, figures=False, uncertain=unc,
                          progress=False, command="scripts/example_verdict.py").results
         like = r["conditions"][0]["like_with_like"]
-        req = {o["id"]: o for o in like["criteria"]["outcomes"] if o["required"]}
-        rows.append({"label": label, "uncertain": unc or {}, "verdict": r["verdict"],
-                     "required": req, "measured_mean": like["measured"]["mean"],
-                     "predicted_mean": like["predicted"]["mean"],
-                     "measured_max": like["measured"]["max"],
-                     "predicted_max": like["predicted"]["max"]})
+        metrics = dict(like)  # the names the criteria paths use (ValidationResult.metrics())
+        metrics["band"] = metrics.pop("band_fraction")
+        for criteria in ("default", "familywise"):
+            res = evaluate(load_criteria(criteria), metrics)
+            req = {o.id: o.to_dict() for o in res.outcomes if o.required}
+            rows.append(_row(f"{label}, {criteria} criteria", unc, res.verdict, req, like))
     return rows
 
 
+def _row(label, unc, verdict, req, like) -> dict:
+    return {"label": label, "uncertain": unc or {}, "verdict": verdict, "required": req,
+            "measured_mean": like["measured"]["mean"], "predicted_mean": like["predicted"]["mean"],
+            "measured_max": like["measured"]["max"], "predicted_max": like["predicted"]["max"]}
+
+
 def draw_check() -> dict:
-    man = json.loads(Path(bundled("bench", "paper-20", "manifest.json")).read_text(encoding="utf-8"))
+    path = Path(bundled("bench", "paper-20", "manifest.json"))
+    man = json.loads(path.read_text(encoding="utf-8"))
     u = np.array([e["phi_r"] / e["phi_r_max"] for e in man["engagements"]])
-    return {"n": int(u.size), "mean": float(u.mean()), "sd_of_mean": float(np.sqrt(1 / 12 / u.size)),
+    return {"n": int(u.size), "mean": float(u.mean()),
+            "sd_of_mean": float(np.sqrt(1 / 12 / u.size)),
             "cvm_p": float(stats.cramervonmises(u, "uniform").pvalue),
             "ks_p": float(stats.kstest(u, "uniform").pvalue), "seed": man["seed"]}
 
 
-def size_check(replicates: int, n: int, n_mc: int, seed: int) -> dict:
+def size_check(replicates: int, n: int, n_mc: int, seed: int, prediction_seeds) -> list[dict]:
+    """Rejection rates of a right model, for each ``n_mc``-sample prediction (one per seed)
+    against the same ``replicates`` campaigns of ``n`` trials drawn independently of them."""
     bp = engagement.load_bench_params(None)
     section = bp.compare["torque_meter"]
-    predicted = engagement.montecarlo(bp, n=n_mc, seed=seed, progress=False).samples[section]
     truth = engagement.montecarlo(bp, n=replicates * n, seed=seed + 10_000,
-                                  progress=False).samples[section]
-    crit = load_criteria(None)
-    verdicts, failed = [], {}
-    for k in range(replicates):
-        x = truth.to_numpy()[k * n:(k + 1) * n]
-        res = validate(x, predicted.to_numpy(), criteria=crit, comparison="like_with_like",
-                       fs=1000.0, seed=seed + k, power=False)
-        verdicts.append(res.verdict)
-        for o in res.to_dict()["criteria"]["outcomes"]:
-            if o["required"] and not o["passed"]:
-                failed[o["id"]] = failed.get(o["id"], 0) + 1
-    rejects = verdicts.count("REJECT")
-    ci = stats.binomtest(rejects, replicates).proportion_ci(0.95, method="exact")
-    return {"replicates": replicates, "n": n, "n_mc": n_mc, "rejects": rejects,
-            "rate": rejects / replicates, "ci": (ci.low, ci.high), "failed": failed}
+                                  progress=False).samples[section].to_numpy()
+    band = engagement.band(bp, n=100).range(section)
+    crits = {name: load_criteria(name) for name in ("default", "familywise")}
+    rows = []
+    for pseed in prediction_seeds:
+        predicted = engagement.montecarlo(bp, n=n_mc, seed=pseed,
+                                          progress=False).samples[section].to_numpy()
+        out = {name: {"rejects": 0, "failed": {}} for name in crits}
+        for k in range(replicates):
+            res = validate(truth[k * n:(k + 1) * n], predicted, criteria=crits["default"],
+                           band=band, comparison="like_with_like", fs=1000.0, seed=seed + k,
+                           power=False).metrics()
+            for name, crit in crits.items():  # the same metrics (shared inputs), judged by each
+                ev = evaluate(crit, res)
+                out[name]["rejects"] += ev.verdict == "REJECT"
+                for o in ev.outcomes:
+                    if o.required and o.passed is False:
+                        out[name]["failed"][o.id] = out[name]["failed"].get(o.id, 0) + 1
+        for v in out.values():
+            ci = stats.binomtest(v["rejects"], replicates).proportion_ci(0.95, method="exact")
+            v.update(rate=v["rejects"] / replicates, ci=(ci.low, ci.high))
+        rows.append({"prediction_seed": pseed, "replicates": replicates, "n": n, "n_mc": n_mc,
+                     "by_criteria": out})
+    return rows
 
 
 def render(rows, draws, size) -> str:
     ids = list(rows[0]["required"])
-    out = ["| Monte Carlo draws | verdict | measured mean / max (N·m) | predicted mean / max (N·m) | "
+    out = ["| Monte Carlo draws, criteria | verdict | measured mean / max (N·m) | "
+           "predicted mean / max (N·m) | "
            + " | ".join(f"{i} p" if "bound" not in i and "coverage" not in i else i for i in ids)
            + " |", "|---|---|---|---|" + "---|" * len(ids)]
     for r in rows:
         cells = []
         for i in ids:
             o = r["required"][i]
-            cells.append(f"{o['value']:.3g} ({'pass' if o['passed'] else 'FAIL'})")
+            adj = "" if o.get("adjusted") is None else f", adjusted {o['adjusted']:.3g}"
+            value = "-" if o["value"] is None else f"{o['value']:.3g}"
+            state = "not evaluated" if o["passed"] is None else "pass" if o["passed"] else "FAIL"
+            cells.append(f"{value}{adj} ({state})")
         out.append(f"| {r['label']} | {r['verdict']} | {r['measured_mean']:.1f} / "
                    f"{r['measured_max']:.1f} | {r['predicted_mean']:.1f} / {r['predicted_max']:.1f}"
                    f" | " + " | ".join(cells) + " |")
-    spreads = ", ".join(f"{k} {v}" for k, v in rows[1]["uncertain"].items())
-    out += ["", f"Spreads stated in the second row (`--uncertain`): {spreads}.", "",
+    spreads = ", ".join(f"{k} {v}" for k, v in rows[-1]["uncertain"].items())
+    out += ["", "Spreads stated in the rows 'phi_r and the bench's spreads' (`--uncertain`): "
+            f"{spreads}.", "",
             f"The campaign's own {draws['n']} draws of phi_r / phi_rmax (manifest, seed "
-            f"{draws['seed']}): mean {draws['mean']:.3f} (expected 0.5 ± {draws['sd_of_mean']:.3f}); "
+            f"{draws['seed']}): mean {draws['mean']:.3f} "
+            f"(expected 0.5 ± {draws['sd_of_mean']:.3f}); "
             f"against Uniform(0, 1) Cramer-von Mises p = {draws['cvm_p']:.3f}, "
             f"Kolmogorov-Smirnov p = {draws['ks_p']:.3f}.", "",
-            f"Size of the verdict: of {size['replicates']} campaigns of n = {size['n']} amplitudes "
-            f"drawn from the model itself (phi_r only, independent of the {size['n_mc']}-sample "
-            f"prediction), the default criteria REJECT {size['rejects']} "
-            f"({100 * size['rate']:.0f} %, exact 95 % interval {100 * size['ci'][0]:.0f}-"
-            f"{100 * size['ci'][1]:.0f} %); failing criteria: "
-            + (", ".join(f"{k} {v}" for k, v in sorted(size["failed"].items())) or "none") + ".",
-            "", f"_Generated by `python scripts/example_verdict.py` on "
+            f"Size of the verdict: how often a right model is rejected. {size[0]['replicates']} "
+            f"campaigns of n = {size[0]['n']} amplitudes drawn from the model itself (phi_r "
+            f"only), judged against {size[0]['n_mc']}-sample predictions of independent seeds "
+            "(the report's default size; seed 0 is the report's own):", "",
+            "| prediction seed | criteria | REJECT | rate (exact 95 % interval) | "
+            "failing criteria (campaigns) |", "|---|---|---|---|---|"]
+    for row in size:
+        for name, v in row["by_criteria"].items():
+            failing = ", ".join(f"{k} {c}" for k, c in sorted(v["failed"].items())) or "none"
+            out.append(f"| {row['prediction_seed']} | {name} | {v['rejects']} / "
+                       f"{row['replicates']} | {100 * v['rate']:.1f} % ({100 * v['ci'][0]:.1f}-"
+                       f"{100 * v['ci'][1]:.1f} %) | {failing} |")
+    out += ["", f"_Generated by `python scripts/example_verdict.py` on "
             f"{dt.datetime.now(dt.timezone.utc):%Y-%m-%d %H:%M} UTC ({platform.machine()}, Python "
             f"{platform.python_version()})._"]
     return "\n".join(out) + "\n"
@@ -135,13 +169,16 @@ def render(rows, draws, size) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--n-mc", type=int, default=2000, help="Monte Carlo size (the report's default)")
+    ap.add_argument("--n-mc", type=int, default=2000,
+                    help="Monte Carlo size (the report's default)")
     ap.add_argument("--replicates", type=int, default=100, help="campaigns of the size check")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--prediction-seeds", type=int, nargs="+", default=[0, 1, 2],
+                    help="seeds of the predictions the size check judges against")
     ap.add_argument("--print", action="store_true", help="print, do not write docs/report.md")
     a = ap.parse_args(argv)
     body = render(verdict_rows(a.n_mc, a.seed), draw_check(),
-                  size_check(a.replicates, 20, a.n_mc, a.seed))
+                  size_check(a.replicates, 20, a.n_mc, a.seed, a.prediction_seeds))
     if a.print:
         sys.stdout.write(body)
         return 0

@@ -28,8 +28,9 @@ def add_campaign_arguments(p: argparse.ArgumentParser) -> None:
                         "20-trial example campaign)")
     p.add_argument("--params", metavar="FILE", help="bench parameter set (default "
                    "data/params/bench.toml)")
-    p.add_argument("--criteria", metavar="FILE", help="acceptance criteria (default "
-                   "data/criteria/default.toml)")
+    p.add_argument("--criteria", metavar="FILE", help="acceptance criteria: a file, or a bundled "
+                   "name: 'default' (data/criteria/default.toml, the default) or 'familywise' "
+                   "(Holm across the p-value criteria)")
     p.add_argument("--n-mc", type=int, default=2000, metavar="N",
                    help="Monte Carlo samples per engaging torque (default 2000)")
     p.add_argument("--seed", type=int, default=0, metavar="S",
