@@ -10,11 +10,10 @@ bench parameter set defaults to the bundled data/params/bench.toml.
 from __future__ import annotations
 
 import argparse
-import os
-import tempfile
 from pathlib import Path
 
 from ingest.amplitude import DEFINITIONS
+from ingest.atomic import replace_atomically
 from toolkit import engagement
 from toolkit.cli.output import format_value, print_json, print_table, refuse_overwrite
 from toolkit.errors import InputError
@@ -54,14 +53,7 @@ def write_atomic(path: Path, write, force: bool) -> None:
     refuse_overwrite(path, force)
     if not path.parent.exists():
         raise InputError(f"{path}: directory {path.parent} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    replace_atomically(path, write)
 
 
 def register(subparsers) -> None:
