@@ -9,8 +9,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
-import pytest
 from scipy.special import erf
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

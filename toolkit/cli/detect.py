@@ -11,14 +11,13 @@ table would be incomplete). A file with no engagement says so and adds no row (e
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 import pandas as pd
 
 from ingest.amplitude import DEFINITIONS
+from ingest.atomic import replace_atomically
 from ingest.events import COLUMN_UNITS, METHODS, detect_events
 from ingest.formats import read
 from toolkit.cli import BAD_INPUT, _one_line
@@ -124,12 +123,7 @@ def _write_csv(table: pd.DataFrame, out: Path) -> None:
     units = dict(COLUMN_UNITS, file="")
     named = table.rename(columns={c: (f"{c} [{units[c]}]" if units.get(c) else c)
                                   for c in table.columns})
-    out = Path(out)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".csv", dir=out.parent or ".")
-    os.close(fd)
-    try:
-        named.to_csv(tmp, index=False, encoding="utf-8")
-        os.replace(tmp, out)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    # the project's one write-then-rename (its temporary file gets the umask's mode, as open()
+    # would give the output; mkstemp's was private)
+    replace_atomically(out, lambda tmp: named.to_csv(tmp, index=False, encoding="utf-8"),
+                       suffix=".csv")
