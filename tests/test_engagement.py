@@ -170,6 +170,28 @@ def test_omega_r_squared_is_uniform(bp):
     assert abs(w.mean() - 2 / 3 * wmax) < 4 * wmax / math.sqrt(18 * n)
 
 
+def test_draws_are_a_latin_hypercube_by_default(bp):
+    """Stratified (default): exactly one φ_r and one uniform of each uncertain parameter in each
+    of the n equal strata, the strata of the inputs in independent orders; iid on request,
+    where the same seed gives numpy's plain uniforms."""
+    n = 400
+    phimax = 2 * math.pi / (bp.clutch.b * bp.clutch.z_p)
+    phi, _, drawn = eng.draw_inputs(bp, n, seed=3, uncertain={"c": "uniform:0.2"})
+    strata = np.floor(phi / phimax * n).astype(int)
+    assert sorted(strata) == list(range(n))
+    c0 = bp.clutch.c
+    q = (drawn["c"] / c0 - 0.8) / 0.4  # uniform:0.2 relative is c0 * (1 + 0.2 * (2q - 1))
+    assert sorted(np.floor(q * n).astype(int)) == list(range(n))
+    assert abs(stats.spearmanr(phi, drawn["c"]).statistic) < 0.2  # orders independent
+    phi_iid, _, _ = eng.draw_inputs(bp, n, seed=3, stratified=False)
+    np.testing.assert_array_equal(phi_iid, phimax * np.random.default_rng(3).random(n))
+    assert sorted(np.floor(phi_iid / phimax * n).astype(int)) != list(range(n))
+    mc = eng.montecarlo(bp, n=3, seed=2, stratified=False)
+    assert mc.stratified is False and mc.to_dict()["stratified"] is False
+    np.testing.assert_array_equal(mc.samples["phi_r"],
+                                  eng.draw_inputs(bp, 3, seed=2, stratified=False)[0])
+
+
 def test_montecarlo_amplitudes_equal_simulate(bp):
     mc = eng.montecarlo(bp, n=4, seed=5)
     phi, w, _ = eng.draw_inputs(bp, 4, seed=5)

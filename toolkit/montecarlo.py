@@ -6,6 +6,17 @@ under M_in, so ω_r = sqrt(2·M_in·φ_r/J_in) and ω_r² (not ω_r) is uniform 
 (Eq. (19)). Stated uncertainties of other parameters (:class:`Uncertainty`) may be drawn with
 it. Trials run through the batched path of :mod:`toolkit.engagement`; the functions are also
 available as ``toolkit.engagement.montecarlo`` and friends.
+
+Sampling. By default the draws are stratified (Latin hypercube sampling, McKay, Beckman &
+Conover 1979): each input's n uniforms fall one in each of n equal strata, in an independent
+random order per input. Every trial is still a draw from the stated distribution, but the
+samples cover it evenly, in particular its tails: the extreme-value p-values of the validation
+(``toolkit.validation.orderstats``) read the top and bottom of the predicted distribution,
+which n iid draws leave sparse and seed-dependent (with 2,000 iid draws the maximum's test
+rejected a right model in 3.5-9 % of campaigns, depending on the seed; stratified, in 5.5 % for
+each of three seeds: docs/report.md, from scripts/example_verdict.py). ``stratified=False`` gives the plain iid draws. The standard error
+of an iid mean, sd/sqrt(n), overstates the error of a stratified mean; it is kept where it is
+used (V&V 20's input uncertainty), which errs on the safe side.
 """
 
 from __future__ import annotations
@@ -154,6 +165,8 @@ class MonteCarloResult:
     phi_r_max, omega_r_max : float, rad, rad/s
     dt : float, s
     sections : tuple of str
+    stratified : bool
+        Latin hypercube draws (True) or iid (False).
     """
 
     samples: pd.DataFrame
@@ -168,6 +181,7 @@ class MonteCarloResult:
     omega_r_max: float
     dt: float
     sections: tuple
+    stratified: bool = True
 
     def to_frame(self) -> pd.DataFrame:
         """The samples (a copy)."""
@@ -184,7 +198,7 @@ class MonteCarloResult:
                             "median": float(q[1]), "q95": float(q[2]), "max": float(v.max())}
         return {"seed": self.seed, "n": self.n, "m_in": self.m_in, "m_t": self.m_t,
                 "definition": self.definition, "dt": self.dt, "phi_r_max": self.phi_r_max,
-                "omega_r_max": self.omega_r_max,
+                "omega_r_max": self.omega_r_max, "stratified": self.stratified,
                 "uncertain": {k: u.to_dict() for k, u in self.uncertain.items()},
                 "nominal": dict(self.nominal), "summary": summary}
 
@@ -196,25 +210,34 @@ def _show_progress(progress) -> bool:
     return bool(progress)
 
 
+def _uniforms(rng: np.random.Generator, n: int, stratified: bool) -> np.ndarray:
+    """n uniforms on [0, 1): iid, or one in each of n equal strata in random order (LHS)."""
+    if not stratified:
+        return rng.random(n)
+    return (rng.permutation(n) + rng.random(n)) / n
+
+
 def draw_inputs(params, n: int, seed: int, *, m_in: float | None = None,
-                uncertain: Mapping[str, Any] | None = None) -> tuple:
+                uncertain: Mapping[str, Any] | None = None, stratified: bool = True) -> tuple:
     """The random inputs of :func:`montecarlo`, in its fixed draw order.
 
     Returns ``(phi_r, omega_r, drawn)``: φ_r uniform on [0, φ_rmax] (Eq. (18)), rad;
     ω_r = sqrt(2·M_in·φ_r/J_in), rad/s; ``drawn`` maps each uncertain parameter (sorted by
-    name) to its n values, SI. One ``numpy.random.default_rng(seed)`` draws φ_r first, then one
-    uniform per trial per parameter (in sorted name order) mapped through its inverse CDF.
+    name) to its n values, SI. One ``numpy.random.default_rng(seed)`` draws φ_r's uniforms
+    first, then n uniforms per parameter (in sorted name order) mapped through its inverse
+    CDF; ``stratified`` (default) makes each input's uniforms a Latin hypercube column (one per
+    stratum [i/n, (i+1)/n), strata in random order), else they are iid.
     """
     bp = _as_bench(params)
     m_in = bp.m_in if m_in is None else float(m_in)
     unc = {str(k): parse_uncertainty(v) for k, v in sorted((uncertain or {}).items())}
     cp0 = bp.clutch
     rng = np.random.default_rng(seed)
-    phi = float(phi_r_max(cp0.b, cp0.z_p)) * rng.random(int(n))
+    phi = float(phi_r_max(cp0.b, cp0.z_p)) * _uniforms(rng, int(n), stratified)
     omega_r = omega_r_from_phi(phi, m_in, cp0.J_in)
     drawn = {}
     for k, u in unc.items():
-        q = rng.random(int(n))
+        q = _uniforms(rng, int(n), stratified)
         if k == "zeta":
             q = (np.floor(q * ZETA_LEVELS) + 0.5) / ZETA_LEVELS
         v = u.ppf(_nominal(bp, k), q)
@@ -229,7 +252,8 @@ def draw_inputs(params, n: int, seed: int, *, m_in: float | None = None,
 def montecarlo(params=None, n: int = 2000, seed: int = 0, *, m_in: float | None = None,
                m_t: float | None = None, uncertain: Mapping[str, Any] | None = None,
                dt: float = DEFAULT_DT, definition: str | None = None,
-               progress: bool | None = None, chunk: int = MC_CHUNK) -> MonteCarloResult:
+               progress: bool | None = None, chunk: int = MC_CHUNK,
+               stratified: bool = True) -> MonteCarloResult:
     """Monte Carlo of the engagement over the random ratchet-pawl position (Eq. (18)-(19)).
 
     Each trial draws the relative angle φ_r uniformly on [0, φ_rmax] with φ_rmax = 2π/(b·z_p)
@@ -246,6 +270,9 @@ def montecarlo(params=None, n: int = 2000, seed: int = 0, *, m_in: float | None 
     seed : int
         Seed of ``numpy.random.default_rng``; the draws are made in a fixed order (φ_r first,
         then the uncertain parameters in sorted name order), so a seed gives identical samples.
+    stratified : bool
+        Latin hypercube draws (default: even coverage of the distribution's tails, see the
+        module docstring); False for iid draws.
     m_in, m_t : N·m, optional
         Engaging / working torque (default the bench file's).
     uncertain : mapping, optional
@@ -286,7 +313,8 @@ def montecarlo(params=None, n: int = 2000, seed: int = 0, *, m_in: float | None 
     phimax = float(phi_r_max(cp0.b, cp0.z_p))
     wmax = bp.omega_r_max(m_in)
 
-    phi, omega_r, drawn = draw_inputs(bp, n, seed, m_in=m_in, uncertain=unc)
+    phi, omega_r, drawn = draw_inputs(bp, n, seed, m_in=m_in, uncertain=unc,
+                                      stratified=stratified)
 
     # the clutch does not see the shaft damping: one meshing solve per chunk, then the lines
     # per damping level present (each level needs its own step map, cached)
@@ -346,4 +374,4 @@ def montecarlo(params=None, n: int = 2000, seed: int = 0, *, m_in: float | None 
     return MonteCarloResult(samples=pd.DataFrame(frame), seed=int(seed), n=n, m_in=m_in,
                             m_t=m_t, definition=d, uncertain=unc, nominal=nominal,
                             phi_r_max=phimax, omega_r_max=wmax, dt=float(dt),
-                            sections=bp.section_names)
+                            sections=bp.section_names, stratified=bool(stratified))

@@ -46,8 +46,9 @@ from toolkit.validation.results import plain
 RECORDING_SUFFIXES = (".csv", ".mcap", ".lvm", ".txt", ".tsv", ".asc")
 #: Event flags (``ingest.events``) that make an amplitude unusable, so the event is left out of
 #: the validation and listed as excluded: saturated (under-read peak), samples missing in the
-#: window, or the record ending inside the window (the transient not seen whole).
-EXCLUDE_FLAGS = ("clipped", "dropout", "truncated")
+#: window, the record ending inside the window (the transient not seen whole), or two
+#: engagements too close to resolve (the amplitude is the pair's, not one engagement's).
+EXCLUDE_FLAGS = ("clipped", "dropout", "truncated", "merged_suspect")
 #: Packages whose versions go into the provenance.
 PACKAGES = ("clutchbench", "numpy", "scipy", "pandas", "statsmodels", "matplotlib", "jinja2",
             "pint", "mcap", "pyarrow")

@@ -49,8 +49,8 @@ def add_campaign_arguments(p: argparse.ArgumentParser) -> None:
                         "`clutchbench montecarlo` (e.g. c=lognormal:0.1, zeta=lognormal:0.2); "
                         "repeat the option for each parameter (default: none, as in the paper)")
     p.add_argument("--keep-flagged", action="store_true",
-                   help="keep events flagged clipped, dropout or truncated in the validation "
-                        "(default: left out and listed as excluded)")
+                   help="keep events flagged clipped, dropout, truncated or merged_suspect in "
+                        "the validation (default: left out and listed as excluded)")
 
 
 def build(args: argparse.Namespace, *, figures: bool):
