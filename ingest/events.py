@@ -9,7 +9,8 @@ its free-start variant; above it, or where the fit does not reach the noise (``f
 the despiked window low-passed at 100 Hz (zero phase). The ``estimator`` column says which.
 The raw trace is kept for the flags.
 
-Detection (vectorised numpy over the whole record; loops run over candidate events only):
+Detection (vectorised numpy over the whole record, the statistics in :mod:`ingest.trigger`;
+loops run over candidate events only):
 
 1. single-sample glitches are found by a median-of-3 test with curvature and isolation checks
    and replaced by the mean of their neighbours (never peaks, never events; counted and
@@ -28,7 +29,7 @@ Detection (vectorised numpy over the whole record; loops run over candidate even
    (a slow ramp is not an engagement);
 5. a run in which the envelope of the statistic, after its peak, rises again above
    ``split_factor`` x its lowest value since (and above "on") holds a second engagement that
-   started while the first still rang: it is split there (:func:`split_runs`).
+   started while the first still rang: it is split there (:func:`ingest.trigger.split_runs`).
 
 Events closer together than ``window`` are both kept and flagged (``overlap``), and the earlier
 one's measurement window stops at the later one's onset. Onsets less than about 0.25-0.3 s
@@ -55,9 +56,8 @@ from scipy import signal
 from ingest.amplitude import DEFINITIONS, amplitude, peak_index
 from ingest.recording import IngestError, Recording
 from ingest.transient_fit import fit_transient, model as fit_model, second_step
-
-#: 1 / Phi^-1(3/4): MAD -> standard deviation for Gaussian noise.
-MAD_TO_SIGMA = 1.482602218505602
+from ingest.trigger import (MAD_TO_SIGMA, detrended_deviation, find_glitches, hysteresis_runs,
+                            robust_sigma, split_runs, sta_lta)
 
 METHODS = ("mad", "sta_lta")
 
@@ -95,190 +95,6 @@ DEFAULTS = {
     "split_factor": 4.0,  # a rise above 4 x the envelope's low since the last peak: a new event
     "sync_search": 3.0,  # s before the onset searched for the speed synchronisation
 }
-
-
-def detrended_deviation(x: np.ndarray, m: int, b: int, g: int, block: int = 1 << 14) -> np.ndarray:
-    """Centred ``m``-sample moving mean of ``x`` minus a trailing baseline: the straight line
-    through the means of the two halves of ``[i - g - b, i - g)``, extrapolated to ``i``.
-
-    One cumulative sum; then each output sample is a fixed combination of six of its entries,
-    evaluated in blocks of ``block`` samples so that the temporaries stay in cache (the
-    whole-array version spent most of its time moving memory). No rolling windows; the first
-    ``g + b`` samples are 0. Slow drift and slow ramps cancel to first order; a step or an impact
-    does not.
-    """
-    n = len(x)
-    c0 = np.empty(n + 1)
-    c0[0] = 0.0
-    np.cumsum(x, out=c0[1:])
-    h = b // 2
-    b = 2 * h
-    out = np.zeros(n)
-    hm = m // 2
-    # with k = i - g - b: older half sum c0[h + k] - c0[k], newer half c0[b + k] - c0[h + k];
-    # the newer centre lies g + (h + 1) / 2 before i, the centres h apart, so the line at i is
-    # newer / h + kappa / h^2 (newer - older)
-    kappa = g + (h + 1) / 2.0
-    c_new = 1.0 / h + kappa / (h * h)
-    c_old = kappa / (h * h)
-    lo_i, hi_i = g + b, n - m + hm + 1  # where the moving mean [i - hm, i - hm + m) exists
-    for s in range(lo_i, hi_i, block):
-        e = min(hi_i, s + block)
-        k = s - g - b
-        L = e - s
-        seg = out[s:e]
-        np.subtract(c0[s - hm + m:e - hm + m], c0[s - hm:e - hm], out=seg)
-        seg *= 1.0 / m
-        mid = c0[h + k:h + k + L]
-        newer = c0[b + k:b + k + L] - mid
-        older = mid - c0[k:k + L]
-        newer *= c_new
-        older *= c_old
-        seg -= newer
-        seg += older
-    return out
-
-
-def _robust_sigma(x: np.ndarray, max_samples: int = 100_000) -> float:
-    """1.4826 MAD of ``x`` (a strided subsample of at most ``max_samples`` for speed)."""
-    step = max(1, len(x) // max_samples)
-    sub = x[::step]
-    sub = sub[np.isfinite(sub)]
-    if len(sub) == 0:
-        return float("nan")
-    return float(MAD_TO_SIGMA * np.median(np.abs(sub - np.median(sub))))
-
-
-def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0) -> np.ndarray:
-    """Indices of single-sample glitches in ``x``.
-
-    A sample is a glitch when it is more than ``k`` sigma from the median of itself and its
-    two neighbours, and its departure from the mean of its 1-neighbours is not smaller than
-    half its departure from the mean of its 2-neighbours (a smooth peak curves: the second is
-    about four times the first; a spike is equally far from both), and its two neighbours are
-    closer to each other than to it (a step is not a spike).
-    """
-    n = len(x)
-    if n < 5 or not np.isfinite(sigma) or sigma <= 0:
-        return np.zeros(0, dtype=np.int64)
-    lim = k * sigma
-    # necessary: steps into and out of the sample of opposite sign, their product beyond lim^2
-    # (in cache-sized blocks: three whole-record temporaries cost more than the arithmetic)
-    found = []
-    block = 1 << 15
-    for s in range(1, n - 1, block):
-        e = min(n - 1, s + block)
-        seg = x[s - 1:e + 1]
-        d = seg[1:] - seg[:-1]
-        prod = d[:-1] * d[1:]
-        found.append(np.flatnonzero(prod < -lim * lim) + s)
-    cand = np.concatenate(found) if found else np.zeros(0, dtype=np.int64)
-    cand = cand[(cand >= 2) & (cand < n - 2)]
-    if len(cand) == 0:
-        return cand
-    a, b, c = x[cand - 1], x[cand], x[cand + 1]
-    med = np.maximum(np.minimum(a, b), np.minimum(np.maximum(a, b), c))
-    cand = cand[np.abs(b - med) > lim]
-    d1 = x[cand] - 0.5 * (x[cand - 1] + x[cand + 1])
-    d2 = x[cand] - 0.5 * (x[cand - 2] + x[cand + 2])
-    ok = (np.abs(d2) < 2.0 * np.abs(d1)) & (np.sign(d1) == np.sign(d2))
-    # isolated: the neighbours agree with each other better than with the sample (a step into
-    # a falling oscillation, the first sample of an engagement with a jump, is not a glitch)
-    ok &= np.abs(x[cand + 1] - x[cand - 1]) < np.abs(d1)
-    return cand[ok]
-
-
-def hysteresis_runs(stat: np.ndarray, on: float, off: float, hold: int):
-    """Hysteresis on ``stat``: runs above ``off``, merged across quiet gaps shorter than ``hold``
-    samples, kept when they reach ``on``.
-
-    Returns starts, ends (exclusive) and, for each run, the first index where ``stat > on``.
-    Vectorised over samples; the loop runs over candidate runs only.
-    """
-    n = len(stat)
-    mask = stat > off
-    idx = np.flatnonzero(mask[1:] != mask[:-1]) + 1
-    if n and mask[0]:
-        idx = np.concatenate(([0], idx))
-    if n and mask[-1]:
-        idx = np.concatenate((idx, [n]))
-    starts, ends = idx[0::2], idx[1::2]
-    if len(starts) == 0:
-        return starts, ends, starts
-    keep_gap = (starts[1:] - ends[:-1]) >= hold
-    starts = starts[np.concatenate(([True], keep_gap))]
-    ends = ends[np.concatenate((keep_gap, [True]))]
-    first_on = np.array([s + int(np.argmax(stat[s:e] > on)) if stat[s:e].max() > on else -1
-                         for s, e in zip(starts, ends)], dtype=np.int64)
-    sel = first_on >= 0
-    return starts[sel], ends[sel], first_on[sel]
-
-
-def split_runs(adev: np.ndarray, starts, ends, first_on, *, on: float, width: int, factor: float,
-               rise: int, lead: int):
-    """Split hysteresis runs where a second engagement starts before the first has died out.
-
-    After the largest ``adev`` (|detrended deviation|) of an event, its envelope (the trailing
-    maximum over ``width`` samples, at least one period of the slowest 10 Hz mode) only decays. A
-    sample that rises above ``factor`` x the lowest envelope seen since that peak, and above
-    ``on``, starts a new event (``lead`` samples earlier: the statistic lags the onset). Loops
-    over runs and over the events found in them; each step is vectorised.
-
-    Returns the new ``starts`` and ``first_on`` (index of the first sample above ``on``).
-    """
-    from scipy.ndimage import maximum_filter1d
-
-    width = max(3, width | 1)  # odd, so that the trailing window is exact
-    out_s, out_f = [], []
-    for s, e, f in zip(starts, ends, first_on):
-        s, e, f = int(s), int(e), int(f)
-        out_s.append(s)
-        out_f.append(f)
-        seg = adev[s:e]
-        env = maximum_filter1d(seg, width, origin=(width - 1) // 2)  # max of [i - w + 1, i]
-        i = s
-        while True:
-            a = i - s
-            p = a + int(np.argmax(seg[a:min(len(seg), a + rise + 1)]))  # this event's peak
-            if p + width >= len(seg):
-                break
-            low = np.minimum.accumulate(env[p + width:])
-            trig = (seg[p + width:] > factor * low) & (seg[p + width:] > on)
-            if not trig.any():
-                break
-            j = p + width + int(np.argmax(trig))
-            i = s + j
-            out_s.append(max(s + p + 1, i - lead))
-            out_f.append(i)
-    return np.asarray(out_s, dtype=np.int64), np.asarray(out_f, dtype=np.int64)
-
-
-def sta_lta(cf: np.ndarray, nsta: int, nlta: int, seed: float | None = None) -> np.ndarray:
-    """Ratio of the short-term mean of ``cf`` over ``[i - nsta + 1, i]`` to the long-term mean over
-    the ``nlta`` samples before that (ObsPy ``classic_sta_lta`` idea, delayed LTA). Vectorised.
-
-    ``seed`` None: the first ``nsta + nlta`` samples get 0 (no full LTA window yet). ``seed``
-    a number: the record is taken to be preceded by ``cf = seed`` (the expected value of ``cf``
-    in noise), so that the ratio exists from the first sample and an engagement in the first
-    ``nlta`` samples still triggers; as the record grows the seed's share of the LTA falls to 0.
-    """
-    n = len(cf)
-    pad = 0 if seed is None else nsta + nlta
-    c = np.empty(n + pad + 1)
-    c[0] = 0.0
-    if pad:
-        c[1:pad + 1] = float(seed) * np.arange(1, pad + 1)
-    np.cumsum(cf, out=c[pad + 1:])
-    if pad:
-        c[pad + 1:] += c[pad]
-    out = np.zeros(n)
-    first = max(0, nsta + nlta - 1 - pad)
-    i = np.arange(first, n) + pad
-    sta = (c[i + 1] - c[i + 1 - nsta]) / nsta
-    lta = (c[i + 1 - nsta] - c[i + 1 - nsta - nlta]) / nlta
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out[first:] = np.where(lta > 0, sta / lta, 0.0)
-    return out
 
 
 # -- the public functions ---------------------------------------------------------------------
@@ -359,7 +175,7 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
 
     # 1. glitches
     step = max(1, n // 100_000)  # pairs of neighbours, strided: the white-noise sigma
-    sigma_x = _robust_sigma(x[1::step] - x[:-1:step]) / math.sqrt(2.0)
+    sigma_x = robust_sigma(x[1::step] - x[:-1:step]) / math.sqrt(2.0)
     glitches = np.zeros(0, dtype=np.int64)
     if opts["despike"]:
         glitches = find_glitches(x, sigma_x, opts["glitch_threshold"])
@@ -389,7 +205,7 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         raise IngestError(source, f"recording too short ({n} samples) for a "
                           f"{opts['baseline']} s baseline")
     dev = detrended_deviation(x, m, b, g)
-    sigma_s = _robust_sigma(dev)
+    sigma_s = robust_sigma(dev)
     if not np.isfinite(sigma_s) or sigma_s <= 0:
         sigma_s = max(sigma_x, 1e-12)
     if method == "mad":
@@ -682,7 +498,7 @@ def _sync_time(recording: Recording, onset: float, peak_time: float, opts,
     sm = np.convolve(d, np.ones(m) / m, mode="same")
     sm[:h] = sm[h]  # edges: hold the first / last full mean
     sm[n - h:] = sm[n - h - 1]
-    sigma = max(_robust_sigma(d - sm), 1e-9)  # noise of one sample of d
+    sigma = max(robust_sigma(d - sm), 1e-9)  # noise of one sample of d
     sigma_sm = sigma / math.sqrt(m)  # of the smoothed difference (white-noise approximation)
     neg = np.flatnonzero(sm < -5.0 * sigma_sm)
     if len(neg) == 0 or neg[-1] >= n - h - 1:

@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import engagement_traces as et  # noqa: E402
 
 from ingest import IngestError, Recording, detect_campaign, detect_events, write_csv  # noqa: E402
-from ingest.events import hysteresis_runs, sta_lta  # noqa: E402
+from ingest.trigger import hysteresis_runs, sta_lta  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 ONSET_TOL = 5e-3  # s (issue 5 item 6)
