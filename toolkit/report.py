@@ -12,13 +12,15 @@ of the model's torque-meter section (``[compare] torque_meter`` of the bench fil
 amplitude definition. The paper's own comparison, the band of a rotor section (``[compare]
 driven_rotor``) against the torque-meter readings, is computed the same way and reported apart,
 labelled as such; it does not enter the verdict.
+
+What the report reads (recordings from files and folders, manifests, engaging torques, the data's
+origin) is in :mod:`toolkit.report_inputs`.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
 import importlib.metadata
-import json
 import platform
 import shlex
 import shutil
@@ -37,13 +39,13 @@ from ingest.recording import file_sha256
 from toolkit import __version__
 from toolkit.criteria import load_criteria
 from toolkit.errors import InputError
+from toolkit.report_inputs import (ROOT, data_origin, engaging_torques, expand_recordings,
+                                   shown_path)
 from toolkit.resources import bundled
 from toolkit.validation import (paper_deviations, validate, validate_campaign)
 from toolkit.validation.paper import load_reported
 from toolkit.validation.results import plain
 
-#: File suffixes taken as recordings when a directory is given.
-RECORDING_SUFFIXES = (".csv", ".mcap", ".lvm", ".txt", ".tsv", ".asc")
 #: Event flags (``ingest.events``) that make an amplitude unusable, so the event is left out of
 #: the validation and listed as excluded: saturated (under-read peak), samples missing in the
 #: window, the record ending inside the window (the transient not seen whole), or two
@@ -55,150 +57,6 @@ PACKAGES = ("clutchbench", "numpy", "scipy", "pandas", "statsmodels", "matplotli
 #: Where ``clutchbench report`` writes without ``--out`` (the main job, issue 7). Ignored by git:
 #: a committed copy would make the README's first command refuse to overwrite on a fresh clone.
 DEFAULT_OUT = Path("reports") / "example"
-
-
-#: The checkout (or installed tree) the toolkit runs from: files under it are shown relative to it.
-ROOT = Path(__file__).resolve().parent.parent
-
-
-def shown_path(path: str | Path) -> str:
-    """A file's path for the provenance: relative to :data:`ROOT` when under it (the bundled data,
-    so that a report reads the same on every machine), else absolute."""
-    p = Path(path).resolve()
-    try:
-        return p.relative_to(ROOT).as_posix()
-    except ValueError:
-        return str(p)
-
-
-# ------------------------------------------------------------------------------------ inputs
-def default_campaign() -> Path:
-    """The bundled 20-trial example campaign: ``data/bench/paper-20`` (else the campaign
-    directory of ``data/bench`` whose manifest lists closest to 20 engagements)."""
-    root = bundled("bench")
-    candidates = sorted(p.parent for p in root.glob("*/manifest.json")) if root.is_dir() else []
-    if not candidates:
-        raise InputError(f"no bundled example campaign found under {root} (a directory with a "
-                         "manifest.json); give recordings on the command line")
-    by_name = {c.name: c for c in candidates}
-    if "paper-20" in by_name:
-        return by_name["paper-20"]
-    scored = [(abs(len(_manifest_entries(c)) - 20), c.name, c) for c in candidates]
-    return sorted(scored)[0][-1]
-
-
-def _manifest(directory: Path) -> dict | list | None:
-    p = directory / "manifest.json"
-    if not p.is_file():
-        return None
-    try:
-        return json.loads(p.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{p}: not valid JSON: {exc}") from exc
-
-
-def _manifest_entries(directory: Path) -> list[dict]:
-    m = _manifest(directory)
-    if m is None:
-        return []
-    if isinstance(m, dict):
-        for key in ("engagements", "events", "trials", "records"):
-            if isinstance(m.get(key), list):
-                return [e for e in m[key] if isinstance(e, dict)]
-        return []
-    return [e for e in m if isinstance(e, dict)]
-
-
-def _campaign_files(directory: Path) -> list[Path]:
-    """Recording files of a directory: one per run when a manifest lists them (a run written as
-    both CSV and MCAP is the same data twice), else every recording file with duplicates of the
-    same stem dropped (MCAP preferred)."""
-    m = _manifest(directory)
-    if isinstance(m, dict) and isinstance(m.get("files"), list) and m["files"]:
-        out = []
-        for f in m["files"]:
-            names = f.get("names") or ([f["name"]] if "name" in f else [])
-            present = [directory / n for n in names if (directory / n).is_file()]
-            if present:
-                out.append(present[0])
-        if out:
-            return out
-    files = [f for f in directory.iterdir() if f.is_file() and f.suffix.lower() in RECORDING_SUFFIXES]
-    by_stem: dict[str, Path] = {}
-    for f in sorted(files, key=lambda f: (f.stem, f.suffix.lower() != ".mcap", f.suffix)):
-        by_stem.setdefault(f.stem, f)
-    return [by_stem[k] for k in sorted(by_stem)]
-
-
-def expand_recordings(items: Sequence[str | Path] | None) -> list[Path]:
-    """Recording paths: files as given; directories expanded by :func:`_campaign_files`."""
-    if not items:
-        items = [default_campaign()]
-    out: list[Path] = []
-    for item in items:
-        p = Path(item)
-        if p.is_dir():
-            files = _campaign_files(p)
-            if not files:
-                raise InputError(f"{p}: directory holds no recordings ({', '.join(RECORDING_SUFFIXES)})")
-            out.extend(files)
-        elif p.exists():
-            out.append(p)
-        else:
-            raise FileNotFoundError(2, "No such file or directory", str(p))
-    return out
-
-
-_M_IN_KEYS = ("m_in_set", "m_in", "engaging_torque", "M_in")
-
-
-def _torque_from(entry: dict) -> float | None:
-    for k in _M_IN_KEYS:
-        v = entry.get(k)
-        if isinstance(v, dict):
-            v = v.get("value")
-        if isinstance(v, (int, float)) and not isinstance(v, bool):
-            return float(v)
-    return None
-
-
-def engaging_torques(events: pd.DataFrame, recordings: dict, default: float,
-                     override: float | None = None) -> tuple[np.ndarray, str]:
-    """Engaging torque (N·m) of each event, and where it came from.
-
-    In order: ``override`` (the ``--m-in`` option); the campaign's ``manifest.json`` (the
-    engagement of the same file nearest in onset time; its set torque ``m_in_set``, else
-    ``m_in``); the recording's header (``m_in`` / ``engaging_torque``); the bench parameter
-    set's ``m_in``.
-    """
-    if override is not None:
-        return np.full(len(events), float(override)), "command line (--m-in)"
-    out = np.full(len(events), np.nan)
-    sources = set()
-    manifests: dict[Path, list[dict]] = {}
-    for i, (_, ev) in enumerate(events.iterrows()):
-        p = Path(str(ev["file"]))
-        if p.parent not in manifests:
-            manifests[p.parent] = _manifest_entries(p.parent) if p.parent.is_dir() else []
-        cands = [e for e in manifests[p.parent]
-                 if p.name in ([e.get("file")] + list(e.get("files") or []))
-                 and _torque_from(e) is not None]
-        if cands:
-            onset = float(ev.get("onset_time", 0.0))
-            best = min(cands, key=lambda e: abs(float(e.get("onset_time", onset)) - onset))
-            out[i] = _torque_from(best)
-            sources.add("manifest.json")
-            continue
-        rec = recordings.get(str(ev["file"]))
-        header = rec.meta.get("header") if rec is not None else None
-        v = _torque_from(header) if isinstance(header, dict) else None
-        if v is not None:
-            out[i] = v
-            sources.add("recording header")
-    if np.isnan(out).any():
-        out[np.isnan(out)] = default
-        sources.add("bench parameter set m_in")
-    return out, ", ".join(sorted(sources))
 
 
 # ------------------------------------------------------------------------------------ model
@@ -257,41 +115,6 @@ def _param_files(bp) -> list[Path]:
             if isinstance(rel, str) and (main.parent / rel).is_file():
                 files.append(main.parent / rel)
     return files
-
-
-def data_origin(paths: Sequence[Path], recordings: dict) -> dict:
-    """Whether the campaign is simulated, from what its files say about themselves.
-
-    A campaign directory's ``manifest.json`` ``data`` field and a recording header's ``data``
-    entry (``toolkit.synth`` writes both) that begin with ``SIMULATED`` mark the data simulated.
-    The report then says so at its top: a verdict on simulated trials is a test of the toolkit,
-    not evidence about a real clutch.
-
-    Returns
-    -------
-    dict
-        ``simulated`` (bool), ``statement`` (one sentence for the report) and ``sources``
-        (file name -> the statement found there).
-    """
-    sources: dict[str, str] = {}
-    for d in sorted({p.parent for p in paths}):
-        m = _manifest(d)
-        if isinstance(m, dict) and isinstance(m.get("data"), str):
-            sources[shown_path(d / "manifest.json")] = m["data"]
-    for k, rec in recordings.items():
-        header = rec.meta.get("header")
-        if isinstance(header, dict) and isinstance(header.get("data"), str):
-            sources[Path(k).name] = header["data"]
-    simulated = [k for k, v in sources.items() if v.strip().upper().startswith("SIMULATED")]
-    if simulated:
-        first = simulated[0]
-        statement = (f"The trials in this report are SIMULATED, not measurements ({Path(first).name} "
-                     f"says: \"{sources[first]}\"). The verdict tests the toolkit on data whose "
-                     "truth is known; it says nothing about a real clutch.")
-    else:
-        statement = ("No input file says its data are simulated; the trials are taken as "
-                     "bench measurements.")
-    return {"simulated": bool(simulated), "statement": statement, "sources": sources}
 
 
 def _events_table(events: pd.DataFrame, torques: np.ndarray) -> list[dict]:
