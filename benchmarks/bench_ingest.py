@@ -282,6 +282,8 @@ def main() -> int:
 
         reader_pair("MCAP clutchbench.block/1 zstd", block, rows, decoded, args.repeat)
         floor = timed(lambda: decompress_all(block), args.repeat)
+        np.load(npy)  # numpy.load at its best: back to back, after a warm-up call
+        warm = timed(lambda: np.load(npy), max(5, args.repeat))
         cpu = []
         ours, hashed, base = timed_alternately(
             [lambda: ingest.read(block, progress=False),
@@ -289,7 +291,9 @@ def main() -> int:
             cpu)
         row("MCAP clutchbench.block/1 zstd", ours, base, "numpy.load (.npy)", 3.0, block,
             "numpy", extra=f"{rows / ours / 1e6:.1f} M rows/s (target >= 10), "
-            f"{rows / hashed / 1e6:.1f} M rows/s with the SHA-256; zstd decompression + CRC "
+            f"{rows / hashed / 1e6:.1f} M rows/s with the SHA-256; numpy.load back to back "
+            f"(warm, its best): {warm:.3f} s, ingest.read / that = {ours / warm:.2f}; "
+            "zstd decompression + CRC "
             f"of the chunks alone, one thread: {floor:.3f} s = {floor / base:.2f} x baseline; "
             + sha_note(block, base),
             base_path=npy, with_sha=hashed, cpu=cpu)
@@ -397,7 +401,11 @@ NOTES = """Reading the figures. (1) The machine is shared (the load average is g
 a load near or above its 2 cores every absolute time is inflated, and ratios of times taken in
 turn in one run are the meaningful figures. Both the readers and the baselines use both cores
 (pyarrow's parse, the chunk reader's two decompressing threads), so the ratios also depend on
-how much of the second core the other jobs leave.
+how much of the second core the other jobs leave. The `numpy.load` baseline is pure memory
+traffic (0.05 s for these 115 MB on this machine when idle and the file is in the page cache)
+and varies several-fold with the load, so the MCAP ratio moves with it: the M rows/s figure is
+the steadier one there; the notes column also gives `numpy.load` timed back to back after a
+warm-up (its best case) and the ratio against that.
 (2) The SHA-256: this CPU has no SHA instructions, so hashing the file alone costs about the
 whole 1.5 target for CSV and more than the whole 3x target for MCAP (notes column). The read
 therefore takes only an XXH3-128 fingerprint of the bytes it uses (several GB/s) and
