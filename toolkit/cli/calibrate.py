@@ -1,11 +1,12 @@
 """``clutchbench calibrate [--params FILE] [--out FILE] [--force] [--json]``: fit the bench set.
 
-Fits the clutch parameters the paper's numbers identify (toolkit.calibrate.calibrate_bench): for
-every candidate ratchet tooth count z_p, the dashpot coefficient c and onset L_R are fitted so
-that the helical-spline peaks 230.04 and 794.15 N·m are met exactly; the z_p with the least
-error on the shaft responses (59.31, 12.54, band 12.51-32.91 N·m, impact 0.15 s), meshing
-within 1 s, is kept. Prints every candidate and the residuals of the chosen one; with --out,
-writes the parameter file with those values marked ``calibrated`` (comments and layout kept).
+Fits the clutch parameters the paper's numbers identify
+(toolkit.bench_calibration.calibrate_bench): for every candidate ratchet tooth count z_p, the
+dashpot coefficient c and onset L_R are fitted so that the helical-spline peaks 230.04 and 794.15
+N·m are met exactly; the z_p with the least error on the shaft responses (59.31, 12.54, band
+12.51-32.91 N·m, impact 0.15 s), meshing within 1 s, is kept. Prints every candidate and the
+residuals of the chosen one; with --out, writes the parameter file with those values marked
+``calibrated`` (comments and layout kept).
 """
 
 from __future__ import annotations
@@ -14,15 +15,16 @@ import argparse
 import sys
 from pathlib import Path
 
-from toolkit.calibrate import (DRIVEN_ROTOR_READINGS, calibrate_bench, compare_readings,
-                               paper_targets, rewrite_params_text, sensitivity, with_readings)
+from toolkit.bench_calibration import (DRIVEN_ROTOR_READINGS, calibrate_bench, compare_readings,
+                                       rewrite_params_text, with_readings)
+from toolkit.calibrate import paper_targets, sensitivity
 from toolkit.cli.output import print_json, print_table, refuse_overwrite
 from toolkit.engagement import load_bench_params
 from toolkit.errors import InputError
 
 SPLINE_TARGET = ("helical-spline peaks 230.04 N*m at omega_r = 0 (Sec. 2.2, Fig. 5) and 794.15 "
                  "N*m at omega_rmax (Sec. 2.3, Fig. 8), M_in 6 / M_t 12 N*m, met exactly "
-                 "(toolkit.calibrate.fit_spline_peaks)")
+                 "(toolkit.bench_calibration.fit_spline_peaks)")
 SHAPE_TARGET = ("shaft responses 59.31 / 12.54 N*m (Sec. 2.2), band 12.51-32.91 N*m (Sec. 2.3, "
                 "3.2), impact ~0.15 s (Sec. 3.2): least-squares compromise over the scanned "
                 "z_p, meshing within 1 s; residuals in docs/model.md")
