@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
-import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -16,6 +14,7 @@ import numpy as np
 import pandas as pd
 from mcap.writer import CompressionType, Writer
 
+from ingest.atomic import replace_atomically
 from ingest.mcap_layouts import (
     BLOCK_ENCODING,
     BLOCK_SCHEMA,
@@ -112,9 +111,9 @@ def write_mcap(recording: Recording, path: str | Path, *, force: bool = False,
             base = 0
         base = max(base, 0)
     t0 = float(time[0])
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "wb") as out:
+
+    def write(tmp: str) -> None:
+        with open(tmp, "wb") as out:
             writer = Writer(out, chunk_size=chunk_size, compression=CompressionType.ZSTD)
             writer.start(profile="clutchbench", library=f"clutchbench ingest.mcap ({BLOCK_ENCODING})")
             writer.add_metadata(META_RECORD, {"meta": json.dumps(stored, allow_nan=True),
@@ -136,9 +135,6 @@ def write_mcap(recording: Recording, path: str | Path, *, force: bool = False,
                 log_time = base + int(round((float(t[0]) - t0) * _NS))
                 writer.add_message(channel_id, log_time, payload, log_time, sequence=seq)
             writer.finish()
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+
+    replace_atomically(path, write, suffix=".tmp")
     return path

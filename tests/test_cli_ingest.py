@@ -247,3 +247,22 @@ def test_write_mcap_failure_leaves_no_partial_file(tmp_path, monkeypatch):
     with pytest.raises(RuntimeError):
         im.write_mcap(rec, tmp_path / "x.mcap", block=2, chunk_size=64)
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("suffix", [".mcap", ".csv"])
+def test_outputs_get_the_mode_open_would_give(capsys, tmp_path, suffix):
+    """Written through ingest.atomic.replace_atomically: 0o666 less the umask (mkstemp's
+    temporary files were 0o600, so a renamed output was unreadable to the rest of a team)."""
+    import os
+
+    old = os.umask(0o022)
+    try:
+        src = DATA / "csv" / "plain_comma.csv"
+        out = tmp_path / f"out{suffix}"
+        assert run(capsys, "convert", src, out)[0] == 0
+        direct = ingest.write_mcap(ingest.read(src), tmp_path / "direct.mcap")
+    finally:
+        os.umask(old)
+    assert out.stat().st_mode & 0o777 == 0o644
+    assert direct.stat().st_mode & 0o777 == 0o644
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([out.name, "direct.mcap"])

@@ -4,16 +4,16 @@ IN is read with ``ingest.read`` (any format, recognised from its content). OUT e
 ``.mcap`` is written in clutchbench's batched schema (``ingest.write_mcap``: zstd, exact round
 trip, the Recording's metadata kept); ``.csv`` / ``.txt`` / ``.tsv`` with ``ingest.write_csv``
 (``--dialect``). An existing OUT is never replaced without ``--force``, and OUT is written to a
-temporary file in the same directory and renamed, so a failure never leaves half a file.
+temporary file in the same directory and renamed (``ingest.atomic.replace_atomically``, with
+the mode ``open()`` would give), so a failure never leaves half a file.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import tempfile
 from pathlib import Path
 
+from ingest.atomic import replace_atomically
 from ingest.csv import write_csv
 from ingest.formats import read
 from ingest.mcap import write_mcap
@@ -73,18 +73,11 @@ def run(args: argparse.Namespace) -> int:
     refuse_overwrite(out, args.force)
     rec = read(src, channels=parse_channels(args.channels), sort=args.sort or None,
                topics=args.topics, start=args.start, end=args.end)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=out.suffix,
-                               dir=out.parent if str(out.parent) else ".")
-    os.close(fd)
-    try:
-        if kind == "mcap":
-            write_mcap(rec, tmp, force=True)
-        else:
-            write_csv(rec, tmp, dialect=args.dialect, force=True)
-        os.replace(tmp, out)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    if kind == "mcap":
+        replace_atomically(out, lambda tmp: write_mcap(rec, tmp, force=True))
+    else:
+        replace_atomically(out, lambda tmp: write_csv(rec, tmp, dialect=args.dialect,
+                                                     force=True))
     print(f"{src} ({rec.meta['format']}, {len(rec.data)} samples, "
           f"{len(rec.data.columns)} channels) -> {out} ({kind})")
     return 0
