@@ -294,7 +294,8 @@ def main() -> int:
             f"{rows / hashed / 1e6:.1f} M rows/s with the SHA-256; numpy.load back to back "
             f"(warm, its best): {warm:.3f} s, ingest.read / that = {ours / warm:.2f}; "
             "zstd decompression + CRC "
-            f"of the chunks alone, one thread: {floor:.3f} s = {floor / base:.2f} x baseline; "
+            f"of the chunks alone, one thread: {floor:.3f} s = {floor / base:.2f} x baseline, "
+            f"{floor / warm:.2f} x numpy.load at its best; "
             + sha_note(block, base),
             base_path=npy, with_sha=hashed, cpu=cpu)
 
@@ -423,9 +424,12 @@ scratch buffers and then the table back to Arrow's pool (`release_unused`).
 (4) MCAP batched schema: beyond `numpy.load` (one read into one array) the reader must
 decompress every zstd chunk and check its CRC (two threads), fingerprint the bytes, copy the
 blocks into the arrays (one strided copy per column and chunk) and check the time axis. The
-decompression and CRC alone, in one thread, take several times `numpy.load` (notes column):
-on 2 cores that bounds the ratio from below near half of that, above the 3x target, so the
-target is not reachable with zstd-compressed float64 on this machine (random-looking mantissa
+decompression and CRC alone, in one thread, take several times `numpy.load` at its best
+(notes column): on 2 cores that bounds the ratio against it from below near half of that,
+plus the copies and checks, so the 3x target is not reachable against a warm `numpy.load`
+with zstd-compressed float64 on this machine (it is met against the interleaved baseline
+only because `numpy.load`, timed in turn with the reads, takes several times as long as back
+to back: seen here, the cause not isolated) (random-looking mantissa
 bytes decompress at ~0.5 GB/s here). A faster zstd level (negative levels decompress ~3x
 faster, files ~14 % larger) was measured in a trial but would still leave the ratio above 3
 and change the bytes of every written file (and the bundled campaigns), so the writer is
