@@ -289,13 +289,18 @@ def main() -> int:
             [lambda: ingest.read(block, progress=False),
              lambda: read_and_hash(block, progress=False), lambda: np.load(npy)], args.repeat,
             cpu)
-        row("MCAP clutchbench.block/1 zstd", ours, base, "numpy.load (.npy)", 3.0, block,
+        # the baseline at its best, as every other time here is the best of its runs: timed in
+        # turn with the reads, numpy.load comes out several times slower than back to back (cause
+        # not isolated), and a ratio against that inflated time would flatter the reader
+        in_turn = base
+        base = min(base, warm)
+        row("MCAP clutchbench.block/1 zstd", ours, base, "numpy.load (.npy), its best",
+            3.0, block,
             "numpy", extra=f"{rows / ours / 1e6:.1f} M rows/s (target >= 10), "
-            f"{rows / hashed / 1e6:.1f} M rows/s with the SHA-256; numpy.load back to back "
-            f"(warm, its best): {warm:.3f} s, ingest.read / that = {ours / warm:.2f}; "
+            f"{rows / hashed / 1e6:.1f} M rows/s with the SHA-256; numpy.load timed in turn "
+            f"with the reads: {in_turn:.3f} s, ingest.read / that = {ours / in_turn:.2f}; "
             "zstd decompression + CRC "
-            f"of the chunks alone, one thread: {floor:.3f} s = {floor / base:.2f} x baseline, "
-            f"{floor / warm:.2f} x numpy.load at its best; "
+            f"of the chunks alone, one thread: {floor:.3f} s = {floor / base:.2f} x baseline; "
             + sha_note(block, base),
             base_path=npy, with_sha=hashed, cpu=cpu)
 
@@ -403,10 +408,11 @@ a load near or above its 2 cores every absolute time is inflated, and ratios of 
 turn in one run are the meaningful figures. Both the readers and the baselines use both cores
 (pyarrow's parse, the chunk reader's two decompressing threads), so the ratios also depend on
 how much of the second core the other jobs leave. The `numpy.load` baseline is pure memory
-traffic (0.05 s for these 115 MB on this machine when idle and the file is in the page cache)
-and varies several-fold with the load, so the MCAP ratio moves with it: the M rows/s figure is
-the steadier one there; the notes column also gives `numpy.load` timed back to back after a
-warm-up (its best case) and the ratio against that.
+traffic (0.05 s for these 115 MB on this machine when idle and the file is in the page cache;
+the same in a fresh process) and varies several-fold with the load; the MCAP ratio is against
+its best time (back to back after a warm-up), as every other time here is the best of its runs.
+Timed in turn with the reads it comes out several times slower (the cause was not isolated);
+that time and the ratio against it are in the notes column, and are not the verdict.
 (2) The SHA-256: this CPU has no SHA instructions, so hashing the file alone costs about the
 whole 1.5 target for CSV and more than the whole 3x target for MCAP (notes column). The read
 therefore takes only an XXH3-128 fingerprint of the bytes it uses (several GB/s) and
@@ -426,11 +432,9 @@ decompress every zstd chunk and check its CRC (two threads), fingerprint the byt
 blocks into the arrays (one strided copy per column and chunk) and check the time axis. The
 decompression and CRC alone, in one thread, take several times `numpy.load` at its best
 (notes column): on 2 cores that bounds the ratio against it from below near half of that,
-plus the copies and checks, so the 3x target is not reachable against a warm `numpy.load`
-with zstd-compressed float64 on this machine (it is met against the interleaved baseline
-only because `numpy.load`, timed in turn with the reads, takes several times as long as back
-to back: seen here, the cause not isolated) (random-looking mantissa
-bytes decompress at ~0.5 GB/s here). A faster zstd level (negative levels decompress ~3x
+plus the copies and checks, so the 3x target is not reachable against `numpy.load` at its best
+with zstd-compressed float64 on this machine (random-looking mantissa bytes decompress at
+~0.5 GB/s here). A faster zstd level (negative levels decompress ~3x
 faster, files ~14 % larger) was measured in a trial but would still leave the ratio above 3
 and change the bytes of every written file (and the bundled campaigns), so the writer is
 unchanged. The *CPU-time ratio* is of the CPU time of this process (all threads) for the read and for the
