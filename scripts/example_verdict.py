@@ -44,7 +44,7 @@ from toolkit.criteria import evaluate, load_criteria  # noqa: E402
 from toolkit.report import build_report  # noqa: E402
 from toolkit.resources import bundled  # noqa: E402
 from toolkit.synth import DEFAULT_SPREADS  # noqa: E402
-from toolkit.validation import validate  # noqa: E402
+from toolkit.validation import criteria_metrics, validate  # noqa: E402
 
 #: toolkit.synth's spread keys -> the Monte Carlo's parameter names. The bench draws each shaft
 #: line's damping ratio apart; the Monte Carlo has one ``zeta`` for both (the nearest statement).
@@ -67,8 +67,7 @@ def verdict_rows(n_mc: int, seed: int) -> list[dict]:
         r = build_report(None, n_mc=n_mc, seed=seed, figures=False, uncertain=unc,
                          progress=False, command="scripts/example_verdict.py").results
         like = r["conditions"][0]["like_with_like"]
-        metrics = dict(like)  # the names the criteria paths use (ValidationResult.metrics())
-        metrics["band"] = metrics.pop("band_fraction")
+        metrics = criteria_metrics(like)
         for criteria in ("default", "familywise"):
             res = evaluate(load_criteria(criteria), metrics)
             req = {o.id: o.to_dict() for o in res.outcomes if o.required}

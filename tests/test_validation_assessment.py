@@ -33,6 +33,19 @@ def test_perfect_model_is_accepted_and_json_safe():
     assert "VERDICT: ACCEPT" in r.summary()
 
 
+def test_criteria_evaluated_again_from_the_stored_dict():
+    """criteria_metrics(to_dict()) is what the criteria paths point into: evaluating a stored
+    result (results.json) again gives the outcomes validate() gave, band coverage included."""
+    from toolkit.validation import criteria_metrics
+
+    y = _model()
+    x = np.quantile(y, (np.arange(20) + 0.5) / 20) - 1.0
+    r = validate(x, y, seed=1, **FAST)
+    again = evaluate(load_criteria(), criteria_metrics(r.to_dict()))
+    assert again.to_dict() == r.criteria.to_dict()
+    assert any(o.id == "band_coverage" and o.passed is not None for o in again.outcomes)
+
+
 def test_biased_model_is_rejected():
     y = _model()
     x = np.quantile(y, (np.arange(20) + 0.5) / 20) - 6.0

@@ -18,7 +18,8 @@ Acceptance criteria live in :mod:`toolkit.criteria`. Formulas and references: do
 from toolkit.validation.areametric import (AreaMetric, ModifiedArea, area_metric, area_reference,
                                            area_validation, modified_area)
 from toolkit.validation.assessment import (CampaignValidation, ValidationResult,
-                                           measurement_uncertainty, validate, validate_campaign)
+                                           criteria_metrics, measurement_uncertainty, validate,
+                                           validate_campaign)
 from toolkit.validation.campaign import TorqueTrend, UPooling, torque_trend, u_pooling, u_values
 from toolkit.validation.orderstats import (ExtremeDistribution, OrderStatistics, extreme_cdf,
                                            extremes, order_statistic)
@@ -33,7 +34,8 @@ from toolkit.validation.vv20 import (VV20, MeasurementUncertainty, PeakUnderread
 
 __all__ = [
     "AreaMetric", "ModifiedArea", "area_metric", "area_reference", "area_validation",
-    "modified_area", "CampaignValidation", "ValidationResult", "measurement_uncertainty",
+    "modified_area", "CampaignValidation", "ValidationResult", "criteria_metrics",
+    "measurement_uncertainty",
     "validate", "validate_campaign", "TorqueTrend", "UPooling", "torque_trend", "u_pooling",
     "u_values", "ExtremeDistribution", "OrderStatistics", "extreme_cdf", "extremes",
     "order_statistic", "Deviation", "ExtremeDeviations", "PaperDeviations", "deviation",

@@ -33,6 +33,14 @@ def _describe(x: np.ndarray) -> dict:
             "max": float(x[-1])}
 
 
+def criteria_metrics(result: dict) -> dict:
+    """The dict the criteria paths point into, from a ``ValidationResult.to_dict()`` (as stored in
+    ``results.json``): the same, with ``band_fraction`` under its short name ``band``."""
+    d = dict(result)
+    d["band"] = d.pop("band_fraction")
+    return d
+
+
 @dataclass(frozen=True)
 class ValidationResult(Result):
     """Every metric of one comparison, and the criteria verdict.
@@ -100,9 +108,7 @@ class ValidationResult(Result):
 
     def metrics(self) -> dict:
         """The dict the criteria paths point into (``to_dict()`` with the short names)."""
-        d = self.to_dict()
-        d["band"] = d.pop("band_fraction")
-        return d
+        return criteria_metrics(self.to_dict())
 
     def summary(self) -> str:
         mm, pp = self.measured, self.predicted
