@@ -356,7 +356,7 @@ def _measure(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
             # 2.7 x the ~0.15 s impact of Fig. 12) or the window, whichever is shorter
             span = (ts <= t0_range[1] + min(0.4, opts["window"])) & ok
             fit = fit_transient(ts[span], ys[span], t0_range=t0_range, dt=dt, modes=modes,
-                                f_max=f_max, target=target, rest=use_fit)
+                                f_max=f_max, target=target, onset=use_fit)
     # two engagements closer than the statistic resolves (onsets < ~0.3 s apart) come out as
     # one candidate: the second steps the level again, which the one-onset fit cannot follow.
     # Flagged when the residual's best two-mean split (from 20 ms after the onset) lowers its

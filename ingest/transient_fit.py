@@ -6,8 +6,12 @@ step), started at the onset ``t0``, on the pre-level-removed torque ``y``::
 
     y(t) = H(t - t0) [delta + sum_k exp(-s_k tau) (a_k cos(2 pi f_k tau) + b_k sin(2 pi f_k tau))]
 
-with ``tau = t - t0``. Two variants: the free start (a jump ``delta + sum a_k`` at ``t0``) and
-the start from rest (``y(t0) = 0``: ``delta = -sum a_k``).
+with ``tau = t - t0``. The free start has a jump ``delta + sum a_k`` at ``t0`` of either sign
+and an initial slope ``sum (-s_k a_k + 2 pi f_k b_k)`` of either sign; the start from rest is its
+special case ``y(t0) = 0`` (``delta = -sum a_k``). The amplitude is measured on the free start.
+The onset is estimated under the start constraints of an engagement (jump and initial slope not
+against the step, :func:`onset_rss`), which contain the start from rest and exclude the early
+onsets followed by a fall that the free start fits to noise.
 
 ``delta, a_k, b_k`` enter linearly: for given nonlinear parameters (``t0``, ``s_k``, ``f_k``) they
 are solved by linear least squares inside (variable projection, Golub & Pereyra 1973), and only
@@ -26,6 +30,7 @@ import math
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
+from scipy.linalg import null_space
 from scipy.linalg.lapack import dposv
 
 
@@ -89,18 +94,16 @@ def model(t, fit, dt):
     return basis(t, fit["t0"], dt, fit["rates"], fit["freqs"], soft=False) @ fit["coef"]
 
 
-def grid_rss(t, y, grid, dt, rates, freqs):
-    """Residual sums of squares for each onset of ``grid`` (sample times of ``t``, rates and
-    frequencies held), for the free start and for the start from rest: two arrays.
+def _grid_normal(t, y, grid, dt, rates, cands):
+    """Normal equations ``(A^T A, A^T y)`` of the soft-step free-start model for each onset of
+    ``grid`` and each frequency candidate of ``cands`` (a list of frequency arrays), stacked as
+    ``(C * G, p, p)`` and ``(C * G, p)``, and ``y^T y``.
 
-    ``freqs`` may be a list of frequency arrays (candidates): the arrays are then
-    ``(candidates, grid)``. With the onset on a sample, the model columns are one sequence
-    ``u(n)`` (``n`` samples after the onset, the soft step's half weight at ``n = 0``) shifted:
-    the normal equations of every grid onset come from one sliding-window product (a reversed
-    cumulative sum when no sample is missing). Missing samples (gaps in ``t``) get zero weight.
+    With the onset on a sample, the model columns are one sequence ``u(n)`` (``n`` samples
+    after the onset, the soft step's half weight at ``n = 0``) shifted: the normal equations of
+    every grid onset come from one sliding-window product (a reversed cumulative sum when no
+    sample is missing). Missing samples (gaps in ``t``) get zero weight.
     """
-    many = isinstance(freqs, list)
-    cands = freqs if many else [freqs]
     idx = np.rint((t - t[0]) / dt).astype(np.int64)
     n = int(idx[-1]) + 1
     j = np.minimum(np.maximum(np.rint((np.asarray(grid) - t[0]) / dt).astype(np.int64), 0), n - 1)
@@ -113,7 +116,6 @@ def grid_rss(t, y, grid, dt, rates, freqs):
         w[idx] = 1.0
         Wj = sliding_window_view(w, n)[j]
     tau = np.arange(n) * dt
-    yy = float(np.dot(y, y))
     K = len(rates)
     p = 1 + 2 * K
     C = len(cands)
@@ -135,18 +137,94 @@ def grid_rss(t, y, grid, dt, rates, freqs):
         AtA = np.cumsum(VV, axis=-1)[..., n - 1 - j]
     AtA = np.moveaxis(AtA, -1, 1).reshape(C * G_, p, p)
     Aty = np.swapaxes(V @ WYj.T, 1, 2).reshape(C * G_, p)  # (C, G, p)
-    M = rest_map(K)
+    return AtA, Aty, float(np.dot(y, y))
+
+
+def _solve_batch(G, b):
+    """Coefficients of the batched normal equations ``G c = b`` (a tiny ridge where singular)."""
+    try:
+        return np.linalg.solve(G, b[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        G = G + 1e-9 * np.trace(G, axis1=1, axis2=2)[:, None, None] * np.eye(G.shape[1])
+        return np.linalg.solve(G, b[..., None])[..., 0]
+
+
+def grid_rss(t, y, grid, dt, rates, freqs):
+    """Residual sums of squares for each onset of ``grid`` (sample times of ``t``, rates and
+    frequencies held), for the free start and for the start from rest: two arrays.
+
+    ``freqs`` may be a list of frequency arrays (candidates): the arrays are then
+    ``(candidates, grid)``. See :func:`_grid_normal` for how the grid is computed at once.
+    """
+    many = isinstance(freqs, list)
+    cands = freqs if many else [freqs]
+    AtA, Aty, yy = _grid_normal(t, y, grid, dt, rates, cands)
+    M = rest_map(len(rates))
+    G_ = len(np.atleast_1d(grid))
     outs = []
     for G, b in ((AtA, Aty), (M.T @ AtA @ M, Aty @ M)):
-        try:
-            coef = np.linalg.solve(G, b[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            G = G + 1e-9 * np.trace(G, axis1=1, axis2=2)[:, None, None] * np.eye(G.shape[1])
-            coef = np.linalg.solve(G, b[..., None])[..., 0]
-        outs.append((yy - np.sum(coef * b, axis=1)).reshape(C, len(j)))
+        coef = _solve_batch(G, b)
+        outs.append((yy - np.sum(coef * b, axis=1)).reshape(len(cands), G_))
     if many:
         return outs[0], outs[1]
     return outs[0][0], outs[1][0]
+
+
+def start_rows(rates, freqs) -> np.ndarray:
+    """Rows ``(jump, slope)`` with ``jump = r_0 @ coef`` the model's value just after the onset
+    (``delta + sum a_k``, N·m) and ``slope = r_1 @ coef`` its initial slope
+    (``sum (-s_k a_k + 2 pi f_k b_k)``, N·m/s), for full coefficients ``(delta, a_1, b_1, ...)``."""
+    K = len(rates)
+    R = np.zeros((2, 1 + 2 * K))
+    R[0, 0] = 1.0
+    R[0, 1::2] = 1.0
+    R[1, 1::2] = -np.asarray(rates, dtype=np.float64)
+    R[1, 2::2] = 2.0 * np.pi * np.asarray(freqs, dtype=np.float64)
+    return R
+
+
+#: Active sets of the start constraints, in the order of ``onset_rss``'s second array: none
+#: (free start), jump = 0 (start from rest), slope = 0, both.
+START_SETS = ("free", "rest", "flat", "rest_flat")
+
+
+def onset_rss(t, y, grid, dt, rates, freqs, direction):
+    """Residual sum of squares for each onset of ``grid`` (sample times; modes held) under the
+    start constraints of an engagement: the jump and the initial slope of the transient are
+    not against the direction of its level, ``direction * jump >= 0`` and
+    ``direction * slope >= 0`` (``direction`` = +-1, the sign of the step).
+
+    Why: at engagement the shaft line's twist starts to build up, so the torque at the meter
+    rises towards the new level (Sect. 3.2, Fig. 12): a part of it may be instantaneous (the
+    jump), and its initial rate ``k (omega_drive - omega_driven)`` has the sign of the load
+    (Eq. (16)'s spring torque; the driving side is the faster at contact). Without the
+    constraints an early onset followed by a *falling* start (or a jump the wrong way) fits a
+    few samples of noise, and the free start's onset drifts early on slow, small-jump starts.
+
+    The inequality-constrained linear least squares is solved exactly by enumerating the four
+    active sets (:data:`START_SETS`): each gives an equality-constrained solution (in the null
+    space of its active rows), and the optimum is the feasible one of least RSS (the problem
+    is convex; "both active" is always feasible). Returns the RSS array and the index of the
+    active set at each onset.
+    """
+    AtA, Aty, yy = _grid_normal(t, y, grid, dt, rates, [freqs])
+    R = start_rows(rates, freqs) * float(direction)
+    p = R.shape[1]
+    best = np.full(len(Aty), np.inf)
+    which = np.zeros(len(Aty), dtype=np.int64)
+    for k, active in enumerate(((), (0,), (1,), (0, 1))):
+        M = np.eye(p) if not active else null_space(R[list(active)])
+        coef_r = _solve_batch(np.swapaxes(M, 0, 1) @ AtA @ M, Aty @ M)
+        rss = yy - np.sum(coef_r * (Aty @ M), axis=1)
+        start = (coef_r @ M.T) @ R.T  # (G, 2): direction * (jump, slope)
+        tol = 1e-9 * (1.0 + np.abs(start))
+        free_rows = [r for r in (0, 1) if r not in active]
+        feasible = np.all(start[:, free_rows] >= -tol[:, free_rows], axis=1) if free_rows \
+            else np.ones(len(rss), dtype=bool)
+        better = feasible & (rss < best)
+        best[better] = rss[better]
+        which[better] = k
+    return best, which
 
 
 def spectral_lines(resid, dt, f_max, count=3):
@@ -333,42 +411,43 @@ def _result(t, y, dt, t0, rates, freqs, continuous, point=None):
 def _onset_refined(t, y, dt, lo, hi, t0, rates, freqs, continuous):
     """Refine from ``t0``; then the onset again on a one-sample grid with the refined modes,
     refined once more when the grid's best lies more than 1.5 samples away (a neighbouring
-    local minimum of the oscillating cost). Returns ``t0, rates, freqs``, the grid with its
-    two RSS arrays (free, rest) for these modes (None when they changed after it), and the
-    refinement's final point."""
+    local minimum of the oscillating cost). Returns ``t0, rates, freqs`` and the refinement's
+    final point."""
     t0, rr, ff, point = refine(t, y, dt, t0, rates, freqs, continuous)
     fine = np.arange(lo, hi + dt / 2, dt)
-    grids = grid_rss(t, y, fine, dt, rr, ff)
-    rss = grids[int(continuous)]
+    rss = grid_rss(t, y, fine, dt, rr, ff)[int(continuous)]
     g_best = float(fine[int(np.argmin(rss))])
     if abs(g_best - t0) > 1.5 * dt:
         t1, r1, f1, p1 = refine(t, y, dt, g_best, rr, ff, continuous)
         if p1.cost < point.cost:
             t0, rr, ff, point = t1, r1, f1, p1
-            grids = None  # for other modes
-    return t0, rr, ff, (fine, grids), point
+    return t0, rr, ff, point
 
 
-def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None, rest=True):
+def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None, onset=True):
     """Fit the step-plus-damped-modes model to ``y`` (pre level removed; ``t`` in s).
 
     The free start is fitted first: modes are added one at a time (up to ``modes``), each
     started at one of the three strongest spectral lines of the residual (the first with the
     onset from a two-sample grid over ``t0_range``), until the residual RMS is at or below
-    ``target`` (N·m) or one more mode no longer lowers it by 2 %. Then the start from rest is
-    refined with the same modes (unless the free start's jump exceeds 15 residual sigmas, where
-    it cannot win) and the two compared by the Bayesian information criterion; ``rest=False``
-    skips that (the free start alone, when only its curve or residual is wanted).
+    ``target`` (N·m) or one more mode no longer lowers it by 2 %. The amplitude is measured on
+    this curve. Then (``onset=True``) the onset is estimated again with those modes under the
+    start constraints of an engagement (:func:`constrained_onset`: jump and initial slope not
+    against the step), which the free start does not obey; ``onset=False`` skips that (when
+    only the free start's curve or residual is wanted).
 
     Returns
     -------
     dict or None
-        The BIC-preferred variant (``t0`` s, ``rates`` 1/s, ``freqs`` Hz, ``coef`` (delta, a_1,
-        b_1, ...), ``continuous``, ``resid``, ``rms`` N·m, ``bic``), with ``"free"``: the free
-        start's fit (the same dict when it is the preferred one). The onset is the preferred
-        variant's; the amplitude should be measured on ``"free"``: the free start contains the
-        start from rest, and choosing between the two per event biased the amplitude (a wrong
-        "from rest" on a small jump: +5 %; see docs/detection-accuracy.md).
+        The free start's fit (``t0`` s, ``rates`` 1/s, ``freqs`` Hz, ``coef`` (delta, a_1,
+        b_1, ...), ``continuous`` (False), ``resid``, ``rms`` N·m, ``bic``) with ``t0``
+        replaced by the constrained onset and ``start`` the active constraint set
+        (:data:`START_SETS`) there, and ``"free"``: the free start's fit unchanged (its ``t0``
+        the unconstrained one). The amplitude should be measured on ``"free"``.
+        (Before: the onset came from the free start or the start from rest, chosen per event by
+        the BIC; a start from rest chosen for a small real jump put the onset up to 11 ms
+        early at 20 dB, and the free start alone drifted early too: see
+        docs/detection-accuracy.md.)
     """
     lo, hi = t0_range
     near = (t >= lo) & (t <= lo + 0.3)  # the impact: Fig. 12, ~0.15 s
@@ -396,17 +475,14 @@ def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None, rest=True):
         _, t0, freqs = min(trials, key=lambda item: item[0])
         try:
             if best is None:
-                t0, rr, ff, grids, point = _onset_refined(t, y, dt, lo, hi, t0, rates, freqs,
-                                                          False)
+                t0, rr, ff, point = _onset_refined(t, y, dt, lo, hi, t0, rates, freqs, False)
             else:
-                grids = (None, None)
                 t0, rr, ff, point = refine(t, y, dt, t0, rates, freqs, False)
         except (ValueError, np.linalg.LinAlgError):
             break
         if not (lo - dt <= t0 <= hi + 2 * dt) or np.any(ff > f_max):
             break  # wandered off
         cand = _result(t, y, dt, t0, rr, ff, False, point)
-        cand["grids"] = grids
         if best is not None and cand["rms"] > 0.98 * best["rms"]:
             break  # one more mode did not help
         best = cand
@@ -415,38 +491,33 @@ def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None, rest=True):
     if best is None:
         return None
     free = _snap(t, y, dt, best)
-    chosen = free
-    # a start from rest (y(t0) = 0) cannot follow a clear jump: past 15 residual sigmas its RSS
-    # penalty dwarfs the BIC's one-parameter saving (ln N ~ 6), and the refinement is skipped
-    # (at 5 sigmas a spurious free jump sometimes kept the better onset out)
-    fc = best["coef"]
-    if rest and abs(fc[0] + np.sum(fc[1::2])) <= 15.0 * best["rms"]:
-        try:
-            K = len(best["rates"])
-            fine, grids = best["grids"]
-            if grids is None:  # the modes changed after the onset grid
-                fine = np.arange(lo, hi + dt / 2, dt)
-                grids = grid_rss(t, y, fine, dt, best["rates"], best["freqs"])
-            rss = grids[1]
-            j = int(np.argmin(rss))
-            t_rest = float(fine[j])
-            # the BIC prefers the start from rest only if its RSS comes within ln(N) / N
-            # (~1.4 %) of the free start's: 10 % above it on the grid (with the free start's
-            # modes), the refinement does not get there and is skipped (on the accuracy
-            # records every start from rest the BIC chose lay within 3 % on the grid, and the
-            # refinement lowered the RSS by at most 13 %; without the skip it crawls along the
-            # ragged t0 valley of a jump the model cannot follow). The start is the best of a
-            # one-sample grid already: no second grid after the refinement.
-            if rss[j] > 1.10 * len(y) * best["rms"] ** 2:
-                raise ValueError("start from rest out of reach")
-            t0, rr, ff, point = refine(t, y, dt, t_rest, best["rates"], best["freqs"], True)
-            if (lo - dt <= t0 <= hi + 2 * dt) and not np.any(ff > f_max) and K:
-                rest = _result(t, y, dt, t0, rr, ff, True, point)
-                if rest["bic"] < best["bic"]:
-                    chosen = _snap(t, y, dt, rest)
-        except (ValueError, np.linalg.LinAlgError):
-            pass
-    return dict(chosen, free=free)
+    if not onset:
+        return dict(free, free=free)
+    t0, active = constrained_onset(t, y, dt, lo, hi, free)
+    return dict(free, t0=t0, start=active, free=free)
+
+
+def constrained_onset(t, y, dt, lo, hi, free):
+    """The onset under the start constraints (:func:`onset_rss`), with the free fit's modes.
+
+    The constrained RSS is computed on a one-sample grid over ``[lo, hi]`` (the onset search
+    range) and its minimum taken. Sub-sample placement: where the free fit's own onset lies
+    within 1.5 samples of that minimum, the free fit's (refined, snapped) onset is kept; else the
+    minimum's hard-step equivalent, the midpoint before its sample (a soft step centred on a
+    sample is a hard step half a sample earlier; ``_snap``'s convention).
+
+    Returns ``(t0, active)``: the onset (s) and the active set's name (:data:`START_SETS`).
+    """
+    fine = np.arange(lo, hi + dt / 2, dt)
+    coef = free["coef"]
+    direction = 1.0 if coef[0] >= 0 else -1.0  # the sign of the step (the new load share)
+    rss, which = onset_rss(t, y, fine, dt, free["rates"], free["freqs"], direction)
+    j = int(np.argmin(rss))
+    g = float(fine[j])
+    active = START_SETS[int(which[j])]
+    if abs(free["t0"] - g) <= 1.5 * dt:
+        return float(free["t0"]), active
+    return g - 0.5 * dt, active
 
 
 def second_step(t, fit, lo, hi):
