@@ -12,6 +12,7 @@ import io
 import itertools
 import os
 import struct
+import threading
 import zlib
 from collections.abc import Iterator
 
@@ -67,15 +68,34 @@ def _indexed_messages(fh, summary, selected, lo, hi, validate_crcs, path, state)
     opcode_message, opcode_channel, opcode_schema = Opcode.MESSAGE, Opcode.CHANNEL, Opcode.SCHEMA
     fd = fh.fileno()
 
-    def load(ci) -> bytes:  # in a worker thread: positional read, decompress, CRC (GIL freed)
-        raw = os.pread(fd, ci.chunk_length, ci.chunk_start_offset)
-        if len(raw) < ci.chunk_length:
-            raise McapError(f"chunk runs past the end of the file ({len(raw)} of "
-                            f"{ci.chunk_length} bytes)")
-        if raw[0] != Opcode.CHUNK:
-            raise McapError(f"the chunk index points at a record of opcode {raw[0]:#04x}, "
-                            "not a chunk")
-        return raw, _chunk_bytes(_chunk_view(raw), validate_crcs)
+    # Compressed and decompressed bytes go into buffers used again chunk after chunk: a new
+    # ``bytes`` per chunk is a fresh mapping of pages each time (and an unmapping, which stalls
+    # the other threads of the process), which cost more than zstd itself here.
+    read_buffers, chunk_buffers = _Buffers(), _Buffers()
+
+    def load(ci):  # in a worker thread: positional read, decompress, CRC (GIL freed)
+        rawbuf = read_buffers.take(ci.chunk_length)
+        try:
+            raw = memoryview(rawbuf)[:ci.chunk_length]
+            got = os.preadv(fd, [raw], ci.chunk_start_offset)
+            if got < ci.chunk_length:
+                raise McapError(f"chunk runs past the end of the file ({got} of "
+                                f"{ci.chunk_length} bytes)")
+            if raw[0] != Opcode.CHUNK:
+                raise McapError(f"the chunk index points at a record of opcode {raw[0]:#04x}, "
+                                "not a chunk")
+            chunk = _chunk_view(raw)
+            if chunk.compression != "zstd" or zstandard is None:
+                return rawbuf, raw, _chunk_bytes(chunk, validate_crcs), None
+            buf = chunk_buffers.take(chunk.uncompressed_size)
+            try:
+                return rawbuf, raw, _zstd_chunk_into(chunk, buf, validate_crcs), buf
+            except BaseException:
+                chunk_buffers.give(buf)
+                raise
+        except BaseException:
+            read_buffers.give(rawbuf)
+            raise
 
     # Threads pay off only with several chunks to overlap; a short file is read inline (the
     # pool's start-up costs more than it saves there).
@@ -96,15 +116,17 @@ def _indexed_messages(fh, summary, selected, lo, hi, validate_crcs, path, state)
                 ahead.append((nxt, pool.submit(load, nxt)))
             found: list = []
             runs: dict[int, _BlockRun] = {}
+            buf = None
             try:
-                raw, data = fut.result()
+                rawbuf, raw, data, buf = fut.result()
                 if fingerprint is not None:
                     if ci.chunk_start_offset < fingerprint.size:  # overlapping index entries
                         fingerprint = None
                     else:
                         fingerprint.update_range(fd, ci.chunk_start_offset)
                         fingerprint.update(raw)
-                        raw = None
+                raw = None
+                read_buffers.give(rawbuf)
                 pos, end = 0, len(data)
                 while pos < end:
                     op, length = record.unpack_from(data, pos)
@@ -126,7 +148,7 @@ def _indexed_messages(fh, summary, selected, lo, hi, validate_crcs, path, state)
                             else:  # decoders want bytes
                                 found.append(Message(channel_id=cid, sequence=seq,
                                                      log_time=log, publish_time=pub,
-                                                     data=data[body + 22:body + length]))
+                                                     data=bytes(data[body + 22:body + length])))
                     elif op == opcode_channel:
                         ch = Channel.read(ReadDataStream(io.BytesIO(data[body:body + length])))
                         channels.setdefault(ch.id, ch)
@@ -140,6 +162,11 @@ def _indexed_messages(fh, summary, selected, lo, hi, validate_crcs, path, state)
             for m in found:
                 ch = channels[m.channel_id]
                 yield schemas.get(ch.schema_id), ch, m
+            # the collector has copied this chunk's samples: its buffer may be decompressed
+            # into again (block runs are views on it and are not kept past this point)
+            found = runs = data = None
+            if buf is not None:
+                chunk_buffers.give(buf)
         if fingerprint is not None:
             state["fingerprint"] = fingerprint.finish(fd)
     finally:
@@ -199,6 +226,58 @@ class _InlinePool:
 
     def shutdown(self, wait: bool = True) -> None:
         return None
+
+
+class _Buffers:
+    """Chunk buffers handed back and forth between the reading threads and the consumer: a
+    buffer is taken for a chunk's read (or its decompression) and given back once the consumer
+    is done with that chunk, so a file is read through a handful of buffers, not one new
+    ``bytes`` per chunk."""
+
+    def __init__(self):
+        self._free: list[bytearray] = []
+        self._lock = threading.Lock()
+
+    def take(self, size: int) -> bytearray:
+        with self._lock:
+            for i, buf in enumerate(self._free):
+                if len(buf) >= size:
+                    return self._free.pop(i)
+        return bytearray(size)
+
+    def give(self, buf: bytearray) -> None:
+        with self._lock:
+            self._free.append(buf)
+
+
+_DECOMPRESSORS = threading.local()  # a ZstdDecompressor is not safe to share between threads
+
+
+def _zstd_chunk_into(chunk: Chunk, buf: bytearray, validate_crc: bool) -> memoryview:
+    """A zstd chunk's records decompressed into ``buf`` (a view on its first
+    ``uncompressed_size`` bytes), length and CRC checked as :func:`_chunk_bytes` does."""
+    dctx = getattr(_DECOMPRESSORS, "dctx", None)
+    if dctx is None:
+        dctx = _DECOMPRESSORS.dctx = zstandard.ZstdDecompressor()
+    size = chunk.uncompressed_size
+    out = memoryview(buf)[:size]
+    with dctx.stream_reader(chunk.data, read_across_frames=True) as reader:
+        got = 0
+        while got < size:
+            n = reader.readinto(out[got:])
+            if not n:
+                break
+            got += n
+        extra = reader.read(1) if got == size else b""
+    if got != size or extra:
+        raise McapError(f"chunk decompresses to {'more than ' if extra else ''}{got} bytes, "
+                        f"its header says {size}")
+    if validate_crc and chunk.uncompressed_crc != 0:
+        crc = zlib.crc32(out)
+        if crc != chunk.uncompressed_crc:
+            raise McapError(f"CRC mismatch (stored {chunk.uncompressed_crc:#010x}, computed "
+                            f"{crc:#010x})")
+    return out
 
 
 _CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size and CRC, len(compression)
