@@ -8,6 +8,7 @@ disturbance at the full 1 kHz bandwidth (white noise and 50 Hz hum together).
 
     /work/venv/bin/python scripts/detection_accuracy.py            # the full table (~1-2 min)
     /work/venv/bin/python scripts/detection_accuracy.py --quick    # fewer records, no writing
+    /work/venv/bin/python scripts/detection_accuracy.py --records 3 --snr 20,25   # print only
     /work/venv/bin/python scripts/detection_accuracy.py --bench-only   # the bundled campaigns
 """
 
@@ -28,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 import engagement_traces as et  # noqa: E402
-from engagement_traces import crb_peak  # noqa: E402,F401  (the bound of each event)
+from engagement_traces import crb_onset, crb_peak, onset_miss_bound  # noqa: E402  (bounds)
 
 from ingest.events import detect_events  # noqa: E402
 
@@ -93,10 +94,25 @@ def match(truth: pd.DataFrame, found: pd.DataFrame):
     return pairs, missed, false
 
 
-def run(records: int, seed: int = 2026, method: str = "mad") -> pd.DataFrame:
-    """One row per true event (and per false event) over all SNR levels."""
+#: the onset bounds of each true event (record seed, event index) -> (crb_onset, miss bound):
+#: the same records for both methods, computed once
+_ONSET_BOUNDS: dict = {}
+
+
+def onset_bounds(key, row, sigma: float) -> tuple[float, float]:
+    """(Cramer-Rao bound of the onset, s; two-point bound of P(|onset error| > 5 ms)) of one
+    true event, under the start constraints (tests/engagement_traces.py)."""
+    if key not in _ONSET_BOUNDS:
+        _ONSET_BOUNDS[key] = (crb_onset(row, sigma), onset_miss_bound(row, sigma))
+    return _ONSET_BOUNDS[key]
+
+
+def run(records: int, seed: int = 2026, method: str = "mad", snrs=SNRS) -> pd.DataFrame:
+    """One row per true event (and per false event) over the SNR levels ``snrs``."""
     rows = []
     for level, snr in enumerate(SNRS):
+        if snr not in snrs:
+            continue
         for r in range(records):
             rs = seed + 1000 * level + r
             rng = np.random.default_rng(rs)
@@ -108,9 +124,13 @@ def run(records: int, seed: int = 2026, method: str = "mad") -> pd.DataFrame:
             pairs, missed, false = match(trace.truth, found)
             for i, j in pairs:
                 tr, fd = trace.truth.iloc[i], found.iloc[j]
+                crb_t0, miss = onset_bounds((rs, i), tr, sigma)
                 row = {"snr_db": snr, "record": rs, "found": True,
                        "fit": fd.estimator == "fit",
                        "crb_peak": crb_peak(tr, sigma) / tr.amplitude_peak,
+                       "crb_onset": crb_t0, "onset_miss_bound": miss, "sigma": sigma,
+                       "jump": tr.jump, "c": tr.c, "scale": tr.scale,
+                       "frequency": tr.frequency, "impact": tr.impact,
                        "onset_error": fd.onset_time - tr.onset_time,
                        "sync_error": fd.sync_time - tr.sync_time}
                 for d in ("peak", "overshoot", "half_pp"):
@@ -137,6 +157,10 @@ def summarise(raw: pd.DataFrame) -> pd.DataFrame:
             "onset |err| p95 (ms)": onset_ms.quantile(0.95),
             "onset |err| max (ms)": onset_ms.max(),
             "onset within 5 ms": (onset_ms <= 5.0).mean(),
+            "onset err mean (ms)": 1e3 * hit["onset_error"].mean(),
+            "CRB: onset median (ms)": 1e3 * hit["crb_onset"].median(),
+            "bound: onset miss 5 ms, mean (%)": 100 * hit["onset_miss_bound"].mean(),
+            "bound: onset miss 5 ms, max (%)": 100 * hit["onset_miss_bound"].max(),
             "peak err mean (%)": 100 * hit["err_peak"].mean(),
             "peak |err| median (%)": peak.median(),
             "peak |err| p95 (%)": peak.quantile(0.95),
@@ -183,6 +207,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--records", type=int, default=12, help="records per SNR level (8 events each)")
     ap.add_argument("--quick", action="store_true", help="3 records per level, print only")
+    ap.add_argument("--snr", type=str, default=None,
+                    help="comma-separated SNR levels (dB) of the table to run, print only "
+                         "(while iterating, e.g. --snr 20,25)")
     ap.add_argument("--doc", type=Path, default=ROOT / "docs" / "detection-accuracy.md")
     ap.add_argument("--bench-only", action="store_true",
                     help="refresh only the bundled-campaign table (after regenerating data/bench)")
@@ -193,15 +220,22 @@ def main(argv=None) -> int:
         print(f"wrote the bench table of {args.doc}")
         return 0
     records = 3 if args.quick else args.records
+    snrs = SNRS if args.snr is None else tuple(float(v) for v in args.snr.split(","))
+    unknown = set(snrs) - set(SNRS)
+    if unknown:
+        raise SystemExit(f"--snr: no such level {sorted(unknown)}; the table's: {SNRS}")
+    print_only = args.quick or args.snr is not None
     tables, raws = {}, {}
-    for method in ("mad", "sta_lta"):
-        raws[method] = run(records, method=method)
+    for method in ("mad",) if print_only else ("mad", "sta_lta"):
+        raws[method] = run(records, method=method, snrs=snrs)
         tables[method] = summarise(raws[method])
         print(f"method={method}")
         print(tables[method].to_string(index=False))
     crb_text = crb_summary(raws["mad"])
+    onset_text = onset_summary(raws["mad"])
     print(crb_text)
-    if args.quick:
+    print(onset_text)
+    if print_only:
         return 0
     text = args.doc.read_text(encoding="utf-8")
     stamp = (f"_Generated by `python scripts/detection_accuracy.py --records {records}` on "
@@ -211,6 +245,7 @@ def main(argv=None) -> int:
     text = replace_block(text, "sta_lta", markdown(tables["sta_lta"]))
     text = replace_block(text, "bench", bench_table())
     text = replace_block(text, "crb", crb_text)
+    text = replace_block(text, "onset", onset_text)
     args.doc.write_text(text, encoding="utf-8")
     print(f"wrote {args.doc}")
     return 0
@@ -250,6 +285,78 @@ def crb_summary(raw: pd.DataFrame, at: float = 20.0) -> str:
         f"noise) the same events would read {at + IN_BAND_DB:.1f} dB, and the bound's 95 % "
         f"level {s95 + IN_BAND_DB:.1f} dB.",
     ]
+    return "\n".join(lines)
+
+
+def _corner_row(jump: float, c: float, frequency: float, impact: float) -> pd.Series:
+    """The truth row of one engagement of the generator with this shape (its amplitude does
+    not matter: the bounds are computed at a given SNR)."""
+    shape = pd.DataFrame({"amplitude": [10.0], "frequency": [frequency], "impact": [impact],
+                          "level_fraction": [0.4], "jump": [jump], "c": [c], "sign": [1.0]})
+    return et.engagement_trace([1.0004], shape, duration=3.0, speeds=False).truth.iloc[0]
+
+
+def _white_sigma(peak: float, snr_db: float) -> float:
+    """The white-noise sigma of a record of this page's SNR (noise plus 0.3-sigma hum)."""
+    return peak / 10 ** (snr_db / 20.0) / math.sqrt(1.0 + 0.3 ** 2 / 2.0)
+
+
+def onset_summary(raw: pd.DataFrame, at: float = 20.0) -> str:
+    """The onset against the issue's "within 5 ms at SNR >= 20 dB": the estimator, the
+    Cramer-Rao bound and the two-point bound, in words and numbers (from the MAD run)."""
+    from scipy.special import erf
+
+    hit = raw[raw["found"] == True]  # noqa: E712
+    g = hit[hit["snr_db"] == at]
+    if len(g) == 0:
+        return "_No matched event at the reference SNR._"
+    err = 1e3 * g["onset_error"].to_numpy()
+    crb = 1e3 * g["crb_onset"].to_numpy()
+    miss = g["onset_miss_bound"].to_numpy()
+    slow = g[1e3 * g["crb_onset"] > 2.5]
+    free = np.array([onset_miss_bound(r, r.sigma, constrained=False)
+                     for r in g.assign(onset_time=1.0004).itertuples(index=False)])
+    lines = [
+        f"* At {at:g} dB, {int(np.sum(np.abs(err) <= 5.0))} of {len(g)} onsets are within 5 ms "
+        f"(mean error {err.mean():+.2f} ms, worst {err[np.argmax(np.abs(err))]:+.1f} ms).",
+        f"* Cramer-Rao bound of the onset (`crb_onset`; jump held, exact for a start from rest): "
+        f"median {np.median(crb):.2f} ms over these events ({crb.min():.2f}-{crb.max():.1f} ms); "
+        (f"{len(slow)} of them above 2.5 ms (where an unbiased Gaussian estimator at the bound "
+         f"misses 5 ms more than 5 % of the time), all with a small initial slope "
+         f"(c {slow['c'].max():.2f} or less, of the generator's 0-0.5; jumps "
+         f"{(slow['jump'] * slow['scale'] / slow['sigma']).min():.1f}-"
+         f"{(slow['jump'] * slow['scale'] / slow['sigma']).max():.1f} noise sigmas, which the "
+         f"bound leaves out: a jump pins the onset to its sample the more, the larger it is); "
+         f"the estimator's errors there {1e3 * slow['onset_error'].abs().max():.1f} ms at most."
+         if len(slow) else "none of them above 2.5 ms (where an unbiased Gaussian estimator at "
+         "the bound misses 5 ms more than 5 % of the time)."),
+    ]
+    corner = []
+    for jump, c in ((0.0, 0.1), (0.0, 0.0)):
+        for f in (10.0, 20.0):
+            row = _corner_row(jump, c, f, 0.2)
+            sigma = _white_sigma(row.amplitude_peak, at)
+            sd = crb_onset(row, sigma)
+            p_crb = 1.0 - float(erf(0.005 / (sd * math.sqrt(2.0)))) if np.isfinite(sd) else 1.0
+            corner.append((jump, c, f, 1e3 * sd, p_crb, onset_miss_bound(row, sigma)))
+    lines.append(
+        "* The slowest starts of the generator's range, at " f"{at:g} dB (0.2 s impact): "
+        + "; ".join(f"jump {j:g}, c {c:g}, {f:g} Hz: CRB "
+                    + (f"{sd:.1f} ms (unbiased at the bound: {100 * p:.0f} % beyond 5 ms)"
+                       if sd < 1e3 else "infinite (zero initial slope: a shift of the onset is, to "
+                       "first order, a change of the slope)")
+                    + f", two-point bound {100 * m:.2g} %" for j, c, f, sd, p, m in corner)
+        + ". The two-point bound (`onset_miss_bound`) holds for any estimator, biased or not: on "
+        "such an engagement or on its look-alike 10 ms away, 5 ms is missed at least that often."
+        " So 'every onset within 5 ms at 20 dB' cannot hold over the issue's whole range of "
+        "shapes; the table's random events rarely come that close to the corner.")
+    lines.append(
+        f"* The same two-point bound on the {len(g)} events at {at:g} dB: mean "
+        f"{100 * miss.mean():.2g} %, max {100 * miss.max():.2g} % with the start constraints the detector uses; without them "
+        f"(any free start may be the look-alike) mean {100 * free.mean():.1f} %, max "
+        f"{100 * free.max():.0f} %: an estimator for that wider class (an early onset followed "
+        "by a fall, or a jump against the step, allowed) misses 5 ms at least that often on "
+        "these events or their look-alikes, whatever it does.")
     return "\n".join(lines)
 
 

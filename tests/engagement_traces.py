@@ -273,3 +273,144 @@ def crb_peak(row, sigma: float, rate: float = 1000.0, pre: float = 0.5,
     R = np.linalg.qr(J / norm, mode="r")
     z = np.linalg.solve(R.T, g / norm)
     return float(sigma * np.linalg.norm(z))
+
+
+def _window_samples(row, rate, pre, window):
+    """Sample times (s) from ``pre`` s before the onset to ``window`` s after it."""
+    t0 = float(row.onset_time)
+    i = np.arange(math.ceil((t0 - pre) * rate - 1e-9), math.ceil((t0 + window) * rate - 1e-9))
+    return i / rate
+
+
+def _shape_parameters(row):
+    """(L, A, B, s, w) of :func:`transient` for a truth row, in N·m, 1/s and rad/s."""
+    s = math.log(10.0) / float(row.impact)
+    w = 2.0 * math.pi * float(row.frequency)
+    L = float(row.scale)
+    a = -(1.0 - float(row.jump))
+    return L, L * a, L * (s * a / w + float(row.c)), s, w
+
+
+def crb_onset(row, sigma: float, rate: float = 1000.0, pre: float = 0.5,
+              window: float = 0.5) -> float:
+    """Cramer-Rao lower bound (standard deviation, s) of the onset ``t0`` of one engagement of
+    :func:`engagement_trace`, given the size of its jump, from the samples ``pre`` s before to
+    ``window`` s after it in white Gaussian noise of ``sigma`` N·m.
+
+    The model is :func:`crb_peak`'s, ``x = p0 + H(tau) [L + exp(-s tau) (A cos(w tau) +
+    B sin(w tau))]``, with the jump ``J = L + A`` (the value just after the onset) held at its
+    true value, and theta = (p0, L, B, s, w, t0) unknown. With ``J = 0`` (a start from rest) the
+    model is continuous in ``t0`` and this is THE bound of the onset. With a jump, ``t0``
+    enters the samples smoothly only through the transient after it (the shift within a
+    sample of the jump itself changes no sample: see ``crb_peak``), and the Fisher information
+    here is that of the smooth start alone (initial slope ``-s A + w B``, curvature): a jump
+    well above the noise pins the onset to its sample interval, better than this says, so
+    for such events the number is not a bound; :func:`onset_miss_bound` is, for any jump.
+    Derivative in t0: ``-dy/dtau`` after the onset (almost everywhere).
+    """
+    L, A, B, s, w = _shape_parameters(row)
+    t = _window_samples(row, rate, pre, window)
+    tau = t - float(row.onset_time)
+    H = (tau >= 0.0).astype(np.float64)
+    tp = np.maximum(tau, 0.0)
+    e = np.exp(-s * tp)
+    cs, sn = np.cos(w * tp), np.sin(w * tp)
+    osc = e * (A * cs + B * sn)
+    dosc = e * (B * cs - A * sn)  # d osc / d (w tau), per unit w tau
+    J = np.column_stack([
+        np.ones_like(tau),               # p0
+        H * (1.0 - e * cs),              # L (A = J - L moves with it)
+        H * e * sn,                      # B
+        -tp * H * osc,                   # s
+        H * tp * dosc,                   # w
+        -H * (-s * osc + w * dosc),      # t0: -dy/dtau
+    ])
+    norm = np.linalg.norm(J, axis=0)
+    R = np.linalg.qr(J / norm, mode="r")
+    e_t = np.zeros(J.shape[1])
+    e_t[-1] = 1.0 / norm[-1]
+    z = np.linalg.solve(R.T, e_t)
+    return float(sigma * np.linalg.norm(z))
+
+
+def _constrained_lsq(X, x, R):
+    """min ||x - X c|| subject to ``R c >= 0`` (two rows), by the four active sets (convex:
+    the feasible active-set solution of least residual is the optimum). Returns the residual.
+    Normal equations: X has a few well-scaled columns."""
+    G = X.T @ X
+    b = X.T @ x
+    best, best_rss = None, np.inf
+    for active in ((), (0,), (1,), (0, 1)):
+        if active:
+            # null space of the active rows (QR of their transpose: the trailing columns)
+            Q = np.linalg.qr(R[list(active)].T, mode="complete")[0]
+            M = Q[:, len(active):]
+        else:
+            M = np.eye(X.shape[1])
+        c = M @ np.linalg.solve(M.T @ G @ M, M.T @ b)
+        free = [k for k in (0, 1) if k not in active]
+        if free and np.any(R[free] @ c < -1e-9 * (1.0 + np.abs(R[free] @ c))):
+            continue
+        rss = float(x @ x - 2.0 * c @ b + c @ G @ c)
+        if rss < best_rss:
+            best, best_rss = c, rss
+    return x - X @ best
+
+
+def onset_miss_bound(row, sigma: float, shift: float = 0.010, rate: float = 1000.0,
+                     pre: float = 0.5, window: float = 0.5, constrained: bool = True) -> float:
+    """A lower bound on the probability of missing the onset by more than ``shift / 2``
+    (5 ms for the default 10 ms), for any estimator, from the binary test between this
+    engagement and its nearest look-alike with the onset ``shift`` s earlier or later.
+
+    Two-point (Le Cam) bound: if an estimator were within ``shift / 2`` of the true onset
+    under both hypotheses -- H0, this engagement (:func:`crb_peak`'s model at its true
+    parameters), and H1, an engagement of the same model class with the onset moved by
+    ``shift`` and every other parameter chosen to look as much like H0 as possible -- then
+    "which one is nearer" would be a test between them; the least error probability of any
+    test between two Gaussian means ``D`` apart (equal priors) is ``Q(D / (2 sigma))``. So for
+    any estimator, the average over H0 and H1 of P(|error| > shift / 2) is at least
+    ``Q(D / (2 sigma))``, ``D`` the least distance from the true samples to the model class
+    with the shifted onset: the pre level, the level ``L``, ``A``, ``B`` by (constrained)
+    linear least squares, the decay rate and frequency by scipy's least_squares from the true
+    ones (a local minimum only makes ``D`` larger and the bound lower, never invalid; four
+    more starts, log rate +-0.3 and log frequency +-0.1, changed nothing on 80 events at
+    20 dB). ``constrained``: H1 keeps to the start constraints the detector
+    uses (jump and initial slope not against the step; :func:`ingest.transient_fit.onset_rss`);
+    without them, to the free start. One mode only (a richer H1 could only come closer: the
+    bound is conservative). White noise of ``sigma``; the larger of the earlier and the later
+    look-alike's bound is returned. Unlike a Cramer-Rao bound it needs neither unbiasedness
+    nor a model smooth in the onset, so it holds for a jump too.
+    """
+    from scipy.optimize import least_squares
+    from scipy.stats import norm as gauss
+
+    L, A, B, s0, w0 = _shape_parameters(row)
+    t = _window_samples(row, rate, pre, window)
+    t0 = float(row.onset_time)
+    tau0 = t - t0
+    H0 = tau0 >= 0.0
+    tp0 = np.maximum(tau0, 0.0)
+    x = H0 * (L + np.exp(-s0 * tp0) * (A * np.cos(w0 * tp0) + B * np.sin(w0 * tp0)))
+    direction = 1.0 if L >= 0 else -1.0
+    worst = 0.0
+    for d in (-shift, shift):
+        tau = t - (t0 + d)
+        H = (tau >= 0.0).astype(np.float64)
+        tp = np.maximum(tau, 0.0)
+
+        def resid(q):
+            s, w = np.exp(q)
+            e = H * np.exp(-s * tp)
+            X = np.column_stack([np.ones_like(tp), H, e * np.cos(w * tp), e * np.sin(w * tp)])
+            if not constrained:
+                return x - X @ np.linalg.lstsq(X, x, rcond=None)[0]
+            # direction * (jump L + A, initial slope -s A + w B) >= 0
+            R = direction * np.array([[0.0, 1.0, 1.0, 0.0], [0.0, 0.0, -s, w]])
+            return _constrained_lsq(X, x, R)
+
+        q0 = np.log([s0, w0])
+        sol = least_squares(resid, q0)
+        dist = min(float(np.linalg.norm(resid(q0))), float(np.linalg.norm(sol.fun)))
+        worst = max(worst, float(gauss.sf(dist / (2.0 * sigma))))
+    return worst

@@ -189,9 +189,35 @@ def test_noise_does_not_split_low_snr_events():
     trace = et.engagement_trace(onsets, shapes, duration=60.0, noise=1.0, seed=8)
     df = detect_events(trace.recording)
     assert len(df) == 6
-    # these slow starts from rest at 20 dB are the hardest onsets of the accuracy table (whose
-    # maximum at 20 dB is ~5 ms, docs/detection-accuracy.md); here the point is "not split"
-    np.testing.assert_allclose(df["onset_time"], onsets, atol=2 * ONSET_TOL)
+    # slow 10-15 Hz starts at 20 dB: the point here is "not split"; the onset tolerance is the
+    # issue's (onsets: test_slow_small_jump_starts_are_not_placed_early)
+    np.testing.assert_allclose(df["onset_time"], onsets, atol=ONSET_TOL)
+
+
+def test_slow_small_jump_starts_are_not_placed_early():
+    """The onsets the detector used to place early (docs/detection-accuracy.md): 11-18 Hz, a
+    jump of 0.05-0.2 of the level and an initial slope c = 0.2-0.5 (c w L), at ~20 dB (noise
+    1 N·m, hum 0.3 N·m, peak 10 N·m). The Cramer-Rao bound of each onset (crb_onset) is
+    1.1-2.6 ms here. Measured: 10 of 12 within 5 ms, worst 6.1 ms, mean error -0.6 ms; with the
+    onset chosen by the BIC between the free start and the start from rest (before the start
+    constraints): 7 of 12, worst 8.2 ms, mean -4.4 ms. Asserted: at least 9 of 12 within 5 ms,
+    none beyond 8 ms, mean error within 2 ms (a bias of 2 ms is ~3 standard errors of the mean
+    of 12 at the measured 3 ms RMS)."""
+    rng = np.random.default_rng(5)
+    n = 12
+    shapes = et.random_shapes(n, rng, (10.0, 10.0))
+    shapes["frequency"] = rng.uniform(11.0, 18.0, n)
+    shapes["jump"] = rng.uniform(0.05, 0.2, n)
+    shapes["c"] = rng.uniform(0.2, 0.5, n)
+    onsets = 5.0 + 10.0 * np.arange(n) + rng.uniform(0.0, 1e-3, n)
+    trace = et.engagement_trace(onsets, shapes, duration=10.0 * n + 2.0, noise=1.0, hum=0.3,
+                                seed=5)
+    df = detect_events(trace.recording)
+    assert len(df) == n
+    err = df["onset_time"].to_numpy() - onsets
+    assert np.sum(np.abs(err) <= ONSET_TOL) >= 9, err
+    assert np.abs(err).max() < 8e-3, err
+    assert abs(err.mean()) < 2e-3, err
 
 
 def test_glitches_are_neither_events_nor_peaks(clean):
