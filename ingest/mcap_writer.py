@@ -12,9 +12,10 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from mcap.writer import CompressionType, Writer
+from mcap.records import Channel, Schema
 
 from ingest.atomic import replace_atomically
+from ingest.mcap_file import DEFAULT_ZSTD_LEVEL, write_single_channel
 from ingest.mcap_layouts import (
     BLOCK_ENCODING,
     BLOCK_SCHEMA,
@@ -43,7 +44,8 @@ def _jsonable(obj: Any) -> Any:
 
 def write_mcap(recording: Recording, path: str | Path, *, force: bool = False,
                block: int = 1000, chunk_size: int = 1 << 20,
-               trail: Mapping[str, Any] | None = None) -> Path:
+               trail: Mapping[str, Any] | None = None,
+               zstd_level: int = DEFAULT_ZSTD_LEVEL) -> Path:
     """Write a Recording as MCAP in clutchbench's batched schema (docs/formats.md).
 
     One message per ``block`` samples on topic ``/clutchbench/recording``: a 16-byte header
@@ -64,6 +66,10 @@ def write_mcap(recording: Recording, path: str | Path, *, force: bool = False,
         Samples per message (default 1000 = 1 s at 1 kHz).
     chunk_size : int
         Uncompressed chunk size in bytes.
+    zstd_level : int
+        zstd level of the chunks (default -1, zstd's first fast level: files about 13 % larger
+        than at the library default 3, read about three times faster; see
+        :mod:`ingest.mcap_file`).
     trail : mapping, optional
         Replacements for this write's processing-trail entry, e.g. ``{"at": ..., "path": ...}``:
         by default it records the time of writing and ``path`` as given, so two writes of one
@@ -112,29 +118,31 @@ def write_mcap(recording: Recording, path: str | Path, *, force: bool = False,
         base = max(base, 0)
     t0 = float(time[0])
 
+    m = values.shape[1]
+    nominal = recording.meta.get("nominal_rate")
+    schema = Schema(id=1, name=BLOCK_SCHEMA, encoding=BLOCK_ENCODING,
+                    data=json.dumps(spec).encode())
+    channel = Channel(id=1, topic=BLOCK_TOPIC, message_encoding=BLOCK_ENCODING, schema_id=1,
+                      metadata={"rate": repr(float(nominal))} if nominal else {})
+
+    def messages():
+        for seq, i in enumerate(range(0, len(time), block)):
+            t = time[i:i + block]
+            k = len(t)
+            payload = b"".join((_BLOCK_HEAD.pack(_BLOCK_MAGIC, m, k),
+                                t.astype("<f8", copy=False).tobytes(),
+                                values[i:i + k].T.astype("<f8", copy=False).tobytes()))
+            yield base + int(round((float(t[0]) - t0) * _NS)), seq, payload
+
     def write(tmp: str) -> None:
         with open(tmp, "wb") as out:
-            writer = Writer(out, chunk_size=chunk_size, compression=CompressionType.ZSTD)
-            writer.start(profile="clutchbench", library=f"clutchbench ingest.mcap ({BLOCK_ENCODING})")
-            writer.add_metadata(META_RECORD, {"meta": json.dumps(stored, allow_nan=True),
-                                              "samples": str(len(time)), "block": str(block),
-                                              "format": BLOCK_ENCODING})
-            schema_id = writer.register_schema(BLOCK_SCHEMA, BLOCK_ENCODING,
-                                               json.dumps(spec).encode())
-            nominal = recording.meta.get("nominal_rate")
-            channel_id = writer.register_channel(
-                BLOCK_TOPIC, BLOCK_ENCODING, schema_id,
-                metadata={"rate": repr(float(nominal))} if nominal else {})
-            m = values.shape[1]
-            for seq, i in enumerate(range(0, len(time), block)):
-                t = time[i:i + block]
-                k = len(t)
-                payload = b"".join((_BLOCK_HEAD.pack(_BLOCK_MAGIC, m, k),
-                                    t.astype("<f8", copy=False).tobytes(),
-                                    values[i:i + k].T.astype("<f8", copy=False).tobytes()))
-                log_time = base + int(round((float(t[0]) - t0) * _NS))
-                writer.add_message(channel_id, log_time, payload, log_time, sequence=seq)
-            writer.finish()
+            write_single_channel(
+                out, profile="clutchbench", library=f"clutchbench ingest.mcap ({BLOCK_ENCODING})",
+                metadata={META_RECORD: {"meta": json.dumps(stored, allow_nan=True),
+                                        "samples": str(len(time)), "block": str(block),
+                                        "format": BLOCK_ENCODING}},
+                schema=schema, channel=channel, messages=messages(), chunk_size=chunk_size,
+                zstd_level=zstd_level)
 
     replace_atomically(path, write, suffix=".tmp")
     return path

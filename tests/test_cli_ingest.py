@@ -230,22 +230,24 @@ def test_convert_failure_leaves_no_partial_file(capsys, tmp_path, monkeypatch, k
 
 
 def test_write_mcap_failure_leaves_no_partial_file(tmp_path, monkeypatch):
-    """The library writer itself: an error after some chunks were written leaves nothing."""
+    """The file writer itself: an error after some chunks were written leaves nothing."""
+    import ingest.mcap_file as mf
     import ingest.mcap_writer as im
 
     rec = ingest.read(DATA / "csv" / "plain_comma.csv")
     calls = {"n": 0}
-    real = im.Writer.add_message
+    real = mf.MessageIndex.write
 
-    def add_message(self, *a, **k):
+    def write(self, stream):  # the index after each chunk: fails after two chunks are out
         calls["n"] += 1
         if calls["n"] == 3:
             raise RuntimeError("disk gone")
-        return real(self, *a, **k)
+        return real(self, stream)
 
-    monkeypatch.setattr(im.Writer, "add_message", add_message)
+    monkeypatch.setattr(mf.MessageIndex, "write", write)
     with pytest.raises(RuntimeError):
         im.write_mcap(rec, tmp_path / "x.mcap", block=2, chunk_size=64)
+    assert calls["n"] == 3
     assert list(tmp_path.iterdir()) == []
 
 

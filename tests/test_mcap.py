@@ -360,6 +360,72 @@ def _chunks(fh, summary):
         yield Chunk.read(ReadDataStream(fh))
 
 
+def test_written_file_is_valid_mcap_for_the_library(tmp_path):
+    """ingest.mcap_file lays the file out itself (for the zstd level): the mcap library must
+    read it as its own, summary, statistics, indexes and footer CRC included."""
+    import io
+    import zlib
+
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Footer
+
+    rec = _recording()
+    p = write_mcap(rec, tmp_path / "r.mcap", block=100, chunk_size=4096)
+    raw = p.read_bytes()
+    with open(p, "rb") as fh:
+        reader = make_reader(fh, validate_crcs=True)
+        summary = reader.get_summary()
+        assert reader.get_header().profile == "clutchbench"
+        got = [(m.log_time, m.sequence, m.data) for _, _, m in reader.iter_messages()]
+        assert [m.name for m in reader.iter_metadata()] == [META_RECORD]
+    assert len(got) == summary.statistics.message_count == 31
+    assert summary.statistics.channel_message_counts == {1: 31}
+    assert [s for _, s, _ in got] == list(range(31))
+    assert sum(len(d) for _, _, d in got) == 31 * 16 + 8 * len(rec.time) * 4
+    assert len(summary.chunk_indexes) == summary.statistics.chunk_count > 5
+    for ci in summary.chunk_indexes:  # each index entry points at its chunk and message index
+        assert raw[ci.chunk_start_offset] == 0x06  # chunk opcode
+        assert raw[ci.message_index_offsets[1]] == 0x07  # message index opcode
+        assert ci.message_index_offsets[1] == ci.chunk_start_offset + ci.chunk_length
+    footer = Footer.read(ReadDataStream(io.BytesIO(raw[-8 - 20:-8])))  # the footer's fields
+    crc = zlib.crc32(raw[footer.summary_start:-8 - 4])  # summary .. footer fields before CRC
+    assert footer.summary_crc == crc
+    assert raw[:8] == raw[-8:] == b"\x89MCAP0\r\n"
+
+
+def test_written_chunks_are_checked_by_their_zstd_checksum(tmp_path, chunk_threads):
+    """Chunk CRC 0 ('not computed'), each chunk one zstd frame with its content checksum: a
+    flipped bit in a chunk is an error naming the chunk's offset for both readers, with or
+    without validate_crcs (zstd checks its own checksum)."""
+    import zstandard
+
+    rec = _recording()
+    good = write_mcap(rec, tmp_path / "good.mcap", block=100, chunk_size=4096)
+    with open(good, "rb") as fh:
+        chunks = list(_chunks(fh, make_reader(fh).get_summary()))
+    assert {c.uncompressed_crc for c in chunks} == {0}
+    assert all(zstandard.get_frame_parameters(c.data).has_checksum for c in chunks)
+    bad = tmp_path / "bad.mcap"
+    offset = _flip_in_chunk(good, bad)
+    for reader in READERS:
+        for validate in (True, False):
+            with pytest.raises(IngestError) as err:
+                read_mcap(bad, progress=False, reader=reader, validate_crcs=validate)
+            assert str(err.value).startswith(str(bad)) and err.value.where == f"byte {offset}"
+
+
+def test_zstd_level_is_the_one_asked_for(tmp_path):
+    """write_mcap(zstd_level=...) reaches the compressor: level 3 packs float64 noise tighter
+    than the default -1 (about 13 % on the benchmark's log); both read back bit for bit."""
+    rec = _recording(n=20_000)
+    fast = write_mcap(rec, tmp_path / "fast.mcap")
+    tight = write_mcap(rec, tmp_path / "tight.mcap", zstd_level=3)
+    assert tight.stat().st_size < 0.97 * fast.stat().st_size
+    for p in (fast, tight):
+        pd.testing.assert_frame_equal(read_mcap(p, progress=False).data, rec.data,
+                                      check_exact=True)
+
+
 def test_round_trip_window_keeps_the_issues_inside_it(tmp_path):
     rec = _recording()
     p = write_mcap(rec, tmp_path / "r.mcap", block=100, chunk_size=4096)
