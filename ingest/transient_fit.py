@@ -183,13 +183,13 @@ def start_rows(rates, freqs) -> np.ndarray:
     return R
 
 
-#: Active sets of the start constraints, in the order of ``onset_rss``'s second array: none
-#: (free start), jump = 0 (start from rest), slope = 0, both.
+#: Active sets of the start constraints, the columns of ``onset_rss``'s array: none (free
+#: start), jump = 0 (start from rest), initial slope = 0, both.
 START_SETS = ("free", "rest", "flat", "rest_flat")
 
 
 def onset_rss(t, y, grid, dt, rates, freqs, direction):
-    """Residual sum of squares for each onset of ``grid`` (sample times; modes held) under the
+    """Residual sums of squares for each onset of ``grid`` (sample times; modes held) under the
     start constraints of an engagement: the jump and the initial slope of the transient are
     not against the direction of its level, ``direction * jump >= 0`` and
     ``direction * slope >= 0`` (``direction`` = +-1, the sign of the step).
@@ -203,28 +203,30 @@ def onset_rss(t, y, grid, dt, rates, freqs, direction):
 
     The inequality-constrained linear least squares is solved exactly by enumerating the four
     active sets (:data:`START_SETS`): each gives an equality-constrained solution (in the null
-    space of its active rows), and the optimum is the feasible one of least RSS (the problem
-    is convex; "both active" is always feasible). Returns the RSS array and the index of the
-    active set at each onset.
+    space of its active rows); the optimum is the feasible one of least RSS (the problem is
+    convex; "both active" is always feasible).
+
+    Returns
+    -------
+    ndarray, shape (len(grid), 4)
+        The RSS of each active set's solution (N·m^2), ``inf`` where it breaks an inactive
+        constraint; the constrained optimum is the row minimum.
     """
     AtA, Aty, yy = _grid_normal(t, y, grid, dt, rates, [freqs])
     R = start_rows(rates, freqs) * float(direction)
     p = R.shape[1]
-    best = np.full(len(Aty), np.inf)
-    which = np.zeros(len(Aty), dtype=np.int64)
+    out = np.full((len(Aty), len(START_SETS)), np.inf)
     for k, active in enumerate(((), (0,), (1,), (0, 1))):
         M = np.eye(p) if not active else null_space(R[list(active)])
-        coef_r = _solve_batch(np.swapaxes(M, 0, 1) @ AtA @ M, Aty @ M)
-        rss = yy - np.sum(coef_r * (Aty @ M), axis=1)
+        b = Aty @ M
+        coef_r = _solve_batch(np.swapaxes(M, 0, 1) @ AtA @ M, b)
+        rss = yy - np.sum(coef_r * b, axis=1)
         start = (coef_r @ M.T) @ R.T  # (G, 2): direction * (jump, slope)
-        tol = 1e-9 * (1.0 + np.abs(start))
         free_rows = [r for r in (0, 1) if r not in active]
-        feasible = np.all(start[:, free_rows] >= -tol[:, free_rows], axis=1) if free_rows \
-            else np.ones(len(rss), dtype=bool)
-        better = feasible & (rss < best)
-        best[better] = rss[better]
-        which[better] = k
-    return best, which
+        tol = 1e-9 * (1.0 + np.abs(start[:, free_rows]))
+        feasible = np.all(start[:, free_rows] >= -tol, axis=1)
+        out[feasible, k] = rss[feasible]
+    return out
 
 
 def spectral_lines(resid, dt, f_max, count=3):
@@ -444,9 +446,9 @@ def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None, onset=True):
         replaced by the constrained onset and ``start`` the active constraint set
         (:data:`START_SETS`) there, and ``"free"``: the free start's fit unchanged (its ``t0``
         the unconstrained one). The amplitude should be measured on ``"free"``.
-        (Before: the onset came from the free start or the start from rest, chosen per event by
-        the BIC; a start from rest chosen for a small real jump put the onset up to 11 ms
-        early at 20 dB, and the free start alone drifted early too: see
+        (Before: the onset came from the free start or the start from rest, unconstrained,
+        chosen per event by the BIC; a start from rest chosen for a small real jump put the
+        onset up to 11 ms early at 20 dB, and the free start alone drifted early too: see
         docs/detection-accuracy.md.)
     """
     lo, hi = t0_range
@@ -501,8 +503,16 @@ def constrained_onset(t, y, dt, lo, hi, free):
     """The onset under the start constraints (:func:`onset_rss`), with the free fit's modes.
 
     The constrained RSS is computed on a one-sample grid over ``[lo, hi]`` (the onset search
-    range) and its minimum taken. Sub-sample placement: where the free fit's own onset lies
-    within 1.5 samples of that minimum, the free fit's (refined, snapped) onset is kept; else the
+    range) for the two families of starts: with a jump (active sets "free" and "flat") and
+    from rest ("rest", "rest_flat": one parameter fewer). The families are compared by the
+    Bayesian information criterion with the noise known (the free fit's residual variance
+    ``r^2``): the jump costs ``ln(N) r^2`` of RSS. Without that penalty a start from rest
+    with a small initial slope (the corner of the generator's range, jump and c near 0) gets
+    a spurious small jump at a later onset, ~5 ms late at 20 dB; with it, a small real jump
+    may be taken for none and its onset placed early (the old estimator's failure, milder
+    now that the start from rest cannot fall first). The onset is the criterion's minimum
+    over the grid. Sub-sample placement: where the free fit's own onset lies within 1.5
+    samples of that minimum, the free fit's (refined, snapped) onset is kept; else the
     minimum's hard-step equivalent, the midpoint before its sample (a soft step centred on a
     sample is a hard step half a sample earlier; ``_snap``'s convention).
 
@@ -511,10 +521,12 @@ def constrained_onset(t, y, dt, lo, hi, free):
     fine = np.arange(lo, hi + dt / 2, dt)
     coef = free["coef"]
     direction = 1.0 if coef[0] >= 0 else -1.0  # the sign of the step (the new load share)
-    rss, which = onset_rss(t, y, fine, dt, free["rates"], free["freqs"], direction)
-    j = int(np.argmin(rss))
+    rss = onset_rss(t, y, fine, dt, free["rates"], free["freqs"], direction)
+    crit = rss.copy()
+    crit[:, [0, 2]] += math.log(len(y)) * free["rms"] ** 2  # the jump's BIC penalty
+    j, k = np.unravel_index(int(np.argmin(crit)), crit.shape)
     g = float(fine[j])
-    active = START_SETS[int(which[j])]
+    active = START_SETS[int(k)]
     if abs(free["t0"] - g) <= 1.5 * dt:
         return float(free["t0"]), active
     return g - 0.5 * dt, active

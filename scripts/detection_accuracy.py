@@ -301,6 +301,27 @@ def _white_sigma(peak: float, snr_db: float) -> float:
     return peak / 10 ** (snr_db / 20.0) / math.sqrt(1.0 + 0.3 ** 2 / 2.0)
 
 
+#: engagements per corner shape in onset_summary's detector run
+CORNER_EVENTS = 16
+
+
+def corner_errors(jump: float, c: float, frequency: float, impact: float, snr_db: float,
+                  seed: int = 9) -> np.ndarray:
+    """Onset errors (ms) of the detector on CORNER_EVENTS engagements of one fixed shape at
+    ``snr_db`` (10 N·m peak, 10 s apart, white noise and 0.3-sigma hum as in the table)."""
+    rng = np.random.default_rng(seed)
+    shapes = et.random_shapes(CORNER_EVENTS, rng, (10.0, 10.0))
+    shapes["frequency"], shapes["impact"], shapes["jump"], shapes["c"] = (frequency, impact,
+                                                                          jump, c)
+    onsets = 5.0 + 10.0 * np.arange(CORNER_EVENTS) + rng.uniform(0.0, 1e-3, CORNER_EVENTS)
+    sigma = _white_sigma(10.0, snr_db)
+    trace = et.engagement_trace(onsets, shapes, duration=10.0 * CORNER_EVENTS + 2.0,
+                                noise=sigma, hum=0.3 * sigma, seed=seed)
+    found = detect_events(trace.recording)
+    pairs, _, _ = match(trace.truth, found)
+    return np.array([1e3 * (found.onset_time.iloc[j] - onsets[i]) for i, j in pairs])
+
+
 def onset_summary(raw: pd.DataFrame, at: float = 20.0) -> str:
     """The onset against the issue's "within 5 ms at SNR >= 20 dB": the estimator, the
     Cramer-Rao bound and the two-point bound, in words and numbers (from the MAD run)."""
@@ -321,7 +342,7 @@ def onset_summary(raw: pd.DataFrame, at: float = 20.0) -> str:
         f"(mean error {err.mean():+.2f} ms, worst {err[np.argmax(np.abs(err))]:+.1f} ms).",
         f"* Cramer-Rao bound of the onset (`crb_onset`; jump held, exact for a start from rest): "
         f"median {np.median(crb):.2f} ms over these events ({crb.min():.2f}-{crb.max():.1f} ms); "
-        (f"{len(slow)} of them above 2.5 ms (where an unbiased Gaussian estimator at the bound "
+        + (f"{len(slow)} of them above 2.5 ms (where an unbiased Gaussian estimator at the bound "
          f"misses 5 ms more than 5 % of the time), all with a small initial slope "
          f"(c {slow['c'].max():.2f} or less, of the generator's 0-0.5; jumps "
          f"{(slow['jump'] * slow['scale'] / slow['sigma']).min():.1f}-"
@@ -338,14 +359,18 @@ def onset_summary(raw: pd.DataFrame, at: float = 20.0) -> str:
             sigma = _white_sigma(row.amplitude_peak, at)
             sd = crb_onset(row, sigma)
             p_crb = 1.0 - float(erf(0.005 / (sd * math.sqrt(2.0)))) if np.isfinite(sd) else 1.0
-            corner.append((jump, c, f, 1e3 * sd, p_crb, onset_miss_bound(row, sigma)))
+            corner.append((jump, c, f, 1e3 * sd, p_crb, onset_miss_bound(row, sigma),
+                           corner_errors(jump, c, f, 0.2, at)))
     lines.append(
-        "* The slowest starts of the generator's range, at " f"{at:g} dB (0.2 s impact): "
+        "* The slowest starts of the generator's range, at " f"{at:g} dB (0.2 s impact; the "
+        f"detector on {CORNER_EVENTS} such engagements, noise and hum as in the table): "
         + "; ".join(f"jump {j:g}, c {c:g}, {f:g} Hz: CRB "
                     + (f"{sd:.1f} ms (unbiased at the bound: {100 * p:.0f} % beyond 5 ms)"
                        if sd < 1e3 else "infinite (zero initial slope: a shift of the onset is, to "
                        "first order, a change of the slope)")
-                    + f", two-point bound {100 * m:.2g} %" for j, c, f, sd, p, m in corner)
+                    + f", two-point bound {100 * m:.2g} %; detector {int(np.sum(np.abs(e) <= 5))}"
+                    f" of {len(e)} within 5 ms, mean error {e.mean():+.1f} ms"
+                    for j, c, f, sd, p, m, e in corner)
         + ". The two-point bound (`onset_miss_bound`) holds for any estimator, biased or not: on "
         "such an engagement or on its look-alike 10 ms away, 5 ms is missed at least that often."
         " So 'every onset within 5 ms at 20 dB' cannot hold over the issue's whole range of "
