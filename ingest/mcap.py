@@ -49,8 +49,9 @@ from tqdm import tqdm
 from ingest.filehash import fingerprint_file
 from ingest.recording import IngestError, Recording
 
+from ingest.mcap_blocks import read_block_rows
 from ingest.mcap_build import _build, _stored_meta, _window
-from ingest.mcap_chunks import MESSAGE_READERS, _stream_messages
+from ingest.mcap_chunks import MESSAGE_READERS, _indexed_messages, _stream_messages
 from ingest.mcap_collect import _Plan, _axis, _collect
 from ingest.mcap_layouts import (
     BLOCK_ENCODING,
@@ -231,8 +232,17 @@ def _read(fh, size, path, *, channels, topics, start, end, axis, progress, units
         state["chunks"] = len(summary.chunk_indexes)
         bar = _bar(progress, int(total * scale), path)
         try:
-            messages = messages_of(fh, summary, selected, lo, hi, validate_crcs, path, state)
-            state["decoded"] = _collect(messages, plan, bar, path)
+            col = None
+            if messages_of is _indexed_messages and lo is None and hi is None:
+                col = _whole_block_channel(fh, summary, selected, by_topic, path, state, bar,
+                                           validate_crcs)
+            state["rows_by_index"] = col is not None
+            if col is not None:
+                plan.topics[col.topic] = col
+            else:
+                messages = messages_of(fh, summary, selected, lo, hi, validate_crcs, path,
+                                       state)
+                state["decoded"] = _collect(messages, plan, bar, path)
         finally:
             if bar is not None:
                 bar.close()
@@ -260,6 +270,20 @@ def _read(fh, size, path, *, channels, topics, start, end, axis, progress, units
                                   f"{sorted(state.get('topics_seen', ())) or 'none'}")
     state["plan"] = plan
     return state
+
+
+def _whole_block_channel(fh, summary, selected, by_topic, path, state, bar, validate_crcs):
+    """A whole read of one ``clutchbench.block/1`` channel written by :func:`write_mcap`
+    (its metadata record states the block size): rows placed by the message index and copied by
+    the reading threads (:mod:`ingest.mcap_blocks`); None when that does not apply."""
+    chans = [ch for t in selected for ch in by_topic.get(t, [])]
+    if len(chans) != 1 or chans[0].message_encoding != BLOCK_ENCODING:
+        return None
+    try:
+        block = int(state["metadata"].get(META_RECORD, {}).get("block", ""))
+    except ValueError:
+        return None
+    return read_block_rows(fh, summary, chans[0], block, path, state, bar, validate_crcs)
 
 
 def _bar(progress, total, path):

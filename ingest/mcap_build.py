@@ -152,7 +152,8 @@ def _build(path, state, sha256, fingerprint, *, channels, start, end, sort, unit
                  "skipped_topics": dict(plan.skipped), "indexed": state["indexed"],
                  "messages_decoded": int(state.get("decoded", 0)),
                  "chunks": int(state.get("chunks", 0)),
-                 "chunks_read": int(state.get("chunks_read", 0))},
+                 "chunks_read": int(state.get("chunks_read", 0)),
+                 "rows_by_index": bool(state.get("rows_by_index", False))},
     }
     if stored is not None:
         _restore(meta, stored, channels, (s, e))

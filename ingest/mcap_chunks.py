@@ -68,39 +68,10 @@ def _indexed_messages(fh, summary, selected, lo, hi, validate_crcs, path, state)
     opcode_message, opcode_channel, opcode_schema = Opcode.MESSAGE, Opcode.CHANNEL, Opcode.SCHEMA
     fd = fh.fileno()
 
-    # Compressed and decompressed bytes go into buffers used again chunk after chunk: a new
-    # ``bytes`` per chunk is a fresh mapping of pages each time (and an unmapping, which stalls
-    # the other threads of the process), which cost more than zstd itself here.
-    read_buffers, chunk_buffers = _Buffers(), _Buffers()
+    loader = ChunkLoader(fd, validate_crcs)
+    load = loader.load
 
-    def load(ci):  # in a worker thread: positional read, decompress, CRC (GIL freed)
-        rawbuf = read_buffers.take(ci.chunk_length)
-        try:
-            raw = memoryview(rawbuf)[:ci.chunk_length]
-            got = os.preadv(fd, [raw], ci.chunk_start_offset)
-            if got < ci.chunk_length:
-                raise McapError(f"chunk runs past the end of the file ({got} of "
-                                f"{ci.chunk_length} bytes)")
-            if raw[0] != Opcode.CHUNK:
-                raise McapError(f"the chunk index points at a record of opcode {raw[0]:#04x}, "
-                                "not a chunk")
-            chunk = _chunk_view(raw)
-            if chunk.compression != "zstd" or zstandard is None:
-                return rawbuf, raw, _chunk_bytes(chunk, validate_crcs), None
-            buf = chunk_buffers.take(chunk.uncompressed_size)
-            try:
-                return rawbuf, raw, _zstd_chunk_into(chunk, buf, validate_crcs), buf
-            except BaseException:
-                chunk_buffers.give(buf)
-                raise
-        except BaseException:
-            read_buffers.give(rawbuf)
-            raise
-
-    # Threads pay off only with several chunks to overlap; a short file is read inline (the
-    # pool's start-up costs more than it saves there).
-    pool = concurrent.futures.ThreadPoolExecutor(2) if len(chunks) > INLINE_CHUNKS else \
-        _InlinePool()
+    pool = chunk_pool(len(chunks))
     ahead: collections.deque = collections.deque()
     todo = iter(chunks)
     # chunks are consumed in file order: the fingerprint takes each chunk's bytes as decoded
@@ -126,7 +97,7 @@ def _indexed_messages(fh, summary, selected, lo, hi, validate_crcs, path, state)
                         fingerprint.update_range(fd, ci.chunk_start_offset)
                         fingerprint.update(raw)
                 raw = None
-                read_buffers.give(rawbuf)
+                loader.read_buffers.give(rawbuf)
                 pos, end = 0, len(data)
                 while pos < end:
                     op, length = record.unpack_from(data, pos)
@@ -166,7 +137,7 @@ def _indexed_messages(fh, summary, selected, lo, hi, validate_crcs, path, state)
             # into again (block runs are views on it and are not kept past this point)
             found = runs = data = None
             if buf is not None:
-                chunk_buffers.give(buf)
+                loader.chunk_buffers.give(buf)
         if fingerprint is not None:
             state["fingerprint"] = fingerprint.finish(fd)
     finally:
@@ -226,6 +197,55 @@ class _InlinePool:
 
     def shutdown(self, wait: bool = True) -> None:
         return None
+
+
+def chunk_pool(n_chunks: int):
+    """Two reading threads, or the calling thread for a file of few chunks (the pool's
+    start-up costs more than it saves there)."""
+    if n_chunks > INLINE_CHUNKS:
+        return concurrent.futures.ThreadPoolExecutor(2)
+    return _InlinePool()
+
+
+class ChunkLoader:
+    """Reads a chunk record at its index entry, checks it is one, decompresses it and checks
+    its CRC; run in the reading threads (pread, zstd and crc32 release the GIL).
+
+    Compressed and decompressed bytes go into buffers used again chunk after chunk: a new
+    ``bytes`` per chunk is a fresh mapping of pages each time (and an unmapping, which stalls
+    the other threads of the process), which cost more than zstd itself here. The caller gives
+    the buffers :meth:`load` returns back to ``read_buffers`` / ``chunk_buffers`` when done.
+    """
+
+    def __init__(self, fd: int, validate_crcs: bool):
+        self.fd, self.validate_crcs = fd, validate_crcs
+        self.read_buffers, self.chunk_buffers = _Buffers(), _Buffers()
+
+    def load(self, ci):
+        """``(rawbuf, raw, data, buf)``: the buffer read into and the chunk record in it, the
+        decompressed records and the buffer holding them (None if they are ``bytes``)."""
+        rawbuf = self.read_buffers.take(ci.chunk_length)
+        try:
+            raw = memoryview(rawbuf)[:ci.chunk_length]
+            got = os.preadv(self.fd, [raw], ci.chunk_start_offset)
+            if got < ci.chunk_length:
+                raise McapError(f"chunk runs past the end of the file ({got} of "
+                                f"{ci.chunk_length} bytes)")
+            if raw[0] != Opcode.CHUNK:
+                raise McapError(f"the chunk index points at a record of opcode {raw[0]:#04x}, "
+                                "not a chunk")
+            chunk = _chunk_view(raw)
+            if chunk.compression != "zstd" or zstandard is None:
+                return rawbuf, raw, _chunk_bytes(chunk, self.validate_crcs), None
+            buf = self.chunk_buffers.take(chunk.uncompressed_size)
+            try:
+                return rawbuf, raw, _zstd_chunk_into(chunk, buf, self.validate_crcs), buf
+            except BaseException:
+                self.chunk_buffers.give(buf)
+                raise
+        except BaseException:
+            self.read_buffers.give(rawbuf)
+            raise
 
 
 class _Buffers:

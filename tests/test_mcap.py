@@ -426,6 +426,97 @@ def test_zstd_level_is_the_one_asked_for(tmp_path):
                                       check_exact=True)
 
 
+@pytest.mark.parametrize("block,chunk_size,n", [(1, 4096, 3001), (7, 4096, 3001),
+                                                (100, 2500, 3000), (1000, 1 << 20, 3001)])
+def test_whole_block_read_by_the_index_equals_the_general_reader(tmp_path, chunk_threads,
+                                                                 block, chunk_size, n):
+    """A whole read of a write_mcap file places rows by the message index and copies them in
+    the reading threads (ingest.mcap_blocks): the same Recording as the library's iter_messages
+    and as the general chunk reader (a window over everything takes that one), with a last
+    block that is short (3001 rows) or full (3000 = 30 x 100)."""
+    rec = _recording(n=n)
+    p = write_mcap(rec, tmp_path / "r.mcap", block=block, chunk_size=chunk_size)
+    fast = read_mcap(p, progress=False)
+    assert fast.meta["mcap"]["rows_by_index"] is True
+    general = read_mcap(p, progress=False, start=-1.0, end=1e9)
+    library = read_mcap(p, progress=False, reader="iter_messages")
+    assert general.meta["mcap"]["rows_by_index"] is library.meta["mcap"]["rows_by_index"] is False
+    for other in (general, library):
+        assert_same_recording(fast, other)
+        assert fast.meta["mcap"]["messages_decoded"] == other.meta["mcap"]["messages_decoded"]
+        assert fast.meta["fingerprint"] == other.meta["fingerprint"]
+    pd.testing.assert_frame_equal(fast.data, rec.data, check_exact=True)
+
+
+def _block_file(path: Path, sizes: list[int], *, channels: int = 1, block: str | None = None):
+    """clutchbench.block/1 messages of the given sample counts, written by the mcap library's
+    Writer (zstd chunks of 4 KiB), on ``channels`` channels; the metadata record states
+    ``block`` if given."""
+    rng = np.random.default_rng(5)
+    with open(path, "wb") as fh:
+        w = Writer(fh, chunk_size=4096, compression=CompressionType.ZSTD)
+        w.start()
+        if block is not None:
+            w.add_metadata(META_RECORD, {"block": block})
+        sid = w.register_schema("clutchbench.Block", BLOCK_ENCODING, json.dumps(
+            {"columns": [{"name": "torque", "unit": "N·m"}]}).encode())
+        cids = [w.register_channel(f"/b{c}", BLOCK_ENCODING, sid) for c in range(channels)]
+        i = 0
+        for k in sizes:
+            t = np.arange(i, i + k) / 1000.0
+            payload = struct.pack("<4sIQ", b"CBB1", 1, k) + t.tobytes() + \
+                rng.normal(5, 1, k).tobytes()
+            for cid in cids:
+                w.add_message(cid, 1_765_000_000_000_000_000 + i * 1_000_000, payload,
+                              1_765_000_000_000_000_000 + i * 1_000_000)
+            i += k
+        w.finish()
+    return path
+
+
+@pytest.mark.parametrize("case", ["no block size", "blocks of several sizes", "wrong size",
+                                  "two channels"])
+def test_files_not_laid_out_for_the_index_are_read_by_the_general_reader(tmp_path, case,
+                                                                         chunk_threads):
+    sizes = {"blocks of several sizes": [50, 50, 30, 50, 50, 50, 50, 50, 50, 50, 50, 20]}.get(
+        case, [50] * 12 + [20])
+    block = {"no block size": None, "wrong size": "40"}.get(case, "50")
+    p = _block_file(tmp_path / "f.mcap", sizes, channels=2 if case == "two channels" else 1,
+                    block=block)
+    kw = {"topics": "/b0"} if case == "two channels" else {}
+    rec = read_mcap(p, progress=False, channels={"torque": "torque"}, **kw)
+    ref = read_mcap(p, progress=False, channels={"torque": "torque"}, reader="iter_messages",
+                    **kw)
+    assert_same_recording(rec, ref)
+    assert len(rec.data) == sum(sizes)
+    # the library's Writer puts the schema and channel records in the first chunk, and two
+    # channels interleave: neither tiles a chunk with one channel's blocks
+    assert rec.meta["mcap"]["rows_by_index"] is False
+
+
+def test_an_index_that_does_not_describe_its_chunk_falls_back(tmp_path, monkeypatch,
+                                                              chunk_threads):
+    """A chunk found not to match its message index while copying (ingest.mcap_blocks raises
+    _NotAsPlanned) abandons the index path: the general reader reads the file from the start."""
+    import ingest.mcap_blocks as mb
+
+    rec = _recording()
+    p = write_mcap(rec, tmp_path / "r.mcap", block=100, chunk_size=4096)
+    real = mb._copy_chunk
+
+    def copy_chunk(data, k, *args):
+        if k == 2:
+            raise mb._NotAsPlanned("message 0 of the chunk does not match its message index")
+        return real(data, k, *args)
+
+    monkeypatch.setattr(mb, "_copy_chunk", copy_chunk)
+    back = read_mcap(p, progress=False)
+    assert back.meta["mcap"]["rows_by_index"] is False
+    pd.testing.assert_frame_equal(back.data, rec.data, check_exact=True)
+    assert back.meta["fingerprint"] == read_mcap(p, progress=False,
+                                                 reader="iter_messages").meta["fingerprint"]
+
+
 def test_round_trip_window_keeps_the_issues_inside_it(tmp_path):
     rec = _recording()
     p = write_mcap(rec, tmp_path / "r.mcap", block=100, chunk_size=4096)

@@ -1,0 +1,217 @@
+"""Reading a file written by :func:`ingest.write_mcap` the short way: its rows are placed by
+the message index before any chunk is decompressed, and the reading threads copy each chunk's
+samples straight into the preallocated columns. Used by :mod:`ingest.mcap` for a whole
+(unwindowed) read of one ``clutchbench.block/1`` channel; any file not laid out as described
+below is read by the general chunk reader (:func:`ingest.mcap_chunks._indexed_messages`),
+which gives the same Recording (``tests/test_mcap.py``).
+
+Why: with the general reader the calling thread copies every sample out of the decompressed
+chunks while the two reading threads decompress, and that copy (into freshly mapped pages,
+which the kernel zeroes first) was the longest of the three: the read waited on it. Here each
+reading thread copies the chunk it has just decompressed (still in cache) and the calling
+thread only feeds the fingerprint, so both cores do useful work.
+
+What the file must be, all checked from the index and the headers (else the general reader):
+
+* every chunk selected has a message index for the channel, and its entries, in offset order,
+  tile the chunk's records exactly: message ``i`` at ``i * L`` bytes, where
+  ``L = 9 + 22 + 16 + 8 * block * (m + 1)`` is the record of a full block of ``block`` samples
+  (``block`` from the ``clutchbench.recording`` metadata record, ``m`` channel columns from the
+  schema); only the very last message of the file may be shorter;
+* each message record's opcode, length, channel id and log time, and its block header (magic,
+  ``m``, sample count), agree with that. A disagreement found while copying (an index that does
+  not describe its chunk) abandons this path and the general reader, which does not use the
+  message index, reads the file from the start; a chunk that does not decompress or check is
+  an error naming its offset on either path.
+"""
+
+from __future__ import annotations
+
+import collections
+import itertools
+import os
+import struct
+
+import numpy as np
+from mcap.opcode import Opcode
+
+from ingest.filehash import Fingerprint
+from ingest.mcap_chunks import ChunkLoader, _selected_chunks, _why, chunk_pool
+from ingest.mcap_collect import _Topic
+from ingest.mcap_layouts import _BLOCK_HEAD, _BLOCK_MAGIC, BLOCK_ENCODING, _block_layout, \
+    decode_block
+from ingest.recording import IngestError
+
+_RECORD_HEAD = struct.Struct("<BQHIQQ")  # opcode, length; channel, sequence, log, publish time
+_HEAD = _RECORD_HEAD.size + _BLOCK_HEAD.size  # 47 bytes before a block's first float64
+_INDEX_HEAD = struct.Struct("<BQHI")  # message index: opcode, length, channel id, entries length
+
+
+class _NotAsPlanned(Exception):
+    """A chunk's records are not what its message index and the block size say."""
+
+
+class _Plan:
+    """Where every chunk's rows go: (chunk index, first row, messages, rows of its last)."""
+
+    def __init__(self, chunks, rows_at, counts, last_rows, logs, block, width):
+        self.chunks, self.rows_at, self.counts, self.last_rows = chunks, rows_at, counts, last_rows
+        self.logs, self.block, self.width = logs, block, width
+        self.record = _HEAD + 8 * block * width
+
+
+def plan_block_rows(fd: int, summary, channel, block: int, width: int) -> _Plan | None:
+    """The rows of each chunk of ``channel``, from the message indexes; None if the file is not
+    laid out as the module docstring says (the general reader then reads it)."""
+    if block < 1:
+        return None
+    chunks = sorted(_selected_chunks(summary, {channel.topic}, None, None),
+                    key=lambda ci: ci.chunk_start_offset)
+    if not chunks or any(channel.id not in ci.message_index_offsets for ci in chunks):
+        return None
+    record = _HEAD + 8 * block * width
+    counts, logs, rows_at, last_rows = [], [], [], []
+    row = 0
+    for k, ci in enumerate(chunks):
+        at = ci.message_index_offsets[channel.id]
+        head = os.pread(fd, _INDEX_HEAD.size, at)
+        if len(head) < _INDEX_HEAD.size:
+            return None
+        op, length, cid, size = _INDEX_HEAD.unpack(head)
+        if op != Opcode.MESSAGE_INDEX or cid != channel.id or size % 16 or size + 6 != length:
+            return None
+        entries = np.frombuffer(os.pread(fd, size, at + _INDEX_HEAD.size),
+                                dtype=[("log", "<u8"), ("offset", "<u8")])
+        n = len(entries)
+        if n == 0 or len(entries) * 16 != size:
+            return None
+        entries = entries[np.argsort(entries["offset"], kind="stable")]  # file order
+        if not np.array_equal(entries["offset"], np.arange(n, dtype=np.uint64) * record):
+            return None
+        tail = ci.uncompressed_size - (n - 1) * record  # bytes of the chunk's last message
+        if k < len(chunks) - 1:
+            if tail != record:
+                return None
+            last = block
+        else:
+            last, rest = divmod(tail - _HEAD, 8 * width)
+            if rest or not 1 <= last <= block:
+                return None
+        counts.append(n)
+        last_rows.append(last)
+        rows_at.append(row)
+        row += (n - 1) * block + last
+        logs.append(entries["log"])
+    return _Plan(chunks, rows_at + [row], counts, last_rows, logs, block, width)
+
+
+def read_block_rows(fh, summary, channel, block: int, path, state, bar, validate_crcs) -> \
+        _Topic | None:
+    """All rows of the block channel ``channel``, copied by the reading threads into one
+    :class:`ingest.mcap_collect._Topic`; None if the file is not laid out for it (then nothing
+    of what was read is kept). Sets ``state["chunks_read"]``, ``state["decoded"]`` and
+    ``state["fingerprint"]``."""
+    schema = summary.schemas.get(channel.schema_id)
+    if schema is None:
+        return None
+    layout = _block_layout(path, channel.topic, schema)
+    width = len(layout.fields) + 1
+    fd = fh.fileno()
+    plan = plan_block_rows(fd, summary, channel, block, width)
+    if plan is None:
+        return None
+    total = plan.rows_at[-1]
+    col = _Topic(channel.topic, layout, decode_block, total)
+    table = col.table
+    loader = ChunkLoader(fd, validate_crcs)
+
+    def place(k: int):  # in a reading thread: read, decompress, check and copy chunk k
+        rawbuf, raw, data, buf = loader.load(plan.chunks[k])
+        try:
+            _copy_chunk(data, k, plan, channel.id, table)
+        except BaseException:
+            loader.read_buffers.give(rawbuf)
+            raise
+        finally:
+            if buf is not None:
+                loader.chunk_buffers.give(buf)
+        return rawbuf, raw
+
+    state["chunks_read"] = len(plan.chunks)
+    fingerprint: Fingerprint | None = Fingerprint(path)
+    pool = chunk_pool(len(plan.chunks))
+    ahead: collections.deque = collections.deque()
+    todo = iter(range(len(plan.chunks)))
+    try:
+        for k in itertools.islice(todo, 3):  # three chunks in flight, as the general reader
+            ahead.append((k, pool.submit(place, k)))
+        while ahead:
+            k, fut = ahead.popleft()
+            nxt = next(todo, None)
+            if nxt is not None:
+                ahead.append((nxt, pool.submit(place, nxt)))
+            ci = plan.chunks[k]
+            try:
+                rawbuf, raw = fut.result()
+            except _NotAsPlanned:
+                if bar is not None:
+                    bar.reset()
+                return None
+            except Exception as exc:
+                raise IngestError(path, f"chunk is corrupt ({_why(exc)})",
+                                  where=f"byte {ci.chunk_start_offset}") from None
+            if fingerprint is not None:
+                if ci.chunk_start_offset < fingerprint.size:  # overlapping index entries
+                    fingerprint = None
+                else:
+                    fingerprint.update_range(fd, ci.chunk_start_offset)
+                    fingerprint.update(raw)
+            raw = None
+            loader.read_buffers.give(rawbuf)
+            if bar is not None:
+                bar.update(plan.counts[k])
+        if fingerprint is not None:
+            state["fingerprint"] = fingerprint.finish(fd)
+    finally:
+        for _, fut in ahead:
+            fut.cancel()
+        pool.shutdown(wait=True)
+    col.n = total
+    col.messages = sum(plan.counts)
+    col.block_logs = np.concatenate(plan.logs).astype(np.int64).tolist()
+    col.block_rows = list(itertools.chain.from_iterable(
+        [block] * (n - 1) + [last] for n, last in zip(plan.counts, plan.last_rows)))
+    state["decoded"] = col.messages
+    return col
+
+
+def _copy_chunk(data, k: int, plan: _Plan, channel_id: int, table: np.ndarray) -> None:
+    """Check chunk ``k``'s message records against the plan and copy its samples into
+    ``table`` (rows ``plan.rows_at[k]`` on), as bytes: a record's head is 47 bytes, so the
+    float64s are not 8-byte aligned in the chunk, and the bytes are their little-endian bits."""
+    n, last, block, width = plan.counts[k], plan.last_rows[k], plan.block, plan.width
+    record = plan.record
+    logs = plan.logs[k]
+    for i in range(n):
+        rows = block if i < n - 1 else last
+        op, length, cid, _, log, _ = _RECORD_HEAD.unpack_from(data, i * record)
+        magic, m, count = _BLOCK_HEAD.unpack_from(data, i * record + _RECORD_HEAD.size)
+        if op != Opcode.MESSAGE or length != _HEAD - 9 + 8 * rows * width or \
+                cid != channel_id or log != logs[i] or magic != _BLOCK_MAGIC or \
+                m + 1 != width or count != rows:
+            raise _NotAsPlanned(f"message {i} of the chunk does not match its message "
+                                f"index (a {BLOCK_ENCODING} block of {rows} samples)")
+    r = plan.rows_at[k]
+    full = n - 1 if last < block else n
+    if full:
+        src = np.ndarray((full, width, 8 * block), dtype=np.uint8, buffer=data,
+                         offset=_HEAD, strides=(record, 8 * block, 1))
+        for j in range(width):
+            table[r:r + full * block, j].view(np.uint8).reshape(full, 8 * block)[...] = \
+                src[:, j, :]
+        r += full * block
+    if full < n:  # the file's last, shorter block
+        src = np.ndarray((width, 8 * last), dtype=np.uint8, buffer=data,
+                         offset=full * record + _HEAD, strides=(8 * last, 1))
+        for j in range(width):
+            table[r:r + last, j].view(np.uint8)[...] = src[j]
