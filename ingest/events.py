@@ -372,9 +372,10 @@ def _measure(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
         fit = None
     fit_poor = fit is None or fit["free"]["rms"] > 1.5 * max(noise, sigma_x) + 1e-12
     if not fit_poor:
-        # the onset from the variant the BIC prefers (free start or start from rest), the
-        # curve from the free start, which contains both (choosing the curve per event biased
-        # the amplitude: docs/detection-accuracy.md)
+        # the onset under the start constraints of an engagement (jump and initial slope not
+        # against the step; with a jump or from rest by the BIC: transient_fit.constrained_onset),
+        # the curve from the free start, which contains both (choosing the curve per event
+        # biased the amplitude: docs/detection-accuracy.md)
         t0 = fit["t0"]
         free = fit["free"]
         model = fit_model(ts, free, dt) + pre

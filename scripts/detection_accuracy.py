@@ -159,8 +159,9 @@ def summarise(raw: pd.DataFrame) -> pd.DataFrame:
             "onset within 5 ms": (onset_ms <= 5.0).mean(),
             "onset err mean (ms)": 1e3 * hit["onset_error"].mean(),
             "CRB: onset median (ms)": 1e3 * hit["crb_onset"].median(),
-            "bound: onset miss 5 ms, mean (%)": 100 * hit["onset_miss_bound"].mean(),
-            "bound: onset miss 5 ms, max (%)": 100 * hit["onset_miss_bound"].max(),
+            # to 1e-4 %: below that "0" (the bound falls like a Gaussian tail with the SNR)
+            "bound: onset miss 5 ms, mean (%)": round(100 * hit["onset_miss_bound"].mean(), 4),
+            "bound: onset miss 5 ms, max (%)": round(100 * hit["onset_miss_bound"].max(), 4),
             "peak err mean (%)": 100 * hit["err_peak"].mean(),
             "peak |err| median (%)": peak.median(),
             "peak |err| p95 (%)": peak.quantile(0.95),
