@@ -249,7 +249,8 @@ def read_csv(
                                     f"{sorted(stated)} but the file has {n} data rows",
                                     count=n))
 
-    data = pd.DataFrame(values, index=pd.Index(time, name="time"), columns=out_names,
+    data = pd.DataFrame(values, index=pd.Index(time, name="time", copy=False),
+                        columns=out_names,
                         copy=False)
     params = {k: v for k, v in dict(channels=channels, sort=sort, encoding=encoding,
                                     delimiter=delimiter, decimal=decimal,

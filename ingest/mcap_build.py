@@ -128,7 +128,8 @@ def _build(path, state, sha256, fingerprint, *, channels, start, end, sort, unit
             f"footer: the recording was cut off); {state['decoded']} message(s) before the "
             "damage were recovered", where=f"byte {state['truncated']}"))
 
-    data = pd.DataFrame(values, index=pd.Index(time, name="time"), columns=out_names,
+    data = pd.DataFrame(values, index=pd.Index(time, name="time", copy=False),
+                        columns=out_names,
                         copy=False)
     if own and cols[0].layout.dtypes:
         src_dtype = dict(zip([n for n, _ in cols[0].layout.fields], cols[0].layout.dtypes))

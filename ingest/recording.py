@@ -12,6 +12,7 @@ import copy as _copy
 import dataclasses
 import datetime as _dt
 import hashlib
+import math
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -504,7 +505,9 @@ def scan_data_issues(
         issues.append(DataIssue("rate_mismatch",
                                 f"measured rate {rate:.6g} Hz differs from the stated "
                                 f"{nominal_rate:.6g} Hz"))
-    gaps = np.flatnonzero(step > 1.5 * dt_nom)
+    # one reduction first: the usual clock has no gap and no NaN, and skipping the masks (a
+    # bool array per test) saves most of this function's time on an hour of log
+    gaps = np.flatnonzero(step > 1.5 * dt_nom) if step.max() > 1.5 * dt_nom else ()
     for i in gaps[:max_listed]:
         missing = int(round(step[i] / dt_nom)) - 1
         issues.append(DataIssue("gap", f"{missing} sample(s) missing",
@@ -516,6 +519,8 @@ def scan_data_issues(
     if values.ndim == 1:
         values = values[:, None]
     for j, name in enumerate(channel_names):
+        if math.isfinite(float(np.add.reduce(values[:, j]))):  # a NaN anywhere makes it NaN
+            continue
         isnan = np.isnan(values[:, j])
         if not isnan.any():
             continue
