@@ -49,8 +49,13 @@ class _Topic:
         self.n = 0
         self.messages = 0
         self.markers = 0
-        self.add = {"scalar": self._add_scalar, "arrays": self._add_arrays,
-                    "block": self._add_block}[layout.mode]
+
+    @property
+    def add(self) -> Callable:
+        """The adder for this topic's layout. Looked up, not stored: a bound method kept on
+        the instance is a reference cycle, and the table (a whole recording's samples) would
+        then be freed only when the cyclic garbage collector next runs."""
+        return getattr(self, "_add_" + self.layout.mode)
 
     def _grow(self, need: int) -> None:
         cap = max(need, int(self.table.shape[0] * 1.5) + 16)

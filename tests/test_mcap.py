@@ -816,3 +816,29 @@ def test_chunk_indexes_without_message_indexes(tmp_path, reader):
     np.testing.assert_array_equal(rec.torque, EXPECTED.torque.to_numpy())
     part = read_mcap(p, progress=False, reader=reader, topics=["/bench"], start=0.2, end=0.3)
     np.testing.assert_array_equal(part.torque, EXPECTED.torque.to_numpy()[200:300])
+
+
+@pytest.mark.parametrize("path", [DATA / "block.mcap", DATA / "json_single.mcap",
+                                  DATA / "json_arrays.mcap", DATA / "ros2_float64.mcap",
+                                  DATA.parent / "csv" / "plain_comma.csv"])
+def test_samples_are_freed_with_the_recording_not_by_the_garbage_collector(path):
+    """No reference cycle holds a read's arrays: the samples go when the Recording goes. (The
+    MCAP collector once kept a bound method on itself; an hour of log then stayed in memory
+    until the cyclic collector ran, and the next read had to map fresh pages.)"""
+    import gc
+    import weakref
+
+    def root(a):
+        while isinstance(a.base, np.ndarray):
+            a = a.base
+        return a
+
+    gc.collect()
+    gc.disable()
+    try:
+        rec = ingest.read(path, progress=False)
+        refs = [weakref.ref(root(rec.time)), weakref.ref(root(rec.torque))]
+        del rec
+        assert [r() for r in refs] == [None, None]
+    finally:
+        gc.enable()
