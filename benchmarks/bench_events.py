@@ -139,7 +139,8 @@ def main() -> int:
         f"takes {whole_s / cumsum_s:.0f} cumsum passes. The rest is per engagement: the default "
         f"fits every one (ingest/transient_fit.py: variable projection, Levenberg-Marquardt with "
         f"Kaufman's analytic Jacobian on onset, decay rates and frequencies, the onset grid one "
-        f"sliding-window product), {per_event_ms:.1f} ms more per event than the filtered "
+        f"sliding-window product; then the onset under the start constraints, four active sets "
+        f"on a one-sample grid), {per_event_ms:.1f} ms more per event than the filtered "
         f"estimate; {fitted} of {found} are below 45 dB and are measured on the fit. Timings on "
         "this shared 2-core machine vary by up to 2x with the other jobs on it; the ratios are "
         "measured in the same run.",

@@ -94,6 +94,9 @@ DEFAULTS = {
     "split_width": 0.1,  # s, envelope window for splitting close events (one 10 Hz period)
     "split_factor": 4.0,  # a rise above 4 x the envelope's low since the last peak: a new event
     "sync_search": 3.0,  # s before the onset searched for the speed synchronisation
+    # s: the fitted onset is the centre of the window of +- this holding the most posterior
+    # mass (the Bayes decision for "error beyond it"; issue 5's onset tolerance, 5 ms)
+    "onset_tolerance": 0.005,
 }
 
 
@@ -356,7 +359,8 @@ def _measure(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
             # 2.7 x the ~0.15 s impact of Fig. 12) or the window, whichever is shorter
             span = (ts <= t0_range[1] + min(0.4, opts["window"])) & ok
             fit = fit_transient(ts[span], ys[span], t0_range=t0_range, dt=dt, modes=modes,
-                                f_max=f_max, target=target, onset=use_fit)
+                                f_max=f_max, target=target, onset=use_fit,
+                                onset_tolerance=float(opts["onset_tolerance"]))
     # two engagements closer than the statistic resolves (onsets < ~0.3 s apart) come out as
     # one candidate: the second steps the level again, which the one-onset fit cannot follow.
     # Flagged when the residual's best two-mean split (from 20 ms after the onset) lowers its

@@ -426,7 +426,8 @@ def _onset_refined(t, y, dt, lo, hi, t0, rates, freqs, continuous):
     return t0, rr, ff, point
 
 
-def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None, onset=True):
+def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None, onset=True,
+                  onset_tolerance=0.005):
     """Fit the step-plus-damped-modes model to ``y`` (pre level removed; ``t`` in s).
 
     The free start is fitted first: modes are added one at a time (up to ``modes``), each
@@ -436,7 +437,8 @@ def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None, onset=True):
     this curve. Then (``onset=True``) the onset is estimated again with those modes under the
     start constraints of an engagement (:func:`constrained_onset`: jump and initial slope not
     against the step), which the free start does not obey; ``onset=False`` skips that (when
-    only the free start's curve or residual is wanted).
+    only the free start's curve or residual is wanted). ``onset_tolerance`` (s): the onset
+    error the estimate is chosen to stay within most often (the issue's 5 ms).
 
     Returns
     -------
@@ -495,38 +497,54 @@ def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None, onset=True):
     free = _snap(t, y, dt, best)
     if not onset:
         return dict(free, free=free)
-    t0, active = constrained_onset(t, y, dt, lo, hi, free)
+    t0, active = constrained_onset(t, y, dt, lo, hi, free, onset_tolerance)
     return dict(free, t0=t0, start=active, free=free)
 
 
-def constrained_onset(t, y, dt, lo, hi, free):
+def constrained_onset(t, y, dt, lo, hi, free, tolerance=0.005):
     """The onset under the start constraints (:func:`onset_rss`), with the free fit's modes.
 
     The constrained RSS is computed on a one-sample grid over ``[lo, hi]`` (the onset search
     range) for the two families of starts: with a jump (active sets "free" and "flat") and
-    from rest ("rest", "rest_flat": one parameter fewer). The families are compared by the
+    from rest ("rest", "rest_flat": one parameter fewer). The families are weighed by the
     Bayesian information criterion with the noise known (the free fit's residual variance
-    ``r^2``): the jump costs ``ln(N) r^2`` of RSS. Without that penalty a start from rest
-    with a small initial slope (the corner of the generator's range, jump and c near 0) gets
-    a spurious small jump at a later onset, ~5 ms late at 20 dB; with it, a small real jump
-    may be taken for none and its onset placed early (the old estimator's failure, milder
-    now that the start from rest cannot fall first). The onset is the criterion's minimum
-    over the grid. Sub-sample placement: where the free fit's own onset lies within 1.5
-    samples of that minimum, the free fit's (refined, snapped) onset is kept; else the
-    minimum's hard-step equivalent, the midpoint before its sample (a soft step centred on a
-    sample is a hard step half a sample earlier; ``_snap``'s convention).
+    ``r^2``; the jump costs ``ln(N) r^2`` of RSS), which gives a (profile) posterior of the
+    onset over the grid, ``p(t0) ~ sum over families of exp(-(RSS + penalty) / (2 r^2))``
+    (a flat prior over the search range). The onset is the centre of the window of
+    ``+-tolerance`` that holds the most posterior mass: the Bayes decision for the loss "the
+    error exceeds the tolerance" (the issue's 5 ms), ties (a posterior narrower than the window)
+    broken towards the posterior's mode.
 
-    Returns ``(t0, active)``: the onset (s) and the active set's name (:data:`START_SETS`).
+    Why not the mode: where the posterior is skewed (a slow start: a long tail of earlier or
+    later onsets that fit almost as well) the mode sits at its steep edge and misses the
+    tolerance more often; and taking one family only (the BIC's choice) put the onset of a
+    small real jump taken for none early, the choice of a spurious small jump late.
+
+    Sub-sample placement: where the free fit's own onset lies within 1.5 samples of the
+    chosen sample, the free fit's (refined, snapped) onset is kept; else the sample's
+    hard-step equivalent, the midpoint before it (a soft step centred on a sample is a hard
+    step half a sample earlier; ``_snap``'s convention).
+
+    Returns ``(t0, active)``: the onset (s) and the name (:data:`START_SETS`) of the active
+    set of least criterion at the chosen sample.
     """
     fine = np.arange(lo, hi + dt / 2, dt)
     coef = free["coef"]
     direction = 1.0 if coef[0] >= 0 else -1.0  # the sign of the step (the new load share)
     rss = onset_rss(t, y, fine, dt, free["rates"], free["freqs"], direction)
+    r2 = max(free["rms"] ** 2, 1e-300)
     crit = rss.copy()
-    crit[:, [0, 2]] += math.log(len(y)) * free["rms"] ** 2  # the jump's BIC penalty
-    j, k = np.unravel_index(int(np.argmin(crit)), crit.shape)
+    crit[:, [0, 2]] += math.log(len(y)) * r2  # the jump's BIC penalty
+    loglik = -crit / (2.0 * r2)
+    top = np.max(loglik)
+    post = np.sum(np.exp(loglik - top), axis=1)  # per onset, both families
+    half = int(round(tolerance / dt))
+    mass = np.convolve(post, np.ones(2 * half + 1), mode="same")
+    best = np.flatnonzero(mass >= mass.max() * (1.0 - 1e-9))
+    mode = int(np.argmax(post))
+    j = int(best[np.argmin(np.abs(best - mode))])
     g = float(fine[j])
-    active = START_SETS[int(k)]
+    active = START_SETS[int(np.argmin(crit[j]))]
     if abs(free["t0"] - g) <= 1.5 * dt:
         return float(free["t0"]), active
     return g - 0.5 * dt, active

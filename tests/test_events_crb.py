@@ -137,10 +137,10 @@ def test_amplitude_error_at_20_db_is_near_the_bound():
 
 def test_onset_at_20_db_within_5_ms():
     """The issue's onset target at 20 dB on the same 24 engagements: every onset within 5 ms
-    and the mean error within 1.5 ms (measured: worst 3.5 ms, mean -0.5 ms; with the onset
+    and the mean error within 1 ms (measured: worst 2.5 ms, mean -0.05 ms; with the onset
     chosen by the BIC between free start and start from rest, before the start constraints:
     worst 6.0 ms, mean -1.3 ms). The onset errors in units of each event's crb_onset have a
-    mean square below 4 (measured 2.2: the bound takes the hum and the drift as known, and
+    mean square below 3 (measured 1.4: the bound takes the hum and the drift as known, and
     holds the jump; see crb_onset)."""
     records, sigma = _records_20db()
     err, z = [], []
@@ -150,8 +150,8 @@ def test_onset_at_20_db_within_5_ms():
             z.append(err[-1] / et.crb_onset(row, sigma))
     err, z = np.asarray(err), np.asarray(z)
     assert np.abs(err).max() <= 5e-3, err
-    assert abs(err.mean()) < 1.5e-3
-    assert np.mean(z ** 2) < 4.0
+    assert abs(err.mean()) < 1e-3
+    assert np.mean(z ** 2) < 3.0
 
 
 def _shape_row(jump, c, frequency, impact, onset=1.0004):
