@@ -128,22 +128,22 @@ def read_and_hash(path, **kw):
 
 
 def decompress_all(path: Path) -> int:
-    """Decompress every chunk of an MCAP file and check its CRC, in one thread: the least
-    work any reader of the file must do (what the chunk reader's threads share)."""
-    import zlib
-
-    import zstandard
+    """Decompress every chunk of an MCAP file (into one buffer used again, as the reader does)
+    and check its CRC where one is stored, in one thread: the least work any reader of the
+    file must do (what the chunk reader's threads share)."""
     from mcap.reader import make_reader
 
-    from ingest.mcap_chunks import _chunk_view
+    from ingest.mcap_chunks import _chunk_view, _zstd_chunk_into
 
     n = 0
+    buf = bytearray(0)
     with open(path, "rb") as fh:
         summary = make_reader(fh).get_summary()
         for ci in summary.chunk_indexes:
             chunk = _chunk_view(os.pread(fh.fileno(), ci.chunk_length, ci.chunk_start_offset))
-            data = zstandard.decompress(chunk.data, chunk.uncompressed_size)
-            n += zlib.crc32(data) != chunk.uncompressed_crc
+            if len(buf) < chunk.uncompressed_size:
+                buf = bytearray(chunk.uncompressed_size)
+            n += len(_zstd_chunk_into(chunk, buf, True))
     return n
 
 
@@ -289,9 +289,9 @@ def main() -> int:
             [lambda: ingest.read(block, progress=False),
              lambda: read_and_hash(block, progress=False), lambda: np.load(npy)], args.repeat,
             cpu)
-        # the baseline at its best, as every other time here is the best of its runs: timed in
-        # turn with the reads, numpy.load comes out several times slower than back to back (cause
-        # not isolated), and a ratio against that inflated time would flatter the reader
+        # the baseline at its best, as every other time here is the best of its runs; timed in
+        # turn with the reads it is given beside it (it was several times slower while a
+        # reference cycle kept each read's arrays alive until the garbage collector ran)
         in_turn = base
         base = min(base, warm)
         row("MCAP clutchbench.block/1 zstd", ours, base, "numpy.load (.npy), its best",
@@ -299,7 +299,7 @@ def main() -> int:
             "numpy", extra=f"{rows / ours / 1e6:.1f} M rows/s (target >= 10), "
             f"{rows / hashed / 1e6:.1f} M rows/s with the SHA-256; numpy.load timed in turn "
             f"with the reads: {in_turn:.3f} s, ingest.read / that = {ours / in_turn:.2f}; "
-            "zstd decompression + CRC "
+            "zstd decompression (+ CRC where stored) "
             f"of the chunks alone, one thread: {floor:.3f} s = {floor / base:.2f} x baseline; "
             + sha_note(block, base),
             base_path=npy, with_sha=hashed, cpu=cpu)
@@ -410,9 +410,11 @@ turn in one run are the meaningful figures. Both the readers and the baselines u
 how much of the second core the other jobs leave. The `numpy.load` baseline is pure memory
 traffic (0.05 s for these 115 MB on this machine when idle and the file is in the page cache;
 the same in a fresh process) and varies several-fold with the load; the MCAP ratio is against
-its best time (back to back after a warm-up), as every other time here is the best of its runs.
-Timed in turn with the reads it comes out several times slower (the cause was not isolated);
-that time and the ratio against it are in the notes column, and are not the verdict.
+its best time (back to back after a warm-up), as every other time here is the best of its runs;
+its time in turn with the reads is in the notes column. (Until the fix of 2026-12-15 it came out
+several times slower there: a reference cycle in the MCAP collector kept each read's 115 MB
+alive until the cyclic garbage collector ran, so the next allocation, the reader's or
+`numpy.load`'s, got pages the kernel had to map and zero afresh, which is slow on this VM.)
 (2) The SHA-256: this CPU has no SHA instructions, so hashing the file alone costs about the
 whole 1.5 target for CSV and more than the whole 3x target for MCAP (notes column). The read
 therefore takes only an XXH3-128 fingerprint of the bytes it uses (several GB/s) and
@@ -427,17 +429,15 @@ gives them, which is why it can come out faster than `pyarrow.csv.read_csv`. Pea
 set by the parse itself (`pyarrow.csv.read_csv` alone peaks higher, baseline column) and the
 table and the float64 block side by side while it is converted; the reader hands the parse's
 scratch buffers and then the table back to Arrow's pool (`release_unused`).
-(4) MCAP batched schema: beyond `numpy.load` (one read into one array) the reader must
-decompress every zstd chunk and check its CRC (two threads), fingerprint the bytes, copy the
-blocks into the arrays (one strided copy per column and chunk) and check the time axis. The
-decompression and CRC alone, in one thread, take several times `numpy.load` at its best
-(notes column): on 2 cores that bounds the ratio against it from below near half of that,
-plus the copies and checks, so the 3x target is not reachable against `numpy.load` at its best
-with zstd-compressed float64 on this machine (random-looking mantissa bytes decompress at
-~0.5 GB/s here). A faster zstd level (negative levels decompress ~3x
-faster, files ~14 % larger) was measured in a trial but would still leave the ratio above 3
-and change the bytes of every written file (and the bundled campaigns), so the writer is
-unchanged. The *CPU-time ratio* is of the CPU time of this process (all threads) for the read and for the
+(4) MCAP batched schema: beyond `numpy.load` (one read into one array) the reader must read
+and decompress every zstd chunk, fingerprint the bytes, copy the blocks into the arrays and
+check the time axis. `write_mcap` compresses at zstd level -1 (docs/formats.md: level 3, the
+mcap library's only level, decompresses three times slower for 11 % smaller files) and relies
+on zstd's frame checksum instead of a second CRC pass; a whole read places rows by the message
+index so that the two reading threads copy each chunk they decompressed (ingest/mcap_blocks.py)
+and the calling thread only fingerprints. The floor is the decompression itself (notes column,
+one thread) plus the page zeroing of the new arrays, which `numpy.load` pays too.
+The *CPU-time ratio* is of the CPU time of this process (all threads) for the read and for the
 baseline: the work each does, which other jobs on the machine disturb less than the wall time.
 (5) One JSON message per sample: most of the time is `json.loads` itself, which
 both sides pay; the chunk reader saves the library's per-message heap. A small file's peak

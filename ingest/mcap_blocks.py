@@ -52,7 +52,9 @@ class _NotAsPlanned(Exception):
 
 
 class _Plan:
-    """Where every chunk's rows go: (chunk index, first row, messages, rows of its last)."""
+    """Where every chunk's rows go: per chunk (in file order) its first row (``rows_at``, one
+    more entry = the total), its messages (``counts``), the rows of its last message
+    (``last_rows``) and the messages' log times (``logs``)."""
 
     def __init__(self, chunks, rows_at, counts, last_rows, logs, block, width):
         self.chunks, self.rows_at, self.counts, self.last_rows = chunks, rows_at, counts, last_rows
@@ -80,11 +82,11 @@ def plan_block_rows(fd: int, summary, channel, block: int, width: int) -> _Plan 
         op, length, cid, size = _INDEX_HEAD.unpack(head)
         if op != Opcode.MESSAGE_INDEX or cid != channel.id or size % 16 or size + 6 != length:
             return None
-        entries = np.frombuffer(os.pread(fd, size, at + _INDEX_HEAD.size),
-                                dtype=[("log", "<u8"), ("offset", "<u8")])
-        n = len(entries)
-        if n == 0 or len(entries) * 16 != size:
+        body = os.pread(fd, size, at + _INDEX_HEAD.size)
+        if len(body) != size or not size:
             return None
+        entries = np.frombuffer(body, dtype=[("log", "<u8"), ("offset", "<u8")])
+        n = len(entries)
         entries = entries[np.argsort(entries["offset"], kind="stable")]  # file order
         if not np.array_equal(entries["offset"], np.arange(n, dtype=np.uint64) * record):
             return None
