@@ -13,8 +13,8 @@ How a file is read (see ``docs/csv-dialects.md``):
 3. Only if that parse fails does a slow diagnostic pass run, to name the exact line and column
    (a non-numeric cell, a mixed decimal separator, a row with the wrong number of fields).
 4. Columns are mapped to canonical channels (:func:`ingest.channels.map_channels`), converted to
-   SI, the time axis is checked (:func:`ingest.recording.check_and_scan`) and gaps, NaN runs
-   and rate mismatches are reported (:func:`ingest.recording.scan_data_issues`), never repaired.
+   SI, the time axis is checked (:func:`ingest.data_checks.check_and_scan`) and gaps, NaN runs
+   and rate mismatches are reported (:func:`ingest.data_checks.scan_data_issues`), never repaired.
 
 :func:`write_csv` writes a Recording in three dialects that :func:`read_csv` reads back.
 
@@ -45,7 +45,8 @@ from ingest.csv_sniff import ERROR_MARKERS, SNIFF_BYTES, _DELIM_NAMES, _is_value
 from ingest.csv_table import _Locator, _float_block, _marker_issues, _parse
 from ingest.csv_writer import DIALECTS, write_csv
 from ingest.filehash import Fingerprint
-from ingest.recording import DataIssue, IngestError, Recording, check_and_scan, processing_step
+from ingest.data_checks import check_and_scan
+from ingest.recording import DataIssue, IngestError, Recording, processing_step
 from ingest.units import kind_of, si_factor
 
 

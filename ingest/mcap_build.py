@@ -15,7 +15,8 @@ import pandas as pd
 from ingest.channels import map_channels
 from ingest.mcap_collect import _Plan, _axis, _iso
 from ingest.mcap_layouts import EPOCH_THRESHOLD_S, META_RECORD, _NS, _label
-from ingest.recording import DataIssue, IngestError, Recording, check_and_scan, processing_step
+from ingest.data_checks import check_and_scan
+from ingest.recording import DataIssue, IngestError, Recording, processing_step
 
 
 def _stored_meta(metadata: dict[str, dict[str, str]]) -> dict[str, Any] | None:

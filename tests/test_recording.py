@@ -4,7 +4,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ingest.recording import IngestError, Recording, check_time_axis, scan_data_issues
+from ingest.data_checks import check_time_axis, scan_data_issues
+from ingest.recording import IngestError, Recording
 
 
 def _loc(i):
@@ -104,7 +105,7 @@ def test_every_reader_returns_the_same_contract(path):
 @pytest.mark.parametrize("case", ["regular", "jitter", "two_values", "gaps", "nan", "odd",
                                   "constant", "small"])
 def test_fast_median_equals_numpy_median_exactly(case):
-    from ingest.recording import median
+    from ingest.data_checks import median
 
     rng = np.random.default_rng(7)
     n = 200_001 if case == "odd" else 200_000

@@ -1,0 +1,224 @@
+"""Checks of a read's time axis and samples, shared by every reader: time that is missing,
+goes backwards or repeats (an error naming the sample, unless sorting was asked for), exact
+duplicate rows (dropped, reported), gaps, NaN runs and a rate mismatch (reported, never
+repaired), and the measured sample rate.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from ingest.recording import DataIssue, IngestError
+
+
+def check_time_axis(
+    time: np.ndarray,
+    values: np.ndarray,
+    *,
+    path: str | Path,
+    locate: Callable[[int], str],
+    sort: bool = False,
+) -> tuple[np.ndarray, np.ndarray, list[DataIssue]]:
+    """Check a raw time axis and make it strictly increasing without hiding anything.
+
+    Parameters
+    ----------
+    time : (n,) float64, s
+    values : (n, m) float64, one column per channel (NaN allowed)
+    path : file name, for error messages
+    locate : maps a row index to a place in the file ("line 12", "message 7")
+    sort : if True, rows out of order are sorted (stable) and reported instead of raising
+
+    Returns
+    -------
+    time, values, issues
+        Exact duplicate rows are dropped (reported). A repeated time with different values, or a
+        time going backwards, raises :class:`IngestError` naming the place unless ``sort`` is
+        true; with ``sort`` the rows are reordered, the first of each repeated time is kept and
+        both are reported.
+    """
+    time, values, issues, _ = _check_time_axis(time, values, path=path, locate=locate,
+                                               sort=sort)
+    return time, values, issues
+
+
+def _check_time_axis(time, values, *, path, locate, sort):
+    """:func:`check_time_axis`, also returning ``np.diff`` of the returned time when it was
+    computed on the way (else None)."""
+    issues: list[DataIssue] = []
+    time = np.asarray(time, dtype=np.float64)
+    values = np.asarray(values, dtype=np.float64)
+    if values.ndim == 1:
+        values = values[:, None]
+    if len(time) >= 2:
+        step = np.diff(time)
+        if step.min() > 0:  # the usual case, one reduction: increasing, no NaN (NaN -> min NaN)
+            return time, values, issues, step
+    if np.isnan(time).any():
+        i = int(np.flatnonzero(np.isnan(time))[0])
+        raise IngestError(path, "time is missing or not a number", where=locate(i))
+    if len(time) < 2:
+        return time, values, issues, None
+
+    order = np.arange(len(time))
+    if (step < 0).any():
+        i = int(np.flatnonzero(step < 0)[0]) + 1
+        if not sort:
+            raise IngestError(
+                path,
+                f"time goes backwards ({time[i - 1]:.6g} s then {time[i]:.6g} s); "
+                "pass sort=True to reorder",
+                where=locate(i),
+            )
+        n_back = int((step < 0).sum())
+        issues.append(
+            DataIssue("backwards_time", f"time went backwards {n_back} time(s); rows were sorted",
+                      start=float(time[i]), count=n_back, where=locate(i))
+        )
+        order = np.argsort(time, kind="stable")
+        time, values = time[order], values[order]
+        issues.append(DataIssue("sorted", "rows reordered by time at the user's request",
+                                count=n_back))
+        step = np.diff(time)
+
+    if (step == 0).any():
+        same = np.flatnonzero(step == 0) + 1  # the later row of each equal pair
+        vals_prev, vals_next = values[same - 1], values[same]
+        identical = np.all((vals_prev == vals_next) | (np.isnan(vals_prev) & np.isnan(vals_next)),
+                           axis=1)
+        if identical.any():
+            n = int(identical.sum())
+            first = int(order[same[identical][0]])
+            issues.append(DataIssue("duplicate_row", f"{n} exact duplicate row(s) dropped",
+                                    start=float(time[same[identical][0]]), count=n,
+                                    where=locate(first)))
+        conflicting = same[~identical]
+        if len(conflicting):
+            first = int(order[conflicting[0]])
+            if not sort:
+                raise IngestError(
+                    path,
+                    f"time {time[conflicting[0]]:.6g} s is repeated with different values; "
+                    "pass sort=True to keep the first and go on",
+                    where=locate(first),
+                )
+            issues.append(DataIssue(
+                "duplicate_time",
+                f"{len(conflicting)} repeated time(s) with different values; the first was kept",
+                start=float(time[conflicting[0]]), count=len(conflicting), where=locate(first)))
+        keep = np.ones(len(time), dtype=bool)
+        keep[same] = False
+        time, values = time[keep], values[keep]
+    return time, values, issues, None
+
+
+def check_and_scan(time, values, channel_names, *, path, locate, sort=False,
+                   nominal_rate=None) -> tuple[np.ndarray, np.ndarray, list[DataIssue], float | None]:
+    """:func:`check_time_axis`, :func:`measured_rate` and :func:`scan_data_issues` in one, with
+    one ``np.diff`` of the axis shared by the three (3.6 M rows: each pass is ~30 MB).
+
+    Returns
+    -------
+    time, values, issues, measured_rate
+    """
+    time, values, issues, step = _check_time_axis(time, values, path=path, locate=locate,
+                                                  sort=sort)
+    if step is None and len(time) >= 2:
+        step = np.diff(time)
+    rate = measured_rate(time, step)
+    issues += scan_data_issues(time, values, channel_names, nominal_rate=nominal_rate,
+                               measured=rate, step=step)
+    return time, values, issues, rate
+
+
+def measured_rate(time: np.ndarray, step: np.ndarray | None = None) -> float | None:
+    """1 / median time step, Hz (robust to gaps and jitter).
+
+    ``step`` is ``np.diff(time)`` when the caller has it already.
+    """
+    if len(time) < 2:
+        return None
+    return float(1.0 / median(np.diff(time) if step is None else step))
+
+
+def median(x: np.ndarray) -> float:
+    """``np.median(x)`` exactly, without sorting a copy of ``x`` when a sample tells it.
+
+    A time step takes few distinct values (a regular clock), so the median of a strided sample
+    is usually an element ``c`` that sits at both middle ranks of ``x``: that is checked
+    exactly by counting (``#(x < c) <= k < #(x <= c)`` for both middle ranks ``k``), and then
+    ``c`` is the median numpy would give. Otherwise (or with NaN) ``np.median`` decides.
+    """
+    n = len(x)
+    if n < 20_000:
+        return float(np.median(x))
+    c = np.median(x[:: max(1, n // 4001)])
+    if np.isfinite(c):
+        below = int(np.count_nonzero(x < c))
+        at_most = int(np.count_nonzero(x <= c))
+        if below <= (n - 1) // 2 and n // 2 < at_most and \
+                at_most + int(np.count_nonzero(x > c)) == n:  # else a NaN: numpy gives NaN
+            return float(c)
+    return float(np.median(x))
+
+
+def scan_data_issues(
+    time: np.ndarray,
+    values: np.ndarray,
+    channel_names: list[str],
+    *,
+    nominal_rate: float | None,
+    max_listed: int = 20,
+    measured: float | None = None,
+    step: np.ndarray | None = None,
+) -> list[DataIssue]:
+    """Gaps, NaN runs and a rate mismatch, reported (never repaired). Vectorised.
+
+    ``measured`` is :func:`measured_rate` of ``time`` and ``step`` is ``np.diff(time)`` when
+    the caller has them already (each costs a pass over the whole axis).
+    """
+    issues: list[DataIssue] = []
+    if len(time) < 2:
+        return issues
+    if step is None:
+        step = np.diff(time)
+    rate = measured if measured is not None else float(1.0 / median(step))
+    dt_nom = 1.0 / nominal_rate if nominal_rate else 1.0 / rate
+    if nominal_rate and abs(rate - nominal_rate) > 0.01 * nominal_rate:
+        issues.append(DataIssue("rate_mismatch",
+                                f"measured rate {rate:.6g} Hz differs from the stated "
+                                f"{nominal_rate:.6g} Hz"))
+    # one reduction first: the usual clock has no gap and no NaN, and skipping the masks (a
+    # bool array per test) saves most of this function's time on an hour of log
+    gaps = np.flatnonzero(step > 1.5 * dt_nom) if step.max() > 1.5 * dt_nom else ()
+    for i in gaps[:max_listed]:
+        missing = int(round(step[i] / dt_nom)) - 1
+        issues.append(DataIssue("gap", f"{missing} sample(s) missing",
+                                start=float(time[i]), end=float(time[i + 1]), count=missing))
+    if len(gaps) > max_listed:
+        issues.append(DataIssue("gap", f"{len(gaps) - max_listed} more gap(s) not listed",
+                                count=int(len(gaps) - max_listed)))
+    values = np.asarray(values)
+    if values.ndim == 1:
+        values = values[:, None]
+    for j, name in enumerate(channel_names):
+        if math.isfinite(float(np.add.reduce(values[:, j]))):  # a NaN anywhere makes it NaN
+            continue
+        isnan = np.isnan(values[:, j])
+        if not isnan.any():
+            continue
+        edges = np.diff(np.concatenate(([0], isnan.view(np.int8), [0])))
+        starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+        for s, e in list(zip(starts, ends))[:max_listed]:
+            issues.append(DataIssue("nan_run", f"{e - s} NaN sample(s) in {name!r}",
+                                    start=float(time[s]), end=float(time[e - 1]), count=int(e - s),
+                                    channel=name))
+        if len(starts) > max_listed:
+            issues.append(DataIssue("nan_run", f"{len(starts) - max_listed} more NaN run(s) in "
+                                    f"{name!r} not listed", count=int(len(starts) - max_listed),
+                                    channel=name))
+    return issues
