@@ -153,6 +153,8 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     opts = _options(options)
     if opts["estimator"] not in ("fit", "filtered", "auto"):
         raise ValueError("estimator must be 'fit', 'filtered' or 'auto'")
+    if not float(opts["onset_tolerance"]) >= 0.0:
+        raise ValueError(f"onset_tolerance must be >= 0 s, got {opts['onset_tolerance']!r}")
     t = recording.time
     x_raw = np.asarray(recording.data["torque"].to_numpy(), dtype=np.float64)  # never written
     n = len(x_raw)

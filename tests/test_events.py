@@ -260,6 +260,8 @@ def test_onset_tolerance_option_sets_the_decision_window():
         within[tol] = int(np.sum(np.abs(df["onset_time"].to_numpy() - onsets) <= ONSET_TOL))
     assert within[0.005] == 12
     assert within[0.0] < within[0.005]
+    with pytest.raises(ValueError, match="onset_tolerance"):
+        detect_events(trace.recording, onset_tolerance=-0.001)
 
 
 def test_glitches_are_neither_events_nor_peaks(clean):
