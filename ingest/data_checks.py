@@ -8,11 +8,34 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ingest.recording import DataIssue, IngestError
+
+
+@dataclass(frozen=True)
+class AxisFacts:
+    """What the checks need, found by a reader on the way (the MCAP block reader computes them
+    chunk by chunk while its threads decompress the next chunks), for the axis and columns
+    exactly as they are checked.
+
+    Attributes
+    ----------
+    step : (n - 1,) float64 array, s
+        ``np.diff(time)``.
+    step_min, step_max : float, s
+        Its least and greatest element (NaN if it holds a NaN).
+    nan_free : tuple of bool
+        Per value column: True if the column certainly holds no NaN (False: look).
+    """
+
+    step: np.ndarray
+    step_min: float
+    step_max: float
+    nan_free: tuple
 
 
 def check_time_axis(
@@ -117,21 +140,35 @@ def _check_time_axis(time, values, *, path, locate, sort):
 
 
 def check_and_scan(time, values, channel_names, *, path, locate, sort=False,
-                   nominal_rate=None) -> tuple[np.ndarray, np.ndarray, list[DataIssue], float | None]:
+                   nominal_rate=None, known: AxisFacts | None = None,
+                   ) -> tuple[np.ndarray, np.ndarray, list[DataIssue], float | None]:
     """:func:`check_time_axis`, :func:`measured_rate` and :func:`scan_data_issues` in one, with
     one ``np.diff`` of the axis shared by the three (3.6 M rows: each pass is ~30 MB).
+
+    ``known``: facts the reader found on the way (:class:`AxisFacts`); where they show the
+    usual case (time strictly increasing, no NaN) the passes they stand for are skipped, and
+    the result is the same as without them.
 
     Returns
     -------
     time, values, issues, measured_rate
     """
-    time, values, issues, step = _check_time_axis(time, values, path=path, locate=locate,
-                                                  sort=sort)
+    if known is not None and len(time) >= 2 and known.step_min > 0:  # increasing, no NaN
+        time = np.asarray(time, dtype=np.float64)
+        values = np.asarray(values, dtype=np.float64)
+        if values.ndim == 1:
+            values = values[:, None]
+        issues: list[DataIssue] = []
+        step = known.step
+    else:
+        time, values, issues, step = _check_time_axis(time, values, path=path, locate=locate,
+                                                      sort=sort)
+        known = None
     if step is None and len(time) >= 2:
         step = np.diff(time)
     rate = measured_rate(time, step)
     issues += scan_data_issues(time, values, channel_names, nominal_rate=nominal_rate,
-                               measured=rate, step=step)
+                               measured=rate, step=step, known=known)
     return time, values, issues, rate
 
 
@@ -175,11 +212,13 @@ def scan_data_issues(
     max_listed: int = 20,
     measured: float | None = None,
     step: np.ndarray | None = None,
+    known: AxisFacts | None = None,
 ) -> list[DataIssue]:
     """Gaps, NaN runs and a rate mismatch, reported (never repaired). Vectorised.
 
     ``measured`` is :func:`measured_rate` of ``time`` and ``step`` is ``np.diff(time)`` when
-    the caller has them already (each costs a pass over the whole axis).
+    the caller has them already (each costs a pass over the whole axis); ``known`` are facts
+    found on the way (:class:`AxisFacts`: the greatest step, the columns free of NaN).
     """
     issues: list[DataIssue] = []
     if len(time) < 2:
@@ -194,7 +233,8 @@ def scan_data_issues(
                                 f"{nominal_rate:.6g} Hz"))
     # one reduction first: the usual clock has no gap and no NaN, and skipping the masks (a
     # bool array per test) saves most of this function's time on an hour of log
-    gaps = np.flatnonzero(step > 1.5 * dt_nom) if step.max() > 1.5 * dt_nom else ()
+    step_max = known.step_max if known is not None else step.max()
+    gaps = np.flatnonzero(step > 1.5 * dt_nom) if step_max > 1.5 * dt_nom else ()
     for i in gaps[:max_listed]:
         missing = int(round(step[i] / dt_nom)) - 1
         issues.append(DataIssue("gap", f"{missing} sample(s) missing",
@@ -206,6 +246,8 @@ def scan_data_issues(
     if values.ndim == 1:
         values = values[:, None]
     for j, name in enumerate(channel_names):
+        if known is not None and known.nan_free[j]:
+            continue
         if math.isfinite(float(np.add.reduce(values[:, j]))):  # a NaN anywhere makes it NaN
             continue
         isnan = np.isnan(values[:, j])

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import collections
 import itertools
+import math
 import os
 import struct
 
@@ -140,6 +141,7 @@ def read_block_rows(fh, summary, channel, block: int, path, state, bar, validate
         return rawbuf, raw
 
     state["chunks_read"] = len(plan.chunks)
+    scan = _AxisScan(table, total)
     fingerprint: Fingerprint | None = Fingerprint(path)
     pool = chunk_pool(len(plan.chunks))
     ahead: collections.deque = collections.deque()
@@ -170,6 +172,7 @@ def read_block_rows(fh, summary, channel, block: int, path, state, bar, validate
                     fingerprint.update(raw)
             raw = None
             loader.read_buffers.give(rawbuf)
+            scan.add(plan.rows_at[k], plan.rows_at[k + 1])
             if bar is not None:
                 bar.update(plan.counts[k])
         if fingerprint is not None:
@@ -179,12 +182,48 @@ def read_block_rows(fh, summary, channel, block: int, path, state, bar, validate
             fut.cancel()
         pool.shutdown(wait=True)
     col.n = total
+    col.axis_facts = scan.facts()
     col.messages = sum(plan.counts)
     col.block_logs = np.concatenate(plan.logs).astype(np.int64).tolist()
     col.block_rows = list(itertools.chain.from_iterable(
         [block] * (n - 1) + [last] for n, last in zip(plan.counts, plan.last_rows)))
     state["decoded"] = col.messages
     return col
+
+
+class _AxisScan:
+    """The time steps, their least and greatest, and whether each value column has a NaN,
+    computed by the calling thread chunk by chunk as the chunks arrive in file order (each
+    chunk's rows, and the last row of the one before, are then in place), while the reading
+    threads decompress the next ones: the checks after the read then skip those passes
+    (:class:`ingest.data_checks.AxisFacts`)."""
+
+    def __init__(self, table: np.ndarray, total: int):
+        self.table, self.total = table, total
+        self.time = table[:total, 0]
+        self.step = np.empty(max(total - 1, 0))
+        self.mins: list[float] = []
+        self.maxs: list[float] = []
+        self.sums: list[np.ndarray] = []
+
+    def add(self, a: int, b: int) -> None:
+        """Rows ``[a, b)`` are in place (and all rows before them)."""
+        lo = max(a - 1, 0)
+        if b - 1 > lo:
+            step = self.step[lo:b - 1]
+            np.subtract(self.time[lo + 1:b], self.time[lo:b - 1], out=step)
+            self.mins.append(float(step.min()))
+            self.maxs.append(float(step.max()))
+        self.sums.append(np.add.reduce(self.table[a:b, 1:], axis=0))
+
+    def facts(self) -> tuple:
+        """``(step, step_min, step_max, nan_free per value column)``; NaN min/max if a step is
+        NaN (np.min / np.max propagate it)."""
+        nan_free = np.isfinite(np.sum(self.sums, axis=0)) if self.sums else \
+            np.zeros(self.table.shape[1] - 1, bool)
+        return (self.step, float(np.min(self.mins)) if self.mins else math.nan,
+                float(np.max(self.maxs)) if self.maxs else math.nan,
+                tuple(bool(v) for v in nan_free))
 
 
 def _copy_chunk(data, k: int, plan: _Plan, channel_id: int, table: np.ndarray) -> None:

@@ -15,7 +15,7 @@ import pandas as pd
 from ingest.channels import map_channels
 from ingest.mcap_collect import _Plan, _axis, _iso
 from ingest.mcap_layouts import EPOCH_THRESHOLD_S, META_RECORD, _NS, _label
-from ingest.data_checks import check_and_scan
+from ingest.data_checks import AxisFacts, check_and_scan
 from ingest.recording import DataIssue, IngestError, Recording, processing_step
 
 
@@ -116,9 +116,16 @@ def _build(path, state, sha256, fingerprint, *, channels, start, end, sort, unit
         nominal = stored.get("nominal_rate")
     else:
         nominal = next((c.layout.rate for c in cols if c.layout.rate), None)
+    known = None
+    facts = cols[0].axis_facts if len(cols) == 1 else None
+    if facts is not None and time is raws[0][0] and s is None and e is None:
+        # the block reader's facts are of these very rows and this very axis (not shifted,
+        # not cut, not reordered)
+        step, step_min, step_max, nan_free = facts
+        known = AxisFacts(step, step_min, step_max, tuple(nan_free[j] for j in order))
     time, values, issues, rate_measured = check_and_scan(
         time, values, out_names, path=path, sort=sort, nominal_rate=nominal,
-        locate=lambda i: f"sample {i} of topic {first_topic!r}")
+        locate=lambda i: f"sample {i} of topic {first_topic!r}", known=known)
     markers = sum(c.markers for c in cols)
     if markers:
         issues.append(DataIssue("error_marker", f"{markers} non-numeric value(s) in numeric "

@@ -49,6 +49,9 @@ class _Topic:
         self.n = 0
         self.messages = 0
         self.markers = 0
+        # (step, step min, step max, NaN-free per field) of the rows as collected, when a
+        # reader found them on the way (ingest.mcap_blocks); void once rows are reordered
+        self.axis_facts: tuple | None = None
 
     @property
     def add(self) -> Callable:
@@ -185,6 +188,7 @@ class _Topic:
                 return
             self.log = np.repeat(logs, self.block_rows)
             self.blocks = False  # rows now carry their own log times
+            self.axis_facts = None
         log = self.log[: self.n]
         if len(log) > 1 and (log[1:] < log[:-1]).any():
             order = np.argsort(log, kind="stable")

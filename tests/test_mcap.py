@@ -448,6 +448,37 @@ def test_whole_block_read_by_the_index_equals_the_general_reader(tmp_path, chunk
     pd.testing.assert_frame_equal(fast.data, rec.data, check_exact=True)
 
 
+def test_index_read_finds_the_same_gaps_nan_runs_and_rate_as_the_general_reader(tmp_path,
+                                                                                  monkeypatch):
+    """The index read computes the steps, their extremes and the NaN-free columns chunk by
+    chunk (ingest.mcap_blocks._AxisScan) and the checks skip those passes: the issues and the
+    measured rate must be those of the general reader, gaps and NaN runs across chunk
+    boundaries included."""
+    import ingest.data_checks as dc
+
+    rec = _recording(n=6000)
+    keep = np.ones(6000, bool)
+    keep[[999, 1000, 1001, 2500, 4000]] = False  # gaps, one at a block boundary
+    data = rec.data[keep].copy()
+    data.iloc[995:1010, 1] = np.nan  # a NaN run across the boundary of two blocks
+    rec = Recording(data, dict(rec.meta, issues=[]))
+    p = write_mcap(rec, tmp_path / "gaps.mcap", block=100, chunk_size=4096)
+    used = []
+    real = dc.check_and_scan
+
+    def spy(*a, **k):
+        used.append(k.get("known") is not None)
+        return real(*a, **k)
+
+    monkeypatch.setattr("ingest.mcap_build.check_and_scan", spy)
+    fast = read_mcap(p, progress=False)
+    general = read_mcap(p, progress=False, start=-1.0, end=1e9)
+    assert used == [True, False]
+    assert_same_recording(fast, general)
+    kinds = sorted(i["kind"] for i in fast.meta["issues"])
+    assert kinds.count("gap") == 3 and kinds.count("nan_run") == 2  # torque's and speed's
+
+
 def _block_file(path: Path, sizes: list[int], *, channels: int = 1, block: str | None = None):
     """clutchbench.block/1 messages of the given sample counts, written by the mcap library's
     Writer (zstd chunks of 4 KiB), on ``channels`` channels; the metadata record states
