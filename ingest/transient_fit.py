@@ -30,7 +30,6 @@ import math
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy.linalg import null_space
 from scipy.linalg.lapack import dposv
 
 
@@ -141,12 +140,16 @@ def _grid_normal(t, y, grid, dt, rates, cands):
 
 
 def _solve_batch(G, b):
-    """Coefficients of the batched normal equations ``G c = b`` (a tiny ridge where singular)."""
+    """Solutions of the batched normal equations ``G c = b`` (``b``: one vector or a matrix of
+    right-hand sides per system; a tiny ridge where singular)."""
+    vector = b.ndim == G.ndim - 1
+    B = b[..., None] if vector else b
     try:
-        return np.linalg.solve(G, b[..., None])[..., 0]
+        X = np.linalg.solve(G, B)
     except np.linalg.LinAlgError:
         G = G + 1e-9 * np.trace(G, axis1=1, axis2=2)[:, None, None] * np.eye(G.shape[1])
-        return np.linalg.solve(G, b[..., None])[..., 0]
+        X = np.linalg.solve(G, B)
+    return X[..., 0] if vector else X
 
 
 def grid_rss(t, y, grid, dt, rates, freqs):
@@ -202,9 +205,12 @@ def onset_rss(t, y, grid, dt, rates, freqs, direction):
     few samples of noise, and the free start's onset drifts early on slow, small-jump starts.
 
     The inequality-constrained linear least squares is solved exactly by enumerating the four
-    active sets (:data:`START_SETS`): each gives an equality-constrained solution (in the null
-    space of its active rows); the optimum is the feasible one of least RSS (the problem is
-    convex; "both active" is always feasible).
+    active sets (:data:`START_SETS`): each gives an equality-constrained solution; the optimum
+    is the feasible one of least RSS (the problem is convex; "both active" is always
+    feasible). The equality-constrained solutions come from the unconstrained one ``c`` by
+    the Lagrange correction, ``c_E = c - G^-1 R_E^T (R_E G^-1 R_E^T)^-1 R_E c`` with
+    ``RSS_E = RSS + (R_E c)^T (R_E G^-1 R_E^T)^-1 (R_E c)`` (``G = A^T A``): one batched solve
+    with three right-hand sides for the whole grid.
 
     Returns
     -------
@@ -213,19 +219,31 @@ def onset_rss(t, y, grid, dt, rates, freqs, direction):
         constraint; the constrained optimum is the row minimum.
     """
     AtA, Aty, yy = _grid_normal(t, y, grid, dt, rates, [freqs])
-    R = start_rows(rates, freqs) * float(direction)
-    p = R.shape[1]
-    out = np.full((len(Aty), len(START_SETS)), np.inf)
-    for k, active in enumerate(((), (0,), (1,), (0, 1))):
-        M = np.eye(p) if not active else null_space(R[list(active)])
-        b = Aty @ M
-        coef_r = _solve_batch(np.swapaxes(M, 0, 1) @ AtA @ M, b)
-        rss = yy - np.sum(coef_r * b, axis=1)
-        start = (coef_r @ M.T) @ R.T  # (G, 2): direction * (jump, slope)
-        free_rows = [r for r in (0, 1) if r not in active]
-        tol = 1e-9 * (1.0 + np.abs(start[:, free_rows]))
-        feasible = np.all(start[:, free_rows] >= -tol, axis=1)
-        out[feasible, k] = rss[feasible]
+    R = start_rows(rates, freqs) * float(direction)  # (2, p)
+    G_ = len(Aty)
+    rhs = np.concatenate([Aty[:, :, None], np.broadcast_to(R.T, (G_,) + R.T.shape)], axis=2)
+    X = _solve_batch(AtA, rhs)  # (G, p, 3): the unconstrained c, and G^-1 R^T
+    c, U = X[:, :, 0], X[:, :, 1:]
+    rss = yy - np.sum(c * Aty, axis=1)
+    v = c @ R.T  # (G, 2): direction * (jump, slope) of the unconstrained solution
+    S = np.einsum("kp,gpj->gkj", R, U)  # R G^-1 R^T, (G, 2, 2)
+    tiny = 1e-300
+    out = np.full((G_, len(START_SETS)), np.inf)
+    # free: both constraints must hold
+    ok = np.all(v >= -1e-9 * (1.0 + np.abs(v)), axis=1)
+    out[ok, 0] = rss[ok]
+    # one constraint active (k), the other (m) must hold at the corrected solution
+    for col, k, m in ((1, 0, 1), (2, 1, 0)):
+        skk = np.maximum(S[:, k, k], tiny)
+        vm = v[:, m] - S[:, m, k] * v[:, k] / skk
+        ok = vm >= -1e-9 * (1.0 + np.abs(vm))
+        out[ok, col] = (rss + v[:, k] ** 2 / skk)[ok]
+    # both active: always feasible
+    det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
+    det = np.where(np.abs(det) > tiny, det, tiny)
+    quad = (S[:, 1, 1] * v[:, 0] ** 2 - (S[:, 0, 1] + S[:, 1, 0]) * v[:, 0] * v[:, 1]
+            + S[:, 0, 0] * v[:, 1] ** 2) / det
+    out[:, 3] = rss + quad
     return out
 
 
@@ -528,9 +546,15 @@ def constrained_onset(t, y, dt, lo, hi, free, tolerance=0.005):
     Returns ``(t0, active)``: the onset (s) and the name (:data:`START_SETS`) of the active
     set of least criterion at the chosen sample.
     """
-    fine = np.arange(lo, hi + dt / 2, dt)
     coef = free["coef"]
     direction = 1.0 if coef[0] >= 0 else -1.0  # the sign of the step (the new load share)
+    jump, slope = direction * (start_rows(free["rates"], free["freqs"]) @ coef)
+    if jump > 15.0 * free["rms"] and slope >= 0.0:
+        # a clear jump the right way (15 residual sigmas: moving it by a sample costs ~225
+        # noise variances) pins the onset to its sample: the posterior is one spike there,
+        # at the free fit's onset, which keeps to the constraints
+        return float(free["t0"]), "free"
+    fine = np.arange(lo, hi + dt / 2, dt)
     rss = onset_rss(t, y, fine, dt, free["rates"], free["freqs"], direction)
     r2 = max(free["rms"] ** 2, 1e-300)
     crit = rss.copy()
