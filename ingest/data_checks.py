@@ -166,7 +166,8 @@ def check_and_scan(time, values, channel_names, *, path, locate, sort=False,
         known = None
     if step is None and len(time) >= 2:
         step = np.diff(time)
-    rate = measured_rate(time, step)
+    # known.step_min > 0: the steps hold no NaN, the median need not look for one
+    rate = None if len(time) < 2 else float(1.0 / median(step, nan_free=known is not None))
     issues += scan_data_issues(time, values, channel_names, nominal_rate=nominal_rate,
                                measured=rate, step=step, known=known)
     return time, values, issues, rate
@@ -182,13 +183,14 @@ def measured_rate(time: np.ndarray, step: np.ndarray | None = None) -> float | N
     return float(1.0 / median(np.diff(time) if step is None else step))
 
 
-def median(x: np.ndarray) -> float:
+def median(x: np.ndarray, *, nan_free: bool = False) -> float:
     """``np.median(x)`` exactly, without sorting a copy of ``x`` when a sample tells it.
 
     A time step takes few distinct values (a regular clock), so the median of a strided sample
     is usually an element ``c`` that sits at both middle ranks of ``x``: that is checked
     exactly by counting (``#(x < c) <= k < #(x <= c)`` for both middle ranks ``k``), and then
     ``c`` is the median numpy would give. Otherwise (or with NaN) ``np.median`` decides.
+    ``nan_free=True`` (the caller knows ``x`` holds no NaN) skips the pass that looks for one.
     """
     n = len(x)
     if n < 20_000:
@@ -198,7 +200,7 @@ def median(x: np.ndarray) -> float:
         below = int(np.count_nonzero(x < c))
         at_most = int(np.count_nonzero(x <= c))
         if below <= (n - 1) // 2 and n // 2 < at_most and \
-                at_most + int(np.count_nonzero(x > c)) == n:  # else a NaN: numpy gives NaN
+                (nan_free or at_most + int(np.count_nonzero(x > c)) == n):  # else a NaN
             return float(c)
     return float(np.median(x))
 
