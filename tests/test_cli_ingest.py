@@ -146,6 +146,26 @@ def test_convert_csv_to_mcap_and_back_is_exact(capsys, tmp_path, name):
     pd.testing.assert_frame_equal(ingest.read(back).data, original.data, check_exact=True)
 
 
+def test_convert_zstd_level(capsys, tmp_path):
+    """--zstd-level reaches the writer (level 9 packs an hour-like noisy log tighter than the
+    default -1; both read back exactly); a level zstd has not is exit 2 with one line."""
+    rng = np.random.default_rng(11)
+    n = 20_000
+    src = tmp_path / "noisy.csv"
+    pd.DataFrame({"time [s]": np.arange(n) / 1000, "torque [N·m]": rng.normal(20, 2, n)}
+                 ).to_csv(src, index=False)
+    fast, tight = tmp_path / "fast.mcap", tmp_path / "tight.mcap"
+    assert run(capsys, "convert", src, fast)[0] == 0
+    assert run(capsys, "convert", src, tight, "--zstd-level", "9")[0] == 0
+    assert tight.stat().st_size < 0.97 * fast.stat().st_size
+    for p in (fast, tight):
+        pd.testing.assert_frame_equal(ingest.read(p, progress=False).data, ingest.read(src).data,
+                                      check_exact=True)
+    code, out, err = run(capsys, "convert", src, tmp_path / "bad.mcap", "--zstd-level", "30")
+    assert code == 2 and "--zstd-level 30" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "bad.mcap").exists()
+
+
 def test_convert_mcap_to_csv_dialects_and_window(capsys, tmp_path):
     src = DATA / "mcap" / "json_arrays.mcap"
     original = ingest.read(src, progress=False)

@@ -17,6 +17,7 @@ from ingest.atomic import replace_atomically
 from ingest.csv import write_csv
 from ingest.formats import read
 from ingest.mcap import write_mcap
+from ingest.mcap_file import DEFAULT_ZSTD_LEVEL
 from toolkit.cli.info import _comma_list, _one, add_topic_options, intermix
 from toolkit.cli.output import refuse_overwrite
 from toolkit.errors import InputError
@@ -45,6 +46,9 @@ def register(subparsers) -> None:
     p.add_argument("--dialect", default="plain",
                    choices=["plain", "semicolon_decimal_comma", "header"],
                    help="CSV dialect written (default plain)")
+    p.add_argument("--zstd-level", type=int, default=DEFAULT_ZSTD_LEVEL, metavar="LEVEL",
+                   help=f"zstd level of the MCAP chunks written (default {DEFAULT_ZSTD_LEVEL}: "
+                        "fast to read; 3 or more for smaller archives, docs/formats.md)")
     p.set_defaults(func=run)
 
 
@@ -74,7 +78,11 @@ def run(args: argparse.Namespace) -> int:
     rec = read(src, channels=parse_channels(args.channels), sort=args.sort or None,
                topics=args.topics, start=args.start, end=args.end)
     if kind == "mcap":
-        replace_atomically(out, lambda tmp: write_mcap(rec, tmp, force=True))
+        if not -100 <= args.zstd_level <= 22:
+            raise InputError(f"--zstd-level {args.zstd_level}: zstd levels run from negative "
+                             "(fast, e.g. -1) to 22 (smallest)")
+        replace_atomically(out, lambda tmp: write_mcap(rec, tmp, force=True,
+                                                       zstd_level=args.zstd_level))
     else:
         replace_atomically(out, lambda tmp: write_csv(rec, tmp, dialect=args.dialect,
                                                      force=True))
