@@ -528,6 +528,7 @@ def constrained_onset(t, y, dt, lo, hi, free, tolerance=0.005):
     Bayesian information criterion with the noise known (the free fit's residual variance
     ``r^2``; the jump costs ``ln(N) r^2`` of RSS), which gives a (profile) posterior of the
     onset over the grid, ``p(t0) ~ sum over families of exp(-(RSS + penalty) / (2 r^2))``
+    (RSS: the family's constrained optimum at ``t0``)
     (a flat prior over the search range). The onset is the centre of the window of
     ``+-tolerance`` that holds the most posterior mass: the Bayes decision for the loss "the
     error exceeds the tolerance" (the issue's 5 ms), ties (a posterior narrower than the window)
@@ -559,9 +560,13 @@ def constrained_onset(t, y, dt, lo, hi, free, tolerance=0.005):
     r2 = max(free["rms"] ** 2, 1e-300)
     crit = rss.copy()
     crit[:, [0, 2]] += math.log(len(y)) * r2  # the jump's BIC penalty
-    loglik = -crit / (2.0 * r2)
+    # each family's constrained optimum (its feasible active set of least RSS), then the two
+    # families summed: the posterior of the onset
+    family = np.stack([np.minimum(crit[:, 0], crit[:, 2]), np.minimum(crit[:, 1], crit[:, 3])],
+                      axis=1)
+    loglik = -family / (2.0 * r2)
     top = np.max(loglik)
-    post = np.sum(np.exp(loglik - top), axis=1)  # per onset, both families
+    post = np.sum(np.exp(loglik - top), axis=1)
     half = int(round(tolerance / dt))
     mass = np.convolve(post, np.ones(2 * half + 1), mode="same")
     best = np.flatnonzero(mass >= mass.max() * (1.0 - 1e-9))
