@@ -234,7 +234,7 @@ def test_starts_from_rest_with_no_initial_slope_within_5_ms():
     20 Hz, 0.2 s impact, at 20 dB; 16 engagements. The Cramer-Rao bound is infinite there, the
     two-point bound of missing 5 ms 0.2 % (docs/detection-accuracy.md). Measured: all 16
     within 5 ms, worst 4.3 ms, mean error +3.5 ms (late: the posterior's tail of later onsets
-    with a spurious small jump). At the mode of the constrained criterion: 14 of 16, +1.7 ms;
+    with a spurious small jump). At the posterior's mode (onset_tolerance=0): 14 of 16, +1.8 ms;
     without the jump's BIC penalty: 9 of 16, +3.9 ms. Asserted: at least 14 of 16 within
     5 ms, none beyond 6 ms."""
     trace, onsets = _shaped_trace(9, 16, frequency=20.0, jump=0.0, c=0.0, impact=0.2,
