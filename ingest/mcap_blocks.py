@@ -1,15 +1,17 @@
 """Reading a file written by :func:`ingest.write_mcap` the short way: its rows are placed by
-the message index before any chunk is decompressed, and the reading threads copy each chunk's
-samples straight into the preallocated columns. Used by :mod:`ingest.mcap` for a whole
+the message index before any chunk is decompressed, and the reading threads put each chunk's
+samples into the preallocated columns themselves: decompressed straight into them for blocks
+of ``STREAM_MIN_BLOCK`` samples or more (write_mcap's default block fills a chunk), else
+decompressed into a buffer and copied. Used by :mod:`ingest.mcap` for a whole
 (unwindowed) read of one ``clutchbench.block/1`` channel; any file not laid out as described
 below is read by the general chunk reader (:func:`ingest.mcap_chunks._indexed_messages`),
 which gives the same Recording (``tests/test_mcap.py``).
 
 Why: with the general reader the calling thread copies every sample out of the decompressed
 chunks while the two reading threads decompress, and that copy (into freshly mapped pages,
-which the kernel zeroes first) was the longest of the three: the read waited on it. Here each
-reading thread copies the chunk it has just decompressed (still in cache) and the calling
-thread only feeds the fingerprint, so both cores do useful work.
+which the kernel zeroes first) was the longest of the three: the read waited on it. Here the
+reading threads place what they decompress, and the calling thread feeds the fingerprint and
+scans the time axis as the chunks arrive (:class:`_AxisScan`), so both cores do useful work.
 
 What the file must be, all checked from the index and the headers (else the general reader):
 
@@ -32,9 +34,13 @@ import itertools
 import math
 import os
 import struct
+import threading
+import zlib
 
 import numpy as np
+from mcap.exceptions import McapError
 from mcap.opcode import Opcode
+from mcap.stream_reader import zstandard
 
 from ingest.filehash import Fingerprint
 from ingest.mcap_chunks import ChunkLoader, _selected_chunks, _why, chunk_pool
@@ -128,10 +134,19 @@ def read_block_rows(fh, summary, channel, block: int, path, state, bar, validate
     table = col.table
     loader = ChunkLoader(fd, validate_crcs)
 
-    def place(k: int):  # in a reading thread: read, decompress, check and copy chunk k
-        rawbuf, raw, data, buf = loader.load(plan.chunks[k])
+    # large blocks are decompressed straight into the columns (a few calls per block); small
+    # ones into a buffer and copied from there (a call per column and block would cost more)
+    stream = block >= STREAM_MIN_BLOCK and zstandard is not None
+
+    def place(k: int):  # in a reading thread: read, decompress, check and place chunk k
+        rawbuf, raw, chunk = loader.read(plan.chunks[k])
+        buf = None
         try:
-            _copy_chunk(data, k, plan, channel.id, table)
+            if stream and chunk.compression == "zstd":
+                _stream_chunk(chunk, k, plan, channel.id, table, validate_crcs)
+            else:
+                data, buf = loader.decompress(chunk)
+                _copy_chunk(data, k, plan, channel.id, table)
         except BaseException:
             loader.read_buffers.give(rawbuf)
             raise
@@ -226,6 +241,67 @@ class _AxisScan:
                 tuple(bool(v) for v in nan_free))
 
 
+#: Blocks of at least this many samples are decompressed straight into the columns.
+STREAM_MIN_BLOCK = 4096
+
+_DECOMPRESSORS = threading.local()  # a ZstdDecompressor is not safe to share between threads
+
+
+def _check_head(head, i: int, rows: int, plan: _Plan, channel_id: int, log: int) -> None:
+    """Message ``i``'s record head and block header against the plan (else _NotAsPlanned)."""
+    op, length, cid, _, log_time, _ = _RECORD_HEAD.unpack_from(head, 0)
+    magic, m, count = _BLOCK_HEAD.unpack_from(head, _RECORD_HEAD.size)
+    if op != Opcode.MESSAGE or length != _HEAD - 9 + 8 * rows * plan.width or \
+            cid != channel_id or log_time != log or magic != _BLOCK_MAGIC or \
+            m + 1 != plan.width or count != rows:
+        raise _NotAsPlanned(f"message {i} of the chunk does not match its message index "
+                            f"(a {BLOCK_ENCODING} block of {rows} samples)")
+
+
+def _stream_chunk(chunk, k: int, plan: _Plan, channel_id: int, table: np.ndarray,
+                  validate_crc: bool) -> None:
+    """Decompress zstd chunk ``k`` straight into ``table``: each message's 47-byte head into a
+    scratch buffer (checked), then each of its arrays into its column's rows, as bytes (their
+    little-endian float64 bits). The frame must end exactly there (zstd then checks its content
+    checksum); a stored chunk CRC is computed over the same bytes in order."""
+    dctx = getattr(_DECOMPRESSORS, "dctx", None)
+    if dctx is None:
+        dctx = _DECOMPRESSORS.dctx = zstandard.ZstdDecompressor()
+    n, last, block, width = plan.counts[k], plan.last_rows[k], plan.block, plan.width
+    head = bytearray(_HEAD)
+    crc = 0 if validate_crc and chunk.uncompressed_crc else None
+    r = plan.rows_at[k]
+    with dctx.stream_reader(chunk.data, read_across_frames=True) as reader:
+
+        def fill(view) -> None:
+            got = 0
+            while got < len(view):
+                m = reader.readinto(view[got:])
+                if not m:
+                    raise McapError(f"chunk decompresses to fewer bytes than its header's "
+                                    f"{chunk.uncompressed_size}")
+                got += m
+
+        for i in range(n):
+            rows = block if i < n - 1 else last
+            fill(memoryview(head))
+            _check_head(head, i, rows, plan, channel_id, int(plan.logs[k][i]))
+            if crc is not None:
+                crc = zlib.crc32(head, crc)
+            for j in range(width):
+                piece = memoryview(table[r:r + rows, j].view(np.uint8))
+                fill(piece)
+                if crc is not None:
+                    crc = zlib.crc32(piece, crc)
+            r += rows
+        if reader.read(1):
+            raise McapError(f"chunk decompresses to more than its header's "
+                            f"{chunk.uncompressed_size} bytes")
+    if crc is not None and crc != chunk.uncompressed_crc:
+        raise McapError(f"CRC mismatch (stored {chunk.uncompressed_crc:#010x}, computed "
+                        f"{crc:#010x})")
+
+
 def _copy_chunk(data, k: int, plan: _Plan, channel_id: int, table: np.ndarray) -> None:
     """Check chunk ``k``'s message records against the plan and copy its samples into
     ``table`` (rows ``plan.rows_at[k]`` on), as bytes: a record's head is 47 bytes, so the
@@ -233,15 +309,10 @@ def _copy_chunk(data, k: int, plan: _Plan, channel_id: int, table: np.ndarray) -
     n, last, block, width = plan.counts[k], plan.last_rows[k], plan.block, plan.width
     record = plan.record
     logs = plan.logs[k]
+    view = memoryview(data)
     for i in range(n):
-        rows = block if i < n - 1 else last
-        op, length, cid, _, log, _ = _RECORD_HEAD.unpack_from(data, i * record)
-        magic, m, count = _BLOCK_HEAD.unpack_from(data, i * record + _RECORD_HEAD.size)
-        if op != Opcode.MESSAGE or length != _HEAD - 9 + 8 * rows * width or \
-                cid != channel_id or log != logs[i] or magic != _BLOCK_MAGIC or \
-                m + 1 != width or count != rows:
-            raise _NotAsPlanned(f"message {i} of the chunk does not match its message "
-                                f"index (a {BLOCK_ENCODING} block of {rows} samples)")
+        _check_head(view[i * record:i * record + _HEAD], i, block if i < n - 1 else last,
+                    plan, channel_id, int(logs[i]))
     r = plan.rows_at[k]
     full = n - 1 if last < block else n
     if full:

@@ -224,6 +224,17 @@ class ChunkLoader:
     def load(self, ci):
         """``(rawbuf, raw, data, buf)``: the buffer read into and the chunk record in it, the
         decompressed records and the buffer holding them (None if they are ``bytes``)."""
+        rawbuf, raw, chunk = self.read(ci)
+        try:
+            data, buf = self.decompress(chunk)
+        except BaseException:
+            self.read_buffers.give(rawbuf)
+            raise
+        return rawbuf, raw, data, buf
+
+    def read(self, ci):
+        """``(rawbuf, raw, chunk)``: the chunk record read into a buffer (``raw``, a view on
+        ``rawbuf``) and its :class:`Chunk`, whose ``data`` is a view on it."""
         rawbuf = self.read_buffers.take(ci.chunk_length)
         try:
             raw = memoryview(rawbuf)[:ci.chunk_length]
@@ -234,17 +245,21 @@ class ChunkLoader:
             if raw[0] != Opcode.CHUNK:
                 raise McapError(f"the chunk index points at a record of opcode {raw[0]:#04x}, "
                                 "not a chunk")
-            chunk = _chunk_view(raw)
-            if chunk.compression != "zstd" or zstandard is None:
-                return rawbuf, raw, _chunk_bytes(chunk, self.validate_crcs), None
-            buf = self.chunk_buffers.take(chunk.uncompressed_size)
-            try:
-                return rawbuf, raw, _zstd_chunk_into(chunk, buf, self.validate_crcs), buf
-            except BaseException:
-                self.chunk_buffers.give(buf)
-                raise
+            return rawbuf, raw, _chunk_view(raw)
         except BaseException:
             self.read_buffers.give(rawbuf)
+            raise
+
+    def decompress(self, chunk: Chunk):
+        """``(data, buf)``: the chunk's records (CRC checked) and the buffer holding them (None
+        if they are ``bytes``)."""
+        if chunk.compression != "zstd" or zstandard is None:
+            return _chunk_bytes(chunk, self.validate_crcs), None
+        buf = self.chunk_buffers.take(chunk.uncompressed_size)
+        try:
+            return _zstd_chunk_into(chunk, buf, self.validate_crcs), buf
+        except BaseException:
+            self.chunk_buffers.give(buf)
             raise
 
 

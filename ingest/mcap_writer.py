@@ -43,7 +43,7 @@ def _jsonable(obj: Any) -> Any:
 
 
 def write_mcap(recording: Recording, path: str | Path, *, force: bool = False,
-               block: int = 1000, chunk_size: int = 1 << 20,
+               block: int | None = None, chunk_size: int = 1 << 20,
                trail: Mapping[str, Any] | None = None,
                zstd_level: int = DEFAULT_ZSTD_LEVEL) -> Path:
     """Write a Recording as MCAP in clutchbench's batched schema (docs/formats.md).
@@ -62,8 +62,11 @@ def write_mcap(recording: Recording, path: str | Path, *, force: bool = False,
         failure never leaves a half-written file.
     force : bool
         Overwrite an existing file (default: refuse, :class:`FileExistsError`).
-    block : int
-        Samples per message (default 1000 = 1 s at 1 kHz).
+    block : int, optional
+        Samples per message. Default: as many as fill one chunk (32 768 for time and three
+        channels in 1 MiB chunks, 33 s at 1 kHz), so that each chunk is one message and a
+        whole read decompresses it straight into the columns (:mod:`ingest.mcap_blocks`); a
+        window is read by chunks either way, so smaller messages buy nothing there.
     chunk_size : int
         Uncompressed chunk size in bytes.
     zstd_level : int
@@ -83,11 +86,13 @@ def write_mcap(recording: Recording, path: str | Path, *, force: bool = False,
     path = Path(path)
     if path.exists() and not force:
         raise FileExistsError(f"{path} exists; pass force=True (--force) to overwrite it")
-    if block < 1:
-        raise ValueError("block must be at least 1 sample")
     data = recording.data
     if not len(data):
         raise ValueError("cannot write an empty recording")
+    if block is None:
+        block = max(1, chunk_size // (8 * (len(data.columns) + 1)))
+    if block < 1:
+        raise ValueError("block must be at least 1 sample")
     names = [str(c) for c in data.columns]
     dtypes = [str(data[c].dtype) for c in data.columns]
     try:

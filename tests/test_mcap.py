@@ -393,14 +393,16 @@ def test_written_file_is_valid_mcap_for_the_library(tmp_path):
     assert raw[:8] == raw[-8:] == b"\x89MCAP0\r\n"
 
 
-def test_written_chunks_are_checked_by_their_zstd_checksum(tmp_path, chunk_threads):
+@pytest.mark.parametrize("block,chunk_size,n", [(100, 4096, 3001), (None, 1 << 17, 20000)])
+def test_written_chunks_are_checked_by_their_zstd_checksum(tmp_path, chunk_threads, block,
+                                                           chunk_size, n):
     """Chunk CRC 0 ('not computed'), each chunk one zstd frame with its content checksum: a
     flipped bit in a chunk is an error naming the chunk's offset for both readers, with or
-    without validate_crcs (zstd checks its own checksum)."""
+    without validate_crcs (zstd checks its own checksum), blocks copied or streamed."""
     import zstandard
 
-    rec = _recording()
-    good = write_mcap(rec, tmp_path / "good.mcap", block=100, chunk_size=4096)
+    rec = _recording(n=n)
+    good = write_mcap(rec, tmp_path / "good.mcap", block=block, chunk_size=chunk_size)
     with open(good, "rb") as fh:
         chunks = list(_chunks(fh, make_reader(fh).get_summary()))
     assert {c.uncompressed_crc for c in chunks} == {0}
@@ -427,13 +429,15 @@ def test_zstd_level_is_the_one_asked_for(tmp_path):
 
 
 @pytest.mark.parametrize("block,chunk_size,n", [(1, 4096, 3001), (7, 4096, 3001),
-                                                (100, 2500, 3000), (1000, 1 << 20, 3001)])
+                                                (100, 2500, 3000), (1000, 1 << 20, 3001),
+                                                (None, 1 << 17, 30001), (5000, 1 << 16, 30000)])
 def test_whole_block_read_by_the_index_equals_the_general_reader(tmp_path, chunk_threads,
                                                                  block, chunk_size, n):
     """A whole read of a write_mcap file places rows by the message index and copies them in
     the reading threads (ingest.mcap_blocks): the same Recording as the library's iter_messages
     and as the general chunk reader (a window over everything takes that one), with a last
-    block that is short (3001 rows) or full (3000 = 30 x 100)."""
+    block that is short (3001 rows) or full (3000 = 30 x 100); blocks of 4096 samples or more
+    (the default fills a chunk: 4096 here) are decompressed straight into the columns."""
     rec = _recording(n=n)
     p = write_mcap(rec, tmp_path / "r.mcap", block=block, chunk_size=chunk_size)
     fast = read_mcap(p, progress=False)
@@ -448,21 +452,23 @@ def test_whole_block_read_by_the_index_equals_the_general_reader(tmp_path, chunk
     pd.testing.assert_frame_equal(fast.data, rec.data, check_exact=True)
 
 
-def test_index_read_finds_the_same_gaps_nan_runs_and_rate_as_the_general_reader(tmp_path,
-                                                                                  monkeypatch):
+@pytest.mark.parametrize("block,chunk_size", [(100, 4096), (None, 1 << 17)])
+def test_index_read_finds_the_same_gaps_nan_runs_and_rate_as_the_general_reader(
+        tmp_path, monkeypatch, block, chunk_size):
     """The index read computes the steps, their extremes and the NaN-free columns chunk by
     chunk (ingest.mcap_blocks._AxisScan) and the checks skip those passes: the issues and the
     measured rate must be those of the general reader, gaps and NaN runs across chunk
     boundaries included."""
     import ingest.data_checks as dc
 
-    rec = _recording(n=6000)
-    keep = np.ones(6000, bool)
-    keep[[999, 1000, 1001, 2500, 4000]] = False  # gaps, one at a block boundary
+    rec = _recording(n=12000)
+    keep = np.ones(12000, bool)
+    keep[[999, 1000, 1001, 4095, 8000]] = False  # gaps, at a boundary of blocks of 100 / 4096
     data = rec.data[keep].copy()
-    data.iloc[995:1010, 1] = np.nan  # a NaN run across the boundary of two blocks
+    data.iloc[995:1010, 1] = np.nan  # NaN runs across block boundaries
+    data.iloc[4090:4100, 1] = np.nan
     rec = Recording(data, dict(rec.meta, issues=[]))
-    p = write_mcap(rec, tmp_path / "gaps.mcap", block=100, chunk_size=4096)
+    p = write_mcap(rec, tmp_path / "gaps.mcap", block=block, chunk_size=chunk_size)
     used = []
     real = dc.check_and_scan
 
@@ -476,7 +482,37 @@ def test_index_read_finds_the_same_gaps_nan_runs_and_rate_as_the_general_reader(
     assert used == [True, False]
     assert_same_recording(fast, general)
     kinds = sorted(i["kind"] for i in fast.meta["issues"])
-    assert kinds.count("gap") == 3 and kinds.count("nan_run") == 2  # torque's and speed's
+    assert kinds.count("gap") == 3 and kinds.count("nan_run") == 3  # torque's, speed's two
+
+
+def test_streamed_chunk_checks_a_stored_crc(tmp_path):
+    """A chunk streamed into the columns that carries a CRC (write_mcap's carry 0) has it
+    computed over the same bytes in order: the right CRC passes, a wrong one is an error."""
+    import zlib
+
+    import zstandard
+
+    import ingest.mcap_blocks as mb
+    from ingest.mcap_chunks import ChunkLoader
+
+    rec = _recording(n=9000)
+    p = write_mcap(rec, tmp_path / "r.mcap", chunk_size=1 << 17)  # blocks of 4096: streamed
+    with open(p, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+        channel = summary.channels[1]
+        plan = mb.plan_block_rows(fh.fileno(), summary, channel, 4096, 4)
+        _, _, chunk = ChunkLoader(fh.fileno(), True).read(plan.chunks[1])
+        records = zstandard.ZstdDecompressor().decompress(bytes(chunk.data))
+        for crc, ok in ((zlib.crc32(records), True), (zlib.crc32(records) ^ 1, False)):
+            table = np.zeros((plan.rows_at[-1], 4), order="F")
+            signed = type(chunk)(**{**chunk.__dict__, "uncompressed_crc": crc})
+            if ok:
+                mb._stream_chunk(signed, 1, plan, channel.id, table, True)
+                rows = slice(plan.rows_at[1], plan.rows_at[2])
+                np.testing.assert_array_equal(table[rows, 0], rec.time[rows])
+            else:
+                with pytest.raises(Exception, match="CRC mismatch"):
+                    mb._stream_chunk(signed, 1, plan, channel.id, table, True)
 
 
 def _block_file(path: Path, sizes: list[int], *, channels: int = 1, block: str | None = None):
@@ -525,22 +561,25 @@ def test_files_not_laid_out_for_the_index_are_read_by_the_general_reader(tmp_pat
     assert rec.meta["mcap"]["rows_by_index"] is False
 
 
+@pytest.mark.parametrize("how", ["_copy_chunk", "_stream_chunk"])
 def test_an_index_that_does_not_describe_its_chunk_falls_back(tmp_path, monkeypatch,
-                                                              chunk_threads):
-    """A chunk found not to match its message index while copying (ingest.mcap_blocks raises
-    _NotAsPlanned) abandons the index path: the general reader reads the file from the start."""
+                                                              chunk_threads, how):
+    """A chunk found not to match its message index while copying or streaming
+    (ingest.mcap_blocks raises _NotAsPlanned) abandons the index path: the general reader
+    reads the file from the start."""
     import ingest.mcap_blocks as mb
 
-    rec = _recording()
-    p = write_mcap(rec, tmp_path / "r.mcap", block=100, chunk_size=4096)
-    real = mb._copy_chunk
+    rec = _recording(n=3001 if how == "_copy_chunk" else 30001)
+    p = write_mcap(rec, tmp_path / "r.mcap", block=100 if how == "_copy_chunk" else None,
+                   chunk_size=4096 if how == "_copy_chunk" else 1 << 17)
+    real = getattr(mb, how)
 
-    def copy_chunk(data, k, *args):
+    def fail_third(chunk_or_data, k, *args):
         if k == 2:
             raise mb._NotAsPlanned("message 0 of the chunk does not match its message index")
-        return real(data, k, *args)
+        return real(chunk_or_data, k, *args)
 
-    monkeypatch.setattr(mb, "_copy_chunk", copy_chunk)
+    monkeypatch.setattr(mb, how, fail_third)
     back = read_mcap(p, progress=False)
     assert back.meta["mcap"]["rows_by_index"] is False
     pd.testing.assert_frame_equal(back.data, rec.data, check_exact=True)
