@@ -373,8 +373,9 @@ def report(results, readers, rows, load_before, load_after) -> str:
     if readers:
         lines += [
             "",
-            "MCAP message path: `read_mcap(reader=\"chunks\")` (chunk records parsed in place, "
-            "two decompressing threads, stable sort to log-time order) against "
+            "MCAP message path: `read_mcap(reader=\"chunks\")` (for the batched schema the "
+            "index read of ingest/mcap_blocks.py; else chunk records parsed in place; two "
+            "decompressing threads, stable sort to log-time order) against "
             "`read_mcap(reader=\"iter_messages\")` (the mcap library's "
             "`make_reader(...).iter_messages`), timed alternately:",
             "",
@@ -433,10 +434,15 @@ scratch buffers and then the table back to Arrow's pool (`release_unused`).
 and decompress every zstd chunk, fingerprint the bytes, copy the blocks into the arrays and
 check the time axis. `write_mcap` compresses at zstd level -1 (docs/formats.md: level 3, the
 mcap library's only level, decompresses three times slower for 11 % smaller files) and relies
-on zstd's frame checksum instead of a second CRC pass; a whole read places rows by the message
-index so that the two reading threads copy each chunk they decompressed (ingest/mcap_blocks.py)
-and the calling thread only fingerprints. The floor is the decompression itself (notes column,
-one thread) plus the page zeroing of the new arrays, which `numpy.load` pays too.
+on zstd's frame checksum instead of a second CRC pass; its default block fills a chunk, and a
+whole read places rows by the message index so that the two reading threads decompress each
+chunk straight into the columns (ingest/mcap_blocks.py) while the calling thread fingerprints
+the bytes and scans the time axis chunk by chunk. What is left is work `numpy.load` does not
+do: the decompression (notes column, one thread), the fingerprint, the time-axis and NaN
+checks the issue asks for, on top of the page zeroing of the new arrays that both pay (on this
+VM a first touch of fresh memory costs about as much as the copy `numpy.load` makes). With
+three threads on two cores each of those runs about twice as slow as alone, so the read's
+wall time is about two thirds of its CPU time (*CPU-time ratio*), not half.
 The *CPU-time ratio* is of the CPU time of this process (all threads) for the read and for the
 baseline: the work each does, which other jobs on the machine disturb less than the wall time.
 (5) One JSON message per sample: most of the time is `json.loads` itself, which
