@@ -326,7 +326,9 @@ def main() -> int:
             reader_pair(f"MCAP one JSON message per sample ({jrows:,} rows)", js, jrows,
                         jrows * 32, 2)
 
-    text = report(results, readers, rows, load_before, loadavg())
+    command = " ".join(["python benchmarks/bench_ingest.py", *sys.argv[1:]]).replace(
+        " --write", "")
+    text = report(results, readers, rows, load_before, loadavg(), command)
 
     print(text)
     if args.write:
@@ -334,14 +336,15 @@ def main() -> int:
     return 0
 
 
-def report(results, readers, rows, load_before, load_after) -> str:
+def report(results, readers, rows, load_before, load_after,
+           command: str = "python benchmarks/bench_ingest.py") -> str:
     busy_load = [float(x) for x in (load_before + " / " + load_after).split(" / ")[::3]
                  if x.replace(".", "", 1).isdigit()] or [0.0]
     machine = f"{os.cpu_count()}-core {platform.machine()} python {platform.python_version()}"
     lines = [
         SECTION,
         "",
-        f"{dt.date.today().isoformat()}, {machine}; `python benchmarks/bench_ingest.py` "
+        f"{dt.date.today().isoformat()}, {machine}; `{command}` "
         f"({rows:,} rows = {rows / 3.6e6:g} h at 1 kHz, time + 3 channels, "
         f"{rows * 32 / 1e6:.0f} MB decoded as float64). Times are the best of the runs; peak "
         "memory is VmHWM minus VmRSS before the read, in a fresh process. Load average "
