@@ -13,9 +13,9 @@ import numpy as np
 import pandas as pd
 
 from ingest.channels import map_channels
+from ingest.data_checks import AxisFacts, check_and_scan
 from ingest.mcap_collect import _Plan, _axis, _iso
 from ingest.mcap_layouts import EPOCH_THRESHOLD_S, META_RECORD, _NS, _label
-from ingest.data_checks import AxisFacts, check_and_scan
 from ingest.recording import DataIssue, IngestError, Recording, processing_step
 
 

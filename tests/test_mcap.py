@@ -515,6 +515,28 @@ def test_streamed_chunk_checks_a_stored_crc(tmp_path):
                     mb._stream_chunk(signed, 1, plan, channel.id, table, True)
 
 
+@pytest.mark.parametrize("jitter", [False, True])
+def test_index_read_measured_rate_is_the_general_readers(tmp_path, jitter):
+    """The steps the index read computes chunk by chunk give the measured rate of the general
+    reader to the bit, on a regular clock (i / 1000: steps that differ in the last bits from
+    binade to binade) and on a jittered one."""
+    from ingest.data_checks import median
+
+    n = 40_000
+    rng = np.random.default_rng(9)
+    t = np.cumsum(rng.uniform(0.0009, 0.0011, n)) if jitter else np.arange(n) / 1000.0
+    rec = Recording(pd.DataFrame({"torque": rng.normal(5, 1, n)},
+                                 index=pd.Index(t, name="time")),
+                    {"nominal_rate": 1000.0, "channels": {"torque": {"si_unit": "N·m"}}})
+    p = write_mcap(rec, tmp_path / "r.mcap", chunk_size=1 << 16)  # blocks of 4096: streamed
+    fast = read_mcap(p, progress=False)
+    general = read_mcap(p, progress=False, reader="iter_messages")
+    assert fast.meta["mcap"]["rows_by_index"]
+    assert fast.meta["measured_rate"] == general.meta["measured_rate"] == \
+        1.0 / median(np.diff(t)) == 1.0 / float(np.median(np.diff(t)))
+    assert_same_recording(fast, general)
+
+
 def _block_file(path: Path, sizes: list[int], *, channels: int = 1, block: str | None = None):
     """clutchbench.block/1 messages of the given sample counts, written by the mcap library's
     Writer (zstd chunks of 4 KiB), on ``channels`` channels; the metadata record states
