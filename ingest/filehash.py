@@ -59,6 +59,17 @@ class Fingerprint:
                 break  # the file is shorter than it was: the size check will tell
             self.update(block)
 
+    def update_at(self, fd: int, offset: int, data) -> bool:
+        """Feed the bytes up to ``offset`` (read now) and then ``data``, the file's bytes at
+        ``offset``, already read. False, and nothing fed, if ``offset`` lies before what was
+        fed already (index entries that overlap): the digest can then not be of the file in
+        order, and the caller drops it."""
+        if offset < self.size:
+            return False
+        self.update_range(fd, offset)
+        self.update(data)
+        return True
+
     def finish(self, fd: int | None = None) -> PendingSha256:
         """Feed the rest of the file (if ``fd`` is given) and return the pending SHA-256."""
         if fd is not None:

@@ -29,7 +29,7 @@ What the file must be, all checked from the index and the headers (else the gene
 
 from __future__ import annotations
 
-import collections
+import contextlib
 import itertools
 import math
 import os
@@ -43,7 +43,7 @@ from mcap.opcode import Opcode
 from mcap.stream_reader import zstandard
 
 from ingest.filehash import Fingerprint
-from ingest.mcap_chunks import ChunkLoader, _selected_chunks, _why, chunk_pool
+from ingest.mcap_chunks import ChunkLoader, _selected_chunks, _why, in_file_order
 from ingest.mcap_collect import _Topic
 from ingest.mcap_layouts import _BLOCK_HEAD, _BLOCK_MAGIC, BLOCK_ENCODING, _block_layout, \
     decode_block
@@ -158,17 +158,8 @@ def read_block_rows(fh, summary, channel, block: int, path, state, bar, validate
     state["chunks_read"] = len(plan.chunks)
     scan = _AxisScan(table, total)
     fingerprint: Fingerprint | None = Fingerprint(path)
-    pool = chunk_pool(len(plan.chunks))
-    ahead: collections.deque = collections.deque()
-    todo = iter(range(len(plan.chunks)))
-    try:
-        for k in itertools.islice(todo, 3):  # three chunks in flight, as the general reader
-            ahead.append((k, pool.submit(place, k)))
-        while ahead:
-            k, fut = ahead.popleft()
-            nxt = next(todo, None)
-            if nxt is not None:
-                ahead.append((nxt, pool.submit(place, nxt)))
+    with contextlib.closing(in_file_order(place, list(range(len(plan.chunks))))) as placed:
+        for k, fut in placed:
             ci = plan.chunks[k]
             try:
                 rawbuf, raw = fut.result()
@@ -179,23 +170,16 @@ def read_block_rows(fh, summary, channel, block: int, path, state, bar, validate
             except Exception as exc:
                 raise IngestError(path, f"chunk is corrupt ({_why(exc)})",
                                   where=f"byte {ci.chunk_start_offset}") from None
-            if fingerprint is not None:
-                if ci.chunk_start_offset < fingerprint.size:  # overlapping index entries
-                    fingerprint = None
-                else:
-                    fingerprint.update_range(fd, ci.chunk_start_offset)
-                    fingerprint.update(raw)
+            if fingerprint is not None and not fingerprint.update_at(
+                    fd, ci.chunk_start_offset, raw):
+                fingerprint = None
             raw = None
             loader.read_buffers.give(rawbuf)
             scan.add(plan.rows_at[k], plan.rows_at[k + 1])
             if bar is not None:
                 bar.update(plan.counts[k])
-        if fingerprint is not None:
-            state["fingerprint"] = fingerprint.finish(fd)
-    finally:
-        for _, fut in ahead:
-            fut.cancel()
-        pool.shutdown(wait=True)
+    if fingerprint is not None:
+        state["fingerprint"] = fingerprint.finish(fd)
     col.n = total
     col.axis_facts = scan.facts()
     col.messages = sum(plan.counts)

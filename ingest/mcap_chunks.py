@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import collections
 import concurrent.futures
+import contextlib
 import io
 import itertools
 import os
@@ -69,33 +70,19 @@ def _indexed_messages(fh, summary, selected, lo, hi, validate_crcs, path, state)
     fd = fh.fileno()
 
     loader = ChunkLoader(fd, validate_crcs)
-    load = loader.load
-
-    pool = chunk_pool(len(chunks))
-    ahead: collections.deque = collections.deque()
-    todo = iter(chunks)
     # chunks are consumed in file order: the fingerprint takes each chunk's bytes as decoded
     # and reads the bytes between chunks (message indexes, summary) as it goes
     fingerprint: Fingerprint | None = Fingerprint(path)
-    try:
-        for ci in itertools.islice(todo, 3):  # keep three chunks in flight
-            ahead.append((ci, pool.submit(load, ci)))
-        while ahead:
-            ci, fut = ahead.popleft()
-            nxt = next(todo, None)
-            if nxt is not None:
-                ahead.append((nxt, pool.submit(load, nxt)))
+    with contextlib.closing(in_file_order(loader.load, chunks)) as loaded:
+        for ci, fut in loaded:
             found: list = []
             runs: dict[int, _BlockRun] = {}
             buf = None
             try:
                 rawbuf, raw, data, buf = fut.result()
-                if fingerprint is not None:
-                    if ci.chunk_start_offset < fingerprint.size:  # overlapping index entries
-                        fingerprint = None
-                    else:
-                        fingerprint.update_range(fd, ci.chunk_start_offset)
-                        fingerprint.update(raw)
+                if fingerprint is not None and not fingerprint.update_at(
+                        fd, ci.chunk_start_offset, raw):
+                    fingerprint = None
                 raw = None
                 loader.read_buffers.give(rawbuf)
                 pos, end = 0, len(data)
@@ -138,12 +125,8 @@ def _indexed_messages(fh, summary, selected, lo, hi, validate_crcs, path, state)
             found = runs = data = None
             if buf is not None:
                 loader.chunk_buffers.give(buf)
-        if fingerprint is not None:
-            state["fingerprint"] = fingerprint.finish(fd)
-    finally:
-        for _, fut in ahead:
-            fut.cancel()
-        pool.shutdown(wait=True)
+    if fingerprint is not None:
+        state["fingerprint"] = fingerprint.finish(fd)
 
 
 def _library_messages(fh, summary, selected, lo, hi, validate_crcs, path, state) -> Iterator:
@@ -197,6 +180,29 @@ class _InlinePool:
 
     def shutdown(self, wait: bool = True) -> None:
         return None
+
+
+def in_file_order(work, items: list):
+    """``(item, future of work(item))`` for each item in order, ``work`` running in the
+    reading threads three items ahead (inline for few items, :func:`chunk_pool`). Close the
+    generator when done (``contextlib.closing``): what is still in flight is cancelled and the
+    threads are joined."""
+    pool = chunk_pool(len(items))
+    ahead: collections.deque = collections.deque()
+    todo = iter(items)
+    try:
+        for item in itertools.islice(todo, 3):
+            ahead.append((item, pool.submit(work, item)))
+        while ahead:
+            item, fut = ahead.popleft()
+            nxt = next(todo, None)
+            if nxt is not None:
+                ahead.append((nxt, pool.submit(work, nxt)))
+            yield item, fut
+    finally:
+        for _, fut in ahead:
+            fut.cancel()
+        pool.shutdown(wait=True)
 
 
 def chunk_pool(n_chunks: int):
