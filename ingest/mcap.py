@@ -274,8 +274,8 @@ def _read(fh, size, path, *, channels, topics, start, end, axis, progress, units
 
 def _whole_block_channel(fh, summary, selected, by_topic, path, state, bar, validate_crcs):
     """A whole read of one ``clutchbench.block/1`` channel written by :func:`write_mcap`
-    (its metadata record states the block size): rows placed by the message index and copied by
-    the reading threads (:mod:`ingest.mcap_blocks`); None when that does not apply."""
+    (its metadata record states the block size): rows placed by the message index and put in
+    place by the reading threads (:mod:`ingest.mcap_blocks`); None when that does not apply."""
     chans = [ch for t in selected for ch in by_topic.get(t, [])]
     if len(chans) != 1 or chans[0].message_encoding != BLOCK_ENCODING:
         return None
