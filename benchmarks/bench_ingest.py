@@ -439,13 +439,14 @@ check the time axis. `write_mcap` compresses at zstd level -1 (docs/formats.md: 
 mcap library's only level, decompresses three times slower for 11 % smaller files) and relies
 on zstd's frame checksum instead of a second CRC pass; its default block fills a chunk, and a
 whole read places rows by the message index so that the two reading threads decompress each
-chunk straight into the columns (ingest/mcap_blocks.py) while the calling thread fingerprints
-the bytes and scans the time axis chunk by chunk. What is left is work `numpy.load` does not
+chunk straight into the columns and scan the rows they placed (ingest/mcap_blocks.py) while
+the calling thread fingerprints the bytes. What is left is work `numpy.load` does not
 do: the decompression (notes column, one thread), the fingerprint, the time-axis and NaN
 checks the issue asks for, on top of the page zeroing of the new arrays that both pay (on this
-VM a first touch of fresh memory costs about as much as the copy `numpy.load` makes). With
-three threads on two cores each of those runs about twice as slow as alone, so the read's
-wall time is about two thirds of its CPU time (*CPU-time ratio*), not half.
+VM a first touch of fresh memory costs about as much as the copy `numpy.load` makes). Two
+reading threads streaming memory on two cores, beside the calling thread, run each of those
+markedly slower than alone, so the read's wall time is about 60 % of its CPU time
+(*CPU-time ratio*), not half.
 The *CPU-time ratio* is of the CPU time of this process (all threads) for the read and for the
 baseline: the work each does, which other jobs on the machine disturb less than the wall time.
 (5) One JSON message per sample: most of the time is `json.loads` itself, which

@@ -10,8 +10,8 @@ which gives the same Recording (``tests/test_mcap.py``).
 Why: with the general reader the calling thread copies every sample out of the decompressed
 chunks while the two reading threads decompress, and that copy (into freshly mapped pages,
 which the kernel zeroes first) was the longest of the three: the read waited on it. Here the
-reading threads place what they decompress, and the calling thread feeds the fingerprint and
-scans the time axis as the chunks arrive (:class:`_AxisScan`), so both cores do useful work.
+reading threads place what they decompress and scan the rows they placed while those are in
+cache (:class:`_AxisScan`), and the calling thread only feeds the fingerprint.
 
 What the file must be, all checked from the index and the headers (else the general reader):
 
@@ -133,6 +133,7 @@ def read_block_rows(fh, summary, channel, block: int, path, state, bar, validate
     col = _Topic(channel.topic, layout, decode_block, total)
     table = col.table
     loader = ChunkLoader(fd, validate_crcs)
+    scan = _AxisScan(table, total, len(plan.chunks))
 
     # large blocks are decompressed straight into the columns (a few calls per block); small
     # ones into a buffer and copied from there (a call per column and block would cost more)
@@ -147,6 +148,7 @@ def read_block_rows(fh, summary, channel, block: int, path, state, bar, validate
             else:
                 data, buf = loader.decompress(chunk)
                 _copy_chunk(data, k, plan, channel.id, table)
+            scan.add(k, plan.rows_at[k], plan.rows_at[k + 1])  # its rows, still in cache
         except BaseException:
             loader.read_buffers.give(rawbuf)
             raise
@@ -156,7 +158,6 @@ def read_block_rows(fh, summary, channel, block: int, path, state, bar, validate
         return rawbuf, raw
 
     state["chunks_read"] = len(plan.chunks)
-    scan = _AxisScan(table, total)
     fingerprint: Fingerprint | None = Fingerprint(path)
     with contextlib.closing(in_file_order(place, list(range(len(plan.chunks))))) as placed:
         for k, fut in placed:
@@ -175,13 +176,12 @@ def read_block_rows(fh, summary, channel, block: int, path, state, bar, validate
                 fingerprint = None
             raw = None
             loader.read_buffers.give(rawbuf)
-            scan.add(plan.rows_at[k], plan.rows_at[k + 1])
             if bar is not None:
                 bar.update(plan.counts[k])
     if fingerprint is not None:
         state["fingerprint"] = fingerprint.finish(fd)
     col.n = total
-    col.axis_facts = scan.facts()
+    col.axis_facts = scan.facts(plan.rows_at)
     col.messages = sum(plan.counts)
     col.block_logs = np.concatenate(plan.logs).astype(np.int64).tolist()
     col.block_rows = list(itertools.chain.from_iterable(
@@ -192,37 +192,45 @@ def read_block_rows(fh, summary, channel, block: int, path, state, bar, validate
 
 class _AxisScan:
     """The time steps, their least and greatest, and whether each value column has a NaN,
-    computed by the calling thread chunk by chunk as the chunks arrive in file order (each
-    chunk's rows, and the last row of the one before, are then in place), while the reading
-    threads decompress the next ones: the checks after the read then skip those passes
-    (:class:`ingest.data_checks.AxisFacts`)."""
+    computed by each reading thread for the chunk it has just placed (its rows still in
+    cache), the step across each chunk boundary at the end: the checks after the read then
+    skip those passes (:class:`ingest.data_checks.AxisFacts`)."""
 
-    def __init__(self, table: np.ndarray, total: int):
-        self.table, self.total = table, total
+    def __init__(self, table: np.ndarray, total: int, chunks: int):
+        self.table = table
         self.time = table[:total, 0]
         self.step = np.empty(max(total - 1, 0))
-        self.mins: list[float] = []
-        self.maxs: list[float] = []
-        self.sums: list[np.ndarray] = []
+        self.mins = np.full(chunks, np.inf)
+        self.maxs = np.full(chunks, -np.inf)
+        self.sums = np.zeros((chunks, table.shape[1] - 1))
 
-    def add(self, a: int, b: int) -> None:
-        """Rows ``[a, b)`` are in place (and all rows before them)."""
-        lo = max(a - 1, 0)
-        if b - 1 > lo:
-            step = self.step[lo:b - 1]
-            np.subtract(self.time[lo + 1:b], self.time[lo:b - 1], out=step)
-            self.mins.append(float(step.min()))
-            self.maxs.append(float(step.max()))
-        self.sums.append(np.add.reduce(self.table[a:b, 1:], axis=0))
+    def add(self, k: int, a: int, b: int) -> None:
+        """Chunk ``k``'s rows ``[a, b)`` are in place: the steps within them (each thread
+        writes its own slots)."""
+        if b - a > 1:
+            step = self.step[a:b - 1]
+            np.subtract(self.time[a + 1:b], self.time[a:b - 1], out=step)
+            self.mins[k] = step.min()
+            self.maxs[k] = step.max()
+        self.sums[k] = np.add.reduce(self.table[a:b, 1:], axis=0)
 
-    def facts(self) -> tuple:
-        """``(step, step_min, step_max, nan_free per value column)``; NaN min/max if a step is
-        NaN (np.min / np.max propagate it)."""
-        nan_free = np.isfinite(np.sum(self.sums, axis=0)) if self.sums else \
-            np.zeros(self.table.shape[1] - 1, bool)
-        return (self.step, float(np.min(self.mins)) if self.mins else math.nan,
-                float(np.max(self.maxs)) if self.maxs else math.nan,
-                tuple(bool(v) for v in nan_free))
+    def facts(self, rows_at: list[int]) -> tuple:
+        """``(step, step_min, step_max, nan_free per value column)`` once every chunk is in
+        place; NaN min/max if a step is NaN (np.min / np.max propagate it)."""
+        edges = np.asarray(rows_at[1:-1], dtype=np.intp)  # first row of every chunk but one
+        edges = edges[edges > 0]
+        if len(edges):
+            self.step[edges - 1] = self.time[edges] - self.time[edges - 1]
+            across = self.step[edges - 1]
+            lo, hi = min(np.min(self.mins), across.min()), max(np.max(self.maxs), across.max())
+            if np.isnan(across).any():
+                lo = hi = math.nan
+        else:
+            lo, hi = np.min(self.mins), np.max(self.maxs)
+        if not len(self.step):
+            lo = hi = math.nan
+        nan_free = np.isfinite(self.sums.sum(axis=0))
+        return self.step, float(lo), float(hi), tuple(bool(v) for v in nan_free)
 
 
 #: Blocks of at least this many samples are decompressed straight into the columns.
