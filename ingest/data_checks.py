@@ -167,20 +167,22 @@ def check_and_scan(time, values, channel_names, *, path, locate, sort=False,
     if step is None and len(time) >= 2:
         step = np.diff(time)
     # known.step_min > 0: the steps hold no NaN, the median need not look for one
-    rate = None if len(time) < 2 else float(1.0 / median(step, nan_free=known is not None))
+    rate = measured_rate(time, step, nan_free=known is not None)
     issues += scan_data_issues(time, values, channel_names, nominal_rate=nominal_rate,
                                measured=rate, step=step, known=known)
     return time, values, issues, rate
 
 
-def measured_rate(time: np.ndarray, step: np.ndarray | None = None) -> float | None:
+def measured_rate(time: np.ndarray, step: np.ndarray | None = None, *,
+                  nan_free: bool = False) -> float | None:
     """1 / median time step, Hz (robust to gaps and jitter).
 
-    ``step`` is ``np.diff(time)`` when the caller has it already.
+    ``step`` is ``np.diff(time)`` when the caller has it already; ``nan_free``: the caller
+    knows it holds no NaN (:func:`median`).
     """
     if len(time) < 2:
         return None
-    return float(1.0 / median(np.diff(time) if step is None else step))
+    return float(1.0 / median(np.diff(time) if step is None else step, nan_free=nan_free))
 
 
 def median(x: np.ndarray, *, nan_free: bool = False) -> float:

@@ -34,7 +34,6 @@ import itertools
 import math
 import os
 import struct
-import threading
 import zlib
 
 import numpy as np
@@ -43,7 +42,8 @@ from mcap.opcode import Opcode
 from mcap.stream_reader import zstandard
 
 from ingest.filehash import Fingerprint
-from ingest.mcap_chunks import ChunkLoader, _selected_chunks, _why, in_file_order
+from ingest.mcap_chunks import (ChunkLoader, _selected_chunks, _why, in_file_order,
+                                 zstd_decompressor)
 from ingest.mcap_collect import _Topic
 from ingest.mcap_layouts import _BLOCK_HEAD, _BLOCK_MAGIC, BLOCK_ENCODING, _block_layout, \
     decode_block
@@ -236,9 +236,6 @@ class _AxisScan:
 #: Blocks of at least this many samples are decompressed straight into the columns.
 STREAM_MIN_BLOCK = 4096
 
-_DECOMPRESSORS = threading.local()  # a ZstdDecompressor is not safe to share between threads
-
-
 def _check_head(head, i: int, rows: int, plan: _Plan, channel_id: int, log: int) -> None:
     """Message ``i``'s record head and block header against the plan (else _NotAsPlanned)."""
     op, length, cid, _, log_time, _ = _RECORD_HEAD.unpack_from(head, 0)
@@ -256,9 +253,7 @@ def _stream_chunk(chunk, k: int, plan: _Plan, channel_id: int, table: np.ndarray
     scratch buffer (checked), then each of its arrays into its column's rows, as bytes (their
     little-endian float64 bits). The frame must end exactly there (zstd then checks its content
     checksum); a stored chunk CRC is computed over the same bytes in order."""
-    dctx = getattr(_DECOMPRESSORS, "dctx", None)
-    if dctx is None:
-        dctx = _DECOMPRESSORS.dctx = zstandard.ZstdDecompressor()
+    dctx = zstd_decompressor()
     n, last, block, width = plan.counts[k], plan.last_rows[k], plan.block, plan.width
     head = bytearray(_HEAD)
     crc = 0 if validate_crc and chunk.uncompressed_crc else None

@@ -294,12 +294,18 @@ class _Buffers:
 _DECOMPRESSORS = threading.local()  # a ZstdDecompressor is not safe to share between threads
 
 
-def _zstd_chunk_into(chunk: Chunk, buf: bytearray, validate_crc: bool) -> memoryview:
-    """A zstd chunk's records decompressed into ``buf`` (a view on its first
-    ``uncompressed_size`` bytes), length and CRC checked as :func:`_chunk_bytes` does."""
+def zstd_decompressor():
+    """This thread's ``zstandard.ZstdDecompressor`` (made on first use, then kept)."""
     dctx = getattr(_DECOMPRESSORS, "dctx", None)
     if dctx is None:
         dctx = _DECOMPRESSORS.dctx = zstandard.ZstdDecompressor()
+    return dctx
+
+
+def _zstd_chunk_into(chunk: Chunk, buf: bytearray, validate_crc: bool) -> memoryview:
+    """A zstd chunk's records decompressed into ``buf`` (a view on its first
+    ``uncompressed_size`` bytes), length and CRC checked as :func:`_chunk_bytes` does."""
+    dctx = zstd_decompressor()
     size = chunk.uncompressed_size
     out = memoryview(buf)[:size]
     with dctx.stream_reader(chunk.data, read_across_frames=True) as reader:
