@@ -56,8 +56,8 @@ from scipy import signal
 from ingest.amplitude import DEFINITIONS, amplitude, peak_index
 from ingest.recording import IngestError, Recording
 from ingest.transient_fit import fit_transient, model as fit_model, second_step
-from ingest.trigger import (MAD_TO_SIGMA, detrended_deviation, find_glitches, hysteresis_runs,
-                            robust_sigma, split_runs, sta_lta)
+from ingest.trigger import (MAD_TO_SIGMA, bridge_dropouts, detrended_deviation, find_glitches,
+                            hysteresis_runs, robust_sigma, split_runs, sta_lta)
 
 METHODS = ("mad", "sta_lta")
 
@@ -164,19 +164,14 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     dt = float(np.median(np.diff(t[: min(n, 100_001)])))
     fs = 1.0 / dt
 
-    # 0. NaN runs: filled with the last number before them for the statistic only (the
-    #    measurement skips them and flags the event)
+    # 0. NaN runs: bridged for the statistic only (the measurement skips them and flags the
+    #    event)
     nan_idx = np.flatnonzero(np.isnan(x_raw))
     x = x_raw
     if len(nan_idx):
         if len(nan_idx) == n:
             raise IngestError(source, "the torque channel holds no numbers")
-        x = x_raw.copy()
-        run_start = np.concatenate(([True], np.diff(nan_idx) != 1))
-        src = np.maximum.accumulate(np.where(run_start, nan_idx, 0)) - 1
-        if src[0] < 0:  # NaN at the very start: the first number after them
-            src[src < 0] = int(np.argmax(~np.isnan(x_raw)))
-        x[nan_idx] = x[src]
+        x = bridge_dropouts(x_raw, nan_idx)
 
     # 1. glitches
     step = max(1, n // 100_000)  # pairs of neighbours, strided: the white-noise sigma

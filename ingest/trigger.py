@@ -6,6 +6,8 @@ Vectorised numpy over the whole record (the per-event work is in :mod:`ingest.ev
 * :func:`detrended_deviation`: a short moving average against a trailing straight-line
   baseline, extrapolated (slow drift and load ramps cancel; a step or an impact does not);
 * :func:`robust_sigma`: the noise level as 1.4826 x the median absolute deviation (MAD);
+* :func:`bridge_dropouts`: NaN runs bridged, for the statistic only, by a straight line
+  between the medians of the samples on either side;
 * :func:`find_glitches`: single-sample glitches (median-of-3 test, curvature, isolation);
 * :func:`hysteresis_runs`: runs above an "off" level that reach an "on" level, quiet spells
   shorter than ``hold`` not splitting a run;
@@ -16,6 +18,8 @@ Vectorised numpy over the whole record (the per-event work is in :mod:`ingest.ev
 """
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 
@@ -73,6 +77,38 @@ def robust_sigma(x: np.ndarray, max_samples: int = 100_000) -> float:
     if len(sub) == 0:
         return float("nan")
     return float(MAD_TO_SIGMA * np.median(np.abs(sub - np.median(sub))))
+
+
+def bridge_dropouts(x: np.ndarray, nan_idx: np.ndarray, k: int = 8) -> np.ndarray:
+    """A copy of ``x`` with its NaN samples (``nan_idx``, sorted) replaced by a straight line,
+    per run, from the median of the ``k`` samples before the run to the median of the ``k``
+    after it (a run at either end of the record: the one side it has).
+
+    For the detection statistic only (the measurement skips the NaN and flags the event). Why
+    medians of ``k`` and not the last number: holding a single sample across a dropout turns
+    that sample's noise (or an outlier) into a plateau as long as the dropout, which STA/LTA
+    reads as an impact (a 32 ms run after a 3.5-sigma sample made a false event at 20 dB); the
+    median of 8 is about 0.4 sigma off instead. A step inside the dropout is still a step.
+    """
+    n = len(x)
+    out = x.copy()
+    if not len(nan_idx):
+        return out
+    starts = nan_idx[np.concatenate(([True], np.diff(nan_idx) != 1))]
+    ends = nan_idx[np.concatenate((np.diff(nan_idx) != 1, [True]))] + 1  # exclusive
+    offs = np.arange(1, k + 1)
+    with warnings.catch_warnings():  # all-NaN side (the record's edge): nanmedian warns, gives NaN
+        warnings.simplefilter("ignore", RuntimeWarning)
+        before_i, after_i = starts[:, None] - offs, ends[:, None] + offs - 1
+        before = np.where(before_i >= 0, x[np.clip(before_i, 0, n - 1)], np.nan)
+        after = np.where(after_i < n, x[np.clip(after_i, 0, n - 1)], np.nan)
+        lo, hi = np.nanmedian(before, axis=1), np.nanmedian(after, axis=1)
+    lo = np.where(np.isnan(lo), hi, lo)
+    hi = np.where(np.isnan(hi), lo, hi)
+    run = np.repeat(np.arange(len(starts)), ends - starts)  # the run of each NaN sample
+    frac = (nan_idx - starts[run] + 1) / (ends - starts + 1)[run]
+    out[nan_idx] = lo[run] + frac * (hi[run] - lo[run])
+    return out
 
 
 def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0) -> np.ndarray:
@@ -207,5 +243,5 @@ def sta_lta(cf: np.ndarray, nsta: int, nlta: int, seed: float | None = None) -> 
     return out
 
 
-__all__ = ["MAD_TO_SIGMA", "detrended_deviation", "find_glitches", "hysteresis_runs",
+__all__ = ["MAD_TO_SIGMA", "bridge_dropouts", "detrended_deviation", "find_glitches", "hysteresis_runs",
            "robust_sigma", "split_runs", "sta_lta"]

@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import engagement_traces as et  # noqa: E402
 
 from ingest import IngestError, Recording, detect_campaign, detect_events, write_csv  # noqa: E402
-from ingest.trigger import hysteresis_runs, sta_lta  # noqa: E402
+from ingest.trigger import bridge_dropouts, hysteresis_runs, sta_lta  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 ONSET_TOL = 5e-3  # s (issue 5 item 6)
@@ -352,6 +352,39 @@ def test_dropout_flag_and_measurement_around_it(clean):
     assert len(df) == 6
     assert df["dropout"].tolist() == [i in (hit, gap_event) for i in range(6)]
     np.testing.assert_allclose(df["amplitude_peak"], clean.truth["amplitude_peak"], rtol=AMP_TOL)
+
+
+def test_bridge_dropouts_is_a_line_between_the_medians_either_side():
+    x = np.array([5.0, 1.0, 2.0, 3.0, np.nan, np.nan, np.nan, 10.0, 12.0, 11.0, np.nan, 4.0])
+    nan = np.flatnonzero(np.isnan(x))
+    out = bridge_dropouts(x, nan, k=3)
+    ok = ~np.isnan(x)
+    np.testing.assert_array_equal(out[ok], x[ok])  # numbers untouched, input not modified
+    assert np.isnan(x[4])
+    lo, hi = 2.0, 11.0  # medians of (1, 2, 3) and (10, 12, 11)
+    np.testing.assert_allclose(out[4:7], lo + (hi - lo) * np.array([1, 2, 3]) / 4, rtol=0,
+                               atol=1e-12)
+    np.testing.assert_allclose(out[10], 11.0 + (4.0 - 11.0) / 2, atol=1e-12)  # (10, 12, 11) / (4)
+    edges = np.array([np.nan, np.nan, 3.0, 5.0, 4.0, np.nan])
+    out = bridge_dropouts(edges, np.flatnonzero(np.isnan(edges)), k=3)
+    np.testing.assert_array_equal(out, [4.0, 4.0, 3.0, 5.0, 4.0, 4.0])  # one side: its median
+
+
+@pytest.mark.parametrize("method", ["mad", "sta_lta"])
+def test_a_dropout_after_an_outlying_sample_is_not_an_event(method):
+    """The false STA/LTA event of docs/detection-accuracy.md at 20 dB (record 5029): a 32 ms
+    dropout right after a 3.5-sigma sample. Holding that sample across the dropout made a
+    plateau that STA/LTA read as an impact; bridged by medians it is noise."""
+    rng = np.random.default_rng(5029)
+    n, sigma = 20_000, 0.75
+    x = 3.0 + rng.normal(0.0, sigma, n)
+    for i0 in (4000, 9000, 14000):
+        x[i0 - 1] = 3.0 + 3.5 * sigma
+        x[i0:i0 + 32] = np.nan
+    rec = Recording(pd.DataFrame({"torque": x}, index=pd.Index(np.arange(n) / 1000.0,
+                                                               name="time")),
+                    {"source": "dropouts.csv", "processing": []})
+    assert len(detect_events(rec, method=method)) == 0
 
 
 def test_no_sync_without_catching_up(clean):
