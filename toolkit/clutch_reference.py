@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from toolkit.clutch import MeshingResult
+from toolkit.clutch_solution import MeshingResult
 from toolkit.errors import InputError
 
 
