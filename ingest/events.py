@@ -55,7 +55,8 @@ from scipy import signal
 
 from ingest.amplitude import DEFINITIONS, amplitude, peak_index
 from ingest.recording import IngestError, Recording
-from ingest.transient_fit import fit_transient, model as fit_model, second_step
+from ingest.transient_basis import model as fit_model
+from ingest.transient_fit import fit_transient, second_step
 from ingest.trigger import (MAD_TO_SIGMA, bridge_dropouts, detrended_deviation, find_glitches,
                             hysteresis_runs, robust_sigma, split_runs, sta_lta)
 
@@ -374,7 +375,7 @@ def _measure(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
     fit_poor = fit is None or fit["free"]["rms"] > 1.5 * max(noise, sigma_x) + 1e-12
     if not fit_poor:
         # the onset under the start constraints of an engagement (jump and initial slope not
-        # against the step; with a jump or from rest by the BIC: transient_fit.constrained_onset),
+        # against the step; with a jump or from rest by the BIC: transient_onset.constrained_onset),
         # the curve from the free start, which contains both (choosing the curve per event
         # biased the amplitude: docs/detection-accuracy.md)
         t0 = fit["t0"]

@@ -10,7 +10,7 @@ with ``tau = t - t0``. The free start has a jump ``delta + sum a_k`` at ``t0`` o
 and an initial slope ``sum (-s_k a_k + 2 pi f_k b_k)`` of either sign; the start from rest is its
 special case ``y(t0) = 0`` (``delta = -sum a_k``). The amplitude is measured on the free start.
 The onset is estimated under the start constraints of an engagement (jump and initial slope not
-against the step, :func:`onset_rss`), which contain the start from rest and exclude the early
+against the step, :func:`ingest.transient_onset.onset_rss`), which contain the start from rest and exclude the early
 onsets followed by a fall that the free start fits to noise.
 
 ``delta, a_k, b_k`` enter linearly: for given nonlinear parameters (``t0``, ``s_k``, ``f_k``) they
@@ -18,7 +18,8 @@ are solved by linear least squares inside (variable projection, Golub & Pereyra 
 the ``1 + 2K`` nonlinear parameters are optimised, by Levenberg-Marquardt with Kaufman's (1975)
 analytic Jacobian of the projected residual. The onset starts from a batched grid whose
 ``t0``-dependence is a shift of one set of basis columns (one sliding-window product for the
-whole grid).
+whole grid). The basis and the linear least squares are in :mod:`ingest.transient_basis`, the
+onset under the start constraints in :mod:`ingest.transient_onset`.
 
 The step is spread over one sample in the fit (the cost is then smooth in ``t0``); the result
 is snapped to a hard step between samples where that fits better (a real jump).
@@ -29,223 +30,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
-from scipy.linalg.lapack import dposv
 
+from ingest.transient_basis import grid_rss, rest_map, solve_linear, spd_solve
+from ingest.transient_onset import constrained_onset
 
-def _spd_solve(G, b):
-    """Solve ``G x = b`` for a small symmetric positive definite ``G`` (Cholesky, LAPACK dposv:
-    a fifth of numpy.linalg.solve's call overhead at p <= 7); LinAlgError when not SPD."""
-    _, x, info = dposv(G, b)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"dposv info {info}")
-    return x
 
 #: initial decay rate of a new mode, 1/s: the envelope to 10 % in 0.15 s (Fig. 12's impact)
 INITIAL_RATE = math.log(10.0) / 0.15
-
-
-def basis(t, t0, dt, rates, freqs, soft=True):
-    """Columns ``(h, C_1, S_1, ..., C_K, S_K)`` of the free-start model at times ``t`` (s).
-
-    ``h`` is the step (``soft``: a ramp over one sample centred on ``t0``), ``C_k, S_k`` the
-    damped cosine and sine of mode ``k`` (rate ``rates[k]`` 1/s, frequency ``freqs[k]`` Hz).
-    """
-    tau = np.maximum(t - t0, 0.0)
-    if soft:
-        h = np.minimum(np.maximum((t - t0) / dt + 0.5, 0.0), 1.0)
-    else:
-        h = (t >= t0).astype(np.float64)
-    A = np.empty((len(t), 1 + 2 * len(rates)))
-    A[:, 0] = h
-    for j, (s, f) in enumerate(zip(rates, freqs)):
-        env = h * np.exp(-s * tau)
-        w = (2.0 * np.pi * f) * tau
-        A[:, 1 + 2 * j] = env * np.cos(w)
-        A[:, 2 + 2 * j] = env * np.sin(w)
-    return A
-
-
-def rest_map(k: int) -> np.ndarray:
-    """Free columns (h, C_1, S_1, ...) -> start-from-rest columns (C_1 - h, S_1, ...):
-    ``A_rest = A @ rest_map(k)``, and the full coefficients are ``rest_map(k) @ c_rest``."""
-    M = np.zeros((1 + 2 * k, 2 * k))
-    M[1:, :] = np.eye(2 * k)
-    M[0, 0::2] = -1.0
-    return M
-
-
-def solve_linear(t, y, t0, dt, rates, freqs, continuous=False, soft=True):
-    """Full coefficients ``(delta, a_1, b_1, ...)`` for given nonlinear ones, and the residual."""
-    A = basis(t, t0, dt, rates, freqs, soft)
-    B = A @ rest_map(len(rates)) if continuous else A
-    try:  # normal equations: p <= 7 well-separated columns (a small fraction of lstsq's time)
-        coef = _spd_solve(B.T @ B, B.T @ y)
-    except np.linalg.LinAlgError:
-        coef = np.linalg.lstsq(B, y, rcond=None)[0]
-    if continuous:
-        coef = rest_map(len(rates)) @ coef
-    return coef, y - A @ coef
-
-
-def model(t, fit, dt):
-    """The fitted transient at times ``t`` (hard step at ``fit["t0"]``)."""
-    return basis(t, fit["t0"], dt, fit["rates"], fit["freqs"], soft=False) @ fit["coef"]
-
-
-def _grid_normal(t, y, grid, dt, rates, cands):
-    """Normal equations ``(A^T A, A^T y)`` of the soft-step free-start model for each onset of
-    ``grid`` and each frequency candidate of ``cands`` (a list of frequency arrays), stacked as
-    ``(C * G, p, p)`` and ``(C * G, p)``, and ``y^T y``.
-
-    With the onset on a sample, the model columns are one sequence ``u(n)`` (``n`` samples
-    after the onset, the soft step's half weight at ``n = 0``) shifted: the normal equations of
-    every grid onset come from one sliding-window product (a reversed cumulative sum when no
-    sample is missing). Missing samples (gaps in ``t``) get zero weight.
-    """
-    idx = np.rint((t - t[0]) / dt).astype(np.int64)
-    n = int(idx[-1]) + 1
-    j = np.minimum(np.maximum(np.rint((np.asarray(grid) - t[0]) / dt).astype(np.int64), 0), n - 1)
-    gaps = n != len(t)
-    wy = np.zeros(n + int(j.max()) + 1)
-    wy[idx] = y
-    WYj = sliding_window_view(wy, n)[j]  # (G, n): the data from each onset on
-    if gaps:
-        w = np.zeros_like(wy)
-        w[idx] = 1.0
-        Wj = sliding_window_view(w, n)[j]
-    tau = np.arange(n) * dt
-    K = len(rates)
-    p = 1 + 2 * K
-    C = len(cands)
-    # u(n) for every candidate at once, rows contiguous in n: (C, p, n)
-    fr = np.array([np.asarray(f, dtype=np.float64) for f in cands])  # (C, K)
-    h = np.ones(n)
-    h[0] = 0.5
-    E = h * np.exp(-np.asarray(rates)[:, None] * tau)  # (K, n)
-    wt = (2.0 * np.pi) * fr[:, :, None] * tau  # (C, K, n)
-    V = np.empty((C, p, n))
-    V[:, 0] = h
-    V[:, 1::2] = E * np.cos(wt)
-    V[:, 2::2] = E * np.sin(wt)
-    VV = V[:, :, None, :] * V[:, None, :, :]  # (C, p, p, n)
-    G_ = len(j)
-    if gaps:
-        AtA = VV @ Wj.T  # (C, p, p, G)
-    else:  # sum of u u^T over the n - j samples after the onset
-        AtA = np.cumsum(VV, axis=-1)[..., n - 1 - j]
-    AtA = np.moveaxis(AtA, -1, 1).reshape(C * G_, p, p)
-    Aty = np.swapaxes(V @ WYj.T, 1, 2).reshape(C * G_, p)  # (C, G, p)
-    return AtA, Aty, float(np.dot(y, y))
-
-
-def _solve_batch(G, b):
-    """Solutions of the batched normal equations ``G c = b`` (``b``: one vector or a matrix of
-    right-hand sides per system; a tiny ridge where singular)."""
-    vector = b.ndim == G.ndim - 1
-    B = b[..., None] if vector else b
-    try:
-        X = np.linalg.solve(G, B)
-    except np.linalg.LinAlgError:
-        G = G + 1e-9 * np.trace(G, axis1=1, axis2=2)[:, None, None] * np.eye(G.shape[1])
-        X = np.linalg.solve(G, B)
-    return X[..., 0] if vector else X
-
-
-def grid_rss(t, y, grid, dt, rates, freqs):
-    """Residual sums of squares for each onset of ``grid`` (sample times of ``t``, rates and
-    frequencies held), for the free start and for the start from rest: two arrays.
-
-    ``freqs`` may be a list of frequency arrays (candidates): the arrays are then
-    ``(candidates, grid)``. See :func:`_grid_normal` for how the grid is computed at once.
-    """
-    many = isinstance(freqs, list)
-    cands = freqs if many else [freqs]
-    AtA, Aty, yy = _grid_normal(t, y, grid, dt, rates, cands)
-    M = rest_map(len(rates))
-    G_ = len(np.atleast_1d(grid))
-    outs = []
-    for G, b in ((AtA, Aty), (M.T @ AtA @ M, Aty @ M)):
-        coef = _solve_batch(G, b)
-        outs.append((yy - np.sum(coef * b, axis=1)).reshape(len(cands), G_))
-    if many:
-        return outs[0], outs[1]
-    return outs[0][0], outs[1][0]
-
-
-def start_rows(rates, freqs) -> np.ndarray:
-    """Rows ``(jump, slope)`` with ``jump = r_0 @ coef`` the model's value just after the onset
-    (``delta + sum a_k``, N·m) and ``slope = r_1 @ coef`` its initial slope
-    (``sum (-s_k a_k + 2 pi f_k b_k)``, N·m/s), for full coefficients ``(delta, a_1, b_1, ...)``."""
-    K = len(rates)
-    R = np.zeros((2, 1 + 2 * K))
-    R[0, 0] = 1.0
-    R[0, 1::2] = 1.0
-    R[1, 1::2] = -np.asarray(rates, dtype=np.float64)
-    R[1, 2::2] = 2.0 * np.pi * np.asarray(freqs, dtype=np.float64)
-    return R
-
-
-#: Active sets of the start constraints, the columns of ``onset_rss``'s array: none (free
-#: start), jump = 0 (start from rest), initial slope = 0, both.
-START_SETS = ("free", "rest", "flat", "rest_flat")
-
-
-def onset_rss(t, y, grid, dt, rates, freqs, direction):
-    """Residual sums of squares for each onset of ``grid`` (sample times; modes held) under the
-    start constraints of an engagement: the jump and the initial slope of the transient are
-    not against the direction of its level, ``direction * jump >= 0`` and
-    ``direction * slope >= 0`` (``direction`` = +-1, the sign of the step).
-
-    Why: at engagement the shaft line's twist starts to build up, so the torque at the meter
-    rises towards the new level (Sect. 3.2, Fig. 12): a part of it may be instantaneous (the
-    jump), and its initial rate ``k (omega_drive - omega_driven)`` has the sign of the load
-    (Eq. (16)'s spring torque; the driving side is the faster at contact). Without the
-    constraints an early onset followed by a *falling* start (or a jump the wrong way) fits a
-    few samples of noise, and the free start's onset drifts early on slow, small-jump starts.
-
-    The inequality-constrained linear least squares is solved exactly by enumerating the four
-    active sets (:data:`START_SETS`): each gives an equality-constrained solution; the optimum
-    is the feasible one of least RSS (the problem is convex; "both active" is always
-    feasible). The equality-constrained solutions come from the unconstrained one ``c`` by
-    the Lagrange correction, ``c_E = c - G^-1 R_E^T (R_E G^-1 R_E^T)^-1 R_E c`` with
-    ``RSS_E = RSS + (R_E c)^T (R_E G^-1 R_E^T)^-1 (R_E c)`` (``G = A^T A``): one batched solve
-    with three right-hand sides for the whole grid.
-
-    Returns
-    -------
-    ndarray, shape (len(grid), 4)
-        The RSS of each active set's solution (N·m^2), ``inf`` where it breaks an inactive
-        constraint; the constrained optimum is the row minimum.
-    """
-    AtA, Aty, yy = _grid_normal(t, y, grid, dt, rates, [freqs])
-    R = start_rows(rates, freqs) * float(direction)  # (2, p)
-    G_ = len(Aty)
-    rhs = np.concatenate([Aty[:, :, None], np.broadcast_to(R.T, (G_,) + R.T.shape)], axis=2)
-    X = _solve_batch(AtA, rhs)  # (G, p, 3): the unconstrained c, and G^-1 R^T
-    c, U = X[:, :, 0], X[:, :, 1:]
-    rss = yy - np.sum(c * Aty, axis=1)
-    v = c @ R.T  # (G, 2): direction * (jump, slope) of the unconstrained solution
-    S = np.einsum("kp,gpj->gkj", R, U)  # R G^-1 R^T, (G, 2, 2)
-    tiny = 1e-300
-    out = np.full((G_, len(START_SETS)), np.inf)
-    # free: both constraints must hold
-    ok = np.all(v >= -1e-9 * (1.0 + np.abs(v)), axis=1)
-    out[ok, 0] = rss[ok]
-    # one constraint active (k), the other (m) must hold at the corrected solution
-    for col, k, m in ((1, 0, 1), (2, 1, 0)):
-        skk = np.maximum(S[:, k, k], tiny)
-        vm = v[:, m] - S[:, m, k] * v[:, k] / skk
-        ok = vm >= -1e-9 * (1.0 + np.abs(vm))
-        out[ok, col] = (rss + v[:, k] ** 2 / skk)[ok]
-    # both active: always feasible
-    det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
-    det = np.where(np.abs(det) > tiny, det, tiny)
-    quad = (S[:, 1, 1] * v[:, 0] ** 2 - (S[:, 0, 1] + S[:, 1, 0]) * v[:, 0] * v[:, 1]
-            + S[:, 0, 0] * v[:, 1] ** 2) / det
-    out[:, 3] = rss + quad
-    return out
-
 
 def spectral_lines(resid, dt, f_max, count=3):
     """Frequencies (Hz) of the ``count`` strongest local maxima of the windowed spectrum."""
@@ -295,7 +86,7 @@ class _Point:
             B = A
         G = B @ B.T
         try:
-            cb = _spd_solve(G, B @ y)
+            cb = spd_solve(G, B @ y)
         except np.linalg.LinAlgError:
             cb = np.linalg.lstsq(B.T, y, rcond=None)[0]
         self.coef = M @ cb if continuous else cb
@@ -328,7 +119,7 @@ class _Point:
         D[1 + K:] = w * HEt * (b * cs - a * sn)  # d / d log f_k
         # P_perp D = D - B^T G^-1 B D
         try:
-            J = _spd_solve(G, B @ D.T).T @ B
+            J = spd_solve(G, B @ D.T).T @ B
         except np.linalg.LinAlgError:
             J = np.linalg.lstsq(G, B @ D.T, rcond=None)[0].T @ B
         J -= D
@@ -360,7 +151,7 @@ def refine(t, y, dt, t0, rates, freqs, continuous, max_iter=30):
         improved = False
         for _inner in range(10):
             try:
-                step = _spd_solve(H + lam * np.diag(dH), -g)
+                step = spd_solve(H + lam * np.diag(dH), -g)
             except np.linalg.LinAlgError:
                 lam *= 10.0
                 continue
@@ -464,7 +255,7 @@ def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None, onset=True,
         The free start's fit (``t0`` s, ``rates`` 1/s, ``freqs`` Hz, ``coef`` (delta, a_1,
         b_1, ...), ``continuous`` (False), ``resid``, ``rms`` N·m, ``bic``) with ``t0``
         replaced by the constrained onset and ``start`` the active constraint set
-        (:data:`START_SETS`) there, and ``"free"``: the free start's fit unchanged (its ``t0``
+        (:data:`ingest.transient_onset.START_SETS`) there, and ``"free"``: the free start's fit unchanged (its ``t0``
         the unconstrained one). The amplitude should be measured on ``"free"``.
         (Before: the onset came from the free start or the start from rest, unconstrained,
         chosen per event by the BIC; a start from rest chosen for a small real jump put the
@@ -517,66 +308,6 @@ def fit_transient(t, y, *, t0_range, dt, modes, f_max, target=None, onset=True,
         return dict(free, free=free)
     t0, active = constrained_onset(t, y, dt, lo, hi, free, onset_tolerance)
     return dict(free, t0=t0, start=active, free=free)
-
-
-def constrained_onset(t, y, dt, lo, hi, free, tolerance=0.005):
-    """The onset under the start constraints (:func:`onset_rss`), with the free fit's modes.
-
-    The constrained RSS is computed on a one-sample grid over ``[lo, hi]`` (the onset search
-    range) for the two families of starts: with a jump (active sets "free" and "flat") and
-    from rest ("rest", "rest_flat": one parameter fewer). The families are weighed by the
-    Bayesian information criterion with the noise known (the free fit's residual variance
-    ``r^2``; the jump costs ``ln(N) r^2`` of RSS), which gives a (profile) posterior of the
-    onset over the grid, ``p(t0) ~ sum over families of exp(-(RSS + penalty) / (2 r^2))``
-    (RSS: the family's constrained optimum at ``t0``)
-    (a flat prior over the search range). The onset is the centre of the window of
-    ``+-tolerance`` that holds the most posterior mass: the Bayes decision for the loss "the
-    error exceeds the tolerance" (the issue's 5 ms), ties (a posterior narrower than the window)
-    broken towards the posterior's mode.
-
-    Why not the mode: where the posterior is skewed (a slow start: a long tail of earlier or
-    later onsets that fit almost as well) the mode sits at its steep edge and misses the
-    tolerance more often; and taking one family only (the BIC's choice) put the onset of a
-    small real jump taken for none early, the choice of a spurious small jump late.
-
-    Sub-sample placement: where the free fit's own onset lies within 1.5 samples of the
-    chosen sample, the free fit's (refined, snapped) onset is kept; else the sample's
-    hard-step equivalent, the midpoint before it (a soft step centred on a sample is a hard
-    step half a sample earlier; ``_snap``'s convention).
-
-    Returns ``(t0, active)``: the onset (s) and the name (:data:`START_SETS`) of the active
-    set of least criterion at the chosen sample.
-    """
-    coef = free["coef"]
-    direction = 1.0 if coef[0] >= 0 else -1.0  # the sign of the step (the new load share)
-    jump, slope = direction * (start_rows(free["rates"], free["freqs"]) @ coef)
-    if jump > 15.0 * free["rms"] and slope >= 0.0:
-        # a clear jump the right way (15 residual sigmas: moving it by a sample costs ~225
-        # noise variances) pins the onset to its sample: the posterior is one spike there,
-        # at the free fit's onset, which keeps to the constraints
-        return float(free["t0"]), "free"
-    fine = np.arange(lo, hi + dt / 2, dt)
-    rss = onset_rss(t, y, fine, dt, free["rates"], free["freqs"], direction)
-    r2 = max(free["rms"] ** 2, 1e-300)
-    crit = rss.copy()
-    crit[:, [0, 2]] += math.log(len(y)) * r2  # the jump's BIC penalty
-    # each family's constrained optimum (its feasible active set of least RSS), then the two
-    # families summed: the posterior of the onset
-    family = np.stack([np.minimum(crit[:, 0], crit[:, 2]), np.minimum(crit[:, 1], crit[:, 3])],
-                      axis=1)
-    loglik = -family / (2.0 * r2)
-    top = np.max(loglik)
-    post = np.sum(np.exp(loglik - top), axis=1)
-    half = int(round(tolerance / dt))
-    mass = np.convolve(post, np.ones(2 * half + 1), mode="same")
-    best = np.flatnonzero(mass >= mass.max() * (1.0 - 1e-9))
-    mode = int(np.argmax(post))
-    j = int(best[np.argmin(np.abs(best - mode))])
-    g = float(fine[j])
-    active = START_SETS[int(np.argmin(crit[j]))]
-    if abs(free["t0"] - g) <= 1.5 * dt:
-        return float(free["t0"]), active
-    return g - 0.5 * dt, active
 
 
 def second_step(t, fit, lo, hi):

@@ -376,7 +376,7 @@ def onset_miss_bound(row, sigma: float, shift: float = 0.010, rate: float = 1000
     ones (a local minimum only makes ``D`` larger and the bound lower, never invalid; four
     more starts, log rate +-0.3 and log frequency +-0.1, changed nothing on 80 events at
     20 dB). ``constrained``: H1 keeps to the start constraints the detector
-    uses (jump and initial slope not against the step; :func:`ingest.transient_fit.onset_rss`);
+    uses (jump and initial slope not against the step; :func:`ingest.transient_onset.onset_rss`);
     without them, to the free start. One mode only (a richer H1 could only come closer: the
     bound is conservative). White noise of ``sigma``; the larger of the earlier and the later
     look-alike's bound is returned. Unlike a Cramer-Rao bound it needs neither unbiasedness

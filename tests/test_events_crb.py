@@ -1,6 +1,6 @@
 """The Cramer-Rao bounds of the peak amplitude and of the onset, the two-point bound of missing
 the onset by 5 ms (tests/engagement_traces.py: crb_peak, crb_onset, onset_miss_bound), the
-constrained onset profile of ingest.transient_fit.onset_rss, and the detector's errors against
+constrained onset profile of ingest.transient_onset.onset_rss, and the detector's errors against
 the bounds (docs/detection-accuracy.md)."""
 
 from __future__ import annotations
@@ -21,7 +21,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import engagement_traces as et  # noqa: E402
 
 from ingest import detect_events  # noqa: E402
-from ingest.transient_fit import START_SETS, basis, onset_rss, start_rows  # noqa: E402
+from ingest.transient_basis import basis  # noqa: E402
+from ingest.transient_onset import START_SETS, onset_rss, start_rows  # noqa: E402
 
 
 def _numerical_crb(row, sigma, rate=1000.0, pre=0.5, window=0.5, h=1e-6):
