@@ -1,0 +1,215 @@
+"""The measurement of one detected engagement (:func:`measure_event`): its pre-event level and
+noise, the flags of its window (clipped, dropout, overlap, truncated, glitch removed), the
+noise-free estimate of the event (the least-squares fit of :mod:`ingest.transient_fit` below
+``fit_below_snr``, else the despiked window low-passed at 100 Hz), and on it the onset, the
+amplitudes by every definition of :mod:`ingest.amplitude`, the peak, the duration and the speed
+synchronisation (:mod:`ingest.speed_sync`). The detection that finds the candidates is
+:mod:`ingest.events`.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import warnings
+
+import numpy as np
+from scipy import signal
+
+from ingest.amplitude import DEFINITIONS, amplitude, peak_index
+from ingest.speed_sync import sync_time
+from ingest.transient_basis import model as fit_model
+from ingest.transient_fit import fit_transient, second_step
+from ingest.trigger import MAD_TO_SIGMA
+
+COLUMN_UNITS = {
+    "event": "", "onset_time": "s", "sync_time": "s", "peak_time": "s", "end_time": "s",
+    "pre_level": "N·m", "post_level": "N·m", "amplitude": "N·m", "amplitude_peak": "N·m",
+    "amplitude_overshoot": "N·m", "amplitude_half_pp": "N·m", "duration": "s", "noise": "N·m",
+    "snr_db": "dB", "frequency": "Hz", "fit_rms": "N·m", "estimator": "", "clipped": "",
+    "dropout": "", "overlap": "", "truncated": "", "glitch_removed": "", "fit_poor": "",
+    "no_sync": "", "merged_suspect": "", "quality": "",
+}
+COLUMNS = list(COLUMN_UNITS)
+FLAGS = ("clipped", "dropout", "overlap", "truncated", "glitch_removed", "fit_poor", "no_sync",
+         "merged_suspect")
+
+
+@functools.lru_cache(maxsize=16)
+def _lowpass_sos(cutoff: float, fs: float) -> np.ndarray:
+    """Order-4 Butterworth low-pass, second-order sections (cached: one design per rate)."""
+    return signal.butter(4, cutoff, fs=fs, output="sos")
+
+
+def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
+             definition, dt, sigma_x, x_unfiltered, speeds=False):
+    """Measure candidate ``k`` of a record: one row of :func:`ingest.detect_events`' table
+    (the columns of :data:`COLUMN_UNITS`, the flags of :data:`FLAGS`).
+
+    ``start`` and ``first_on`` are the sample where its statistic left the "off" level and
+    where it reached "on"; ``starts`` those of every candidate (the next one bounds this one's
+    window). ``t`` the time (s); ``x`` the torque despiked and, if asked, low-passed, dropouts
+    bridged; ``x_unfiltered`` the same before the low-pass; ``x_raw`` as recorded (NaN kept:
+    the flags and the samples used); ``glitches`` the despiked samples. ``opts`` the options
+    (:data:`ingest.events.DEFAULTS`), ``definition`` the amplitude definition of the
+    ``amplitude`` column, ``dt`` the sample step (s), ``sigma_x`` the record's white-noise
+    sigma (N·m), ``speeds`` as :func:`ingest.speed_sync.sync_time` takes them. Loops over
+    events, not samples.
+    """
+    n = len(x)
+    fs = 1.0 / dt
+    win = int(round(opts["window"] * fs))
+    nxt = int(starts[k + 1]) if k + 1 < len(starts) else n
+    overlap = bool(k + 1 < len(starts) and nxt - start < win)
+    truncated = bool(k + 1 == len(starts) and n - start < win)  # the record ends in the window
+    # onset search range: from a little before the statistic left "off" to its "on" crossing
+    lo_i = max(0, start - int(round(0.03 * fs)))
+    # (the centred moving mean crosses up to m/2 samples early at a jump: search past it)
+    hi_i = min(n - 1, max(lo_i + 1, first_on + max(1, int(round(opts["smooth"] * fs))) + 1))
+    # pre-event stretch: before the search range
+    pre_hi = lo_i
+    pre_lo = max(0, pre_hi - int(round(opts["pre_window"] * fs)))
+    prev_end = int(starts[k - 1]) + win if k > 0 else 0
+    pre_lo = max(pre_lo, min(prev_end, pre_hi - 10))
+    pre_seg = x_raw[pre_lo:pre_hi]
+    pre_seg = pre_seg[np.isfinite(pre_seg)]
+    if len(pre_seg) < 5:
+        pre_seg = x[max(0, pre_hi - 5):pre_hi + 1]
+    pre = float(np.median(pre_seg))
+    noise = float(MAD_TO_SIGMA * np.median(np.abs(pre_seg - pre)))
+    end_i = min(n, lo_i + win + (hi_i - lo_i), nxt)
+
+    seg = slice(lo_i, end_i)
+    ts, ys, ok = t[seg], x[seg] - pre, np.isfinite(x_raw[seg])
+    raw = x_raw[seg]
+    clipped = False
+    rng = opts["sensor_range"]
+    finite_raw = raw[np.isfinite(raw)]
+    if rng is not None and len(finite_raw):
+        at = np.abs(raw) >= float(rng) * (1 - 1e-9)
+        clipped = bool(at.any())
+        ok &= ~at
+    if len(finite_raw) >= 3:
+        for extreme in (np.nanmax(raw), np.nanmin(raw)):
+            flat = raw == extreme
+            if np.convolve(flat, np.ones(3), "valid").max() >= 3:
+                clipped = True
+                ok &= ~flat
+    gaps = np.diff(ts) > 1.5 * dt
+    dropout = bool((~np.isfinite(raw)).any() or gaps.any())
+    glitch_removed = bool(np.any((glitches >= lo_i) & (glitches < end_i)))
+
+    fit = None
+    # residual at the noise (within the scatter of a MAD over ~500 samples): the model is enough
+    target = 1.25 * max(noise, sigma_x, 1e-12)
+    f_max = min(fs / 4.0, 200.0)
+    use_fit = opts["estimator"] == "fit"  # the amplitudes from the fit
+    level = max(noise, sigma_x, 1e-12)
+    raw_peak = float(np.max(np.abs(ys[ok]))) if ok.any() else 0.0
+    if opts["estimator"] == "auto" and ok.sum() > 20:
+        use_fit = 20.0 * math.log10(max(raw_peak, 1e-300) / level) < opts["fit_below_snr"]
+    # "auto" fits every event: above fit_below_snr only for the merged-pair check below
+    if opts["estimator"] != "filtered" and ok.sum() > 20:
+        modes = 3 if opts["modes"] == "auto" else int(opts["modes"])
+        t0_range = (float(t[lo_i]), float(t[min(hi_i, n - 1)]))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            # fit over the impact and its settling: 0.4 s after the onset range (assumed:
+            # 2.7 x the ~0.15 s impact of Fig. 12) or the window, whichever is shorter
+            span = (ts <= t0_range[1] + min(0.4, opts["window"])) & ok
+            fit = fit_transient(ts[span], ys[span], t0_range=t0_range, dt=dt, modes=modes,
+                                f_max=f_max, target=target, onset=use_fit,
+                                onset_tolerance=float(opts["onset_tolerance"]))
+    # two engagements closer than the statistic resolves (onsets < ~0.3 s apart) come out as
+    # one candidate: the second steps the level again, which the one-onset fit cannot follow.
+    # Flagged when the residual's best two-mean split (from 20 ms after the onset) lowers its
+    # RSS by more than 50 noise variances (noise alone: ~15 at the maximum over 400 splits)
+    # and by more than 1.5 % of the raw peak squared (single transients, even ones the model
+    # fits poorly, stay below 1 %; pairs of similar size 0.1-0.2 s apart reach 3-5 %)
+    merged = False
+    if fit is not None:
+        fr = fit["free"]
+        _, drop = second_step(ts[span], fr, fr["t0"] + 0.02, ts[span][-1] - 0.03)
+        merged = bool(drop > 50.0 * level ** 2 and drop > opts["merged_fraction"] * raw_peak ** 2)
+    if not use_fit:
+        fit = None
+    fit_poor = fit is None or fit["free"]["rms"] > 1.5 * max(noise, sigma_x) + 1e-12
+    if not fit_poor:
+        # the onset under the start constraints of an engagement (jump and initial slope not
+        # against the step; with a jump or from rest by the BIC: transient_onset.constrained_onset),
+        # the curve from the free start, which contains both (choosing the curve per event
+        # biased the amplitude: docs/detection-accuracy.md)
+        t0 = fit["t0"]
+        free = fit["free"]
+        model = fit_model(ts, free, dt) + pre
+        post = pre + float(free["coef"][0])
+        frequency = float(free["freqs"][np.argmax(np.hypot(free["coef"][1::2],
+                                                           free["coef"][2::2]))])
+        fit_rms = free["rms"]
+    else:
+        # fallback: the despiked trace, low-passed (zero phase) at 100 Hz when fs allows
+        y = np.where(ok, x[seg], np.nan)
+        good = np.flatnonzero(ok)
+        fill = np.interp(np.arange(len(y)), good, y[good]) if len(good) else y
+        if fs > 250:
+            fill = signal.sosfiltfilt(_lowpass_sos(100.0, fs), fill)
+        model = np.where(ok, fill, np.nan)
+        # onset: on the despiked trace before any low-pass (a zero-phase filter's pre-ringing
+        # moves a jump's first departure earlier by ~1/cut-off): the first sample of three in a
+        # row beyond 4 noise sigmas, less half a sample (the departure lies between samples)
+        dep = np.abs(x_unfiltered[lo_i:hi_i + 3] - pre) > 4.0 * max(noise, sigma_x, 1e-12)
+        run3 = dep[:-2] & dep[1:-1] & dep[2:] if len(dep) >= 3 else dep
+        i_on = lo_i + (int(np.argmax(run3)) if run3.any() else hi_i - lo_i)
+        t0 = float(t[i_on]) - (0.5 * dt if i_on > lo_i else 0.0)
+        # before the onset the event has not started: the pre level (the filter's smearing of
+        # a jump would otherwise enter overshoot and half_pp)
+        model = np.where(ts < t0, pre, model)
+        tail = model[-max(3, int(opts["post_window"] * fs)):]
+        post = float(np.nanmedian(tail)) if np.isfinite(tail).any() else float("nan")
+        frequency = float("nan")
+        fit_rms = float(fit["rms"]) if fit is not None else float("nan")
+    # the window starts at the last sample before the onset (at the pre-event level), so that
+    # half_pp and overshoot always include the pre level whatever the sub-sample onset
+    # (and before the free-start curve's own step, when that comes first)
+    t_curve = min(t0, fit["free"]["t0"]) if not fit_poor else t0
+    i0 = max(lo_i, int(np.searchsorted(t, t_curve)) - 1)
+    a = i0 - lo_i
+    w = model[a:min(len(model), a + win)]
+    amps = {d: float(amplitude(w, d, pre=pre, post=post)) for d in DEFINITIONS}
+    ip = int(peak_index(w, definition, pre=pre, post=post))
+    thr = opts["settle_fraction"] * amps[definition]
+    above = np.flatnonzero(np.abs(w - post) >= thr)
+    # duration: from the onset to the first sample after which |x - post| stays below the
+    # fraction (the sample after the last one at or above it)
+    duration = (float(t[min(n - 1, i0 + int(above[-1]) + 1)]) - t0) if len(above) else 0.0
+    sync, no_sync = sync_time(recording, t0, t[lo_i + a + ip], opts["sync_search"], speeds)
+    row = {
+        "event": k,
+        "onset_time": t0,
+        "sync_time": sync,
+        "peak_time": float(t[min(n - 1, i0 + ip)]),
+        "end_time": float(t[min(n - 1, i0 + len(w) - 1)]),
+        "pre_level": pre,
+        "post_level": post,
+        "amplitude": amps[definition],
+        "amplitude_peak": amps["peak"],
+        "amplitude_overshoot": amps["overshoot"],
+        "amplitude_half_pp": amps["half_pp"],
+        "duration": duration,
+        "noise": noise,
+        "snr_db": 20.0 * math.log10(amps["peak"] / noise) if noise > 0 and amps["peak"] > 0
+        else float("inf"),
+        "frequency": frequency,
+        "fit_rms": float(fit_rms),
+        "estimator": "fit" if not fit_poor else "filtered",
+        "clipped": clipped,
+        "dropout": dropout,
+        "overlap": overlap,
+        "truncated": truncated,
+        "glitch_removed": glitch_removed,
+        "fit_poor": bool(fit_poor and use_fit),
+        "no_sync": no_sync,
+        "merged_suspect": merged,
+    }
+    row["quality"] = ",".join(f for f in FLAGS if row[f])
+    return row
