@@ -101,9 +101,13 @@ def test_ecdf_order_statistic_hand_case():
     e = order_statistic([1.0, 2.0], 2, "max", observed=2.0)
     assert e.expected == pytest.approx(1.75, rel=1e-12)
     assert e.std == pytest.approx(math.sqrt(0.25 * 0.75), rel=1e-12)
-    assert e.p_ge == pytest.approx(0.75) and e.p_le == pytest.approx(1.0)
+    # tails: the exact Monte Carlo test. Of the 4 exchangeable draws (2 samples, 2 trials) the
+    # trials are the two lowest with probability 1/C(4, 2) = 1/6, the only way fewer than
+    # k_< = 1 sample lies below their max -> P(>=) = 5/6 (the ECDF plug-in said 1 - (1/2)^2 = 3/4)
+    assert e.p_ge == pytest.approx(5 / 6, rel=1e-12) and e.p_le == pytest.approx(1.0, rel=1e-12)
     mn = order_statistic([1.0, 2.0], 2, "min", observed=1.0)
-    assert mn.expected == pytest.approx(1.25) and mn.p_le == pytest.approx(0.75)
+    assert mn.expected == pytest.approx(1.25) and mn.p_le == pytest.approx(5 / 6, rel=1e-12)
+    assert mn.p_ge == pytest.approx(1.0, rel=1e-12)
 
 
 def test_new_style_distribution_uses_scipy_order_statistic_and_tails():

@@ -16,14 +16,51 @@ the piecewise-linear quantile function (see :mod:`toolkit.validation.distributio
 numerically. A scipy distribution (``scipy.stats.Uniform(...)``, any new-style continuous
 distribution) can be given instead of samples; then ``scipy.stats.order_statistic`` is used.
 
-Where the measured extreme falls is reported as tail probabilities: for the maximum
-P(max_n >= x_obs) = 1 - F(x_obs⁻)^n, for the minimum P(min_n <= x_obs) = 1 - (1 - F(x_obs))^n, and
-a two-sided p-value 2·min(P(<=), P(>=)) capped at 1.
+Where the measured extreme falls is reported as tail probabilities, P(<=) and P(>=), and a
+two-sided p-value 2·min(P(<=), P(>=)) capped at 1.
+
+For a scipy distribution the tails are exact: for the maximum P(max_n <= x) = F(x)^n and
+P(max_n >= x) = 1 - F(x)^n; for the minimum P(min_n <= x) = 1 - (1 - F(x))^n and
+P(min_n >= x) = (1 - F(x))^n.
+
+For m Monte Carlo samples they are the exact Monte Carlo (rank) test, which is never 0. Under the
+model the m samples and the n trials are m + n independent draws of one distribution, so
+U = F(max_n) ~ Beta(n, 1) and the number k of samples below the measured maximum is
+k | U ~ Binomial(m, U), that is k ~ BetaBinomial(m, n, 1):
+
+    P(k_null <= k) = Π_{i=0}^{n-1} (k + 1 + i)/(m + 1 + i),
+
+the probability that all n trials rank among the k + n lowest of the m + n draws. Hence, with
+k_< = #(samples < x_obs) and k_<= = #(samples <= x_obs) (ties count against rejection),
+
+    maximum:  P(max_n <= x) = Π_{i=0}^{n-1} (k_<= + 1 + i)/(m + 1 + i),
+              P(max_n >= x) = 1 - Π_{i=0}^{n-1} (k_< + i)/(m + 1 + i),
+
+and the mirror image for the minimum, with g_> = #(samples > x_obs), g_>= = #(samples >= x_obs):
+
+    minimum:  P(min_n >= x) = Π_{i=0}^{n-1} (g_>= + 1 + i)/(m + 1 + i),
+              P(min_n <= x) = 1 - Π_{i=0}^{n-1} (g_> + i)/(m + 1 + i).
+
+For n = 1 these are the (1 + k)/(1 + m) Monte Carlo p-values of Davison & Hinkley (1997) and
+Phipson & Smyth (2010), the form :mod:`toolkit.validation.areametric` uses; for n > 1 each factor
+is that plus-one estimate of F with the earlier trials counted among the draws, and for m >> n
+the product is close to the plug-in (k/(m + 1))^n. A measured maximum above every sample gives
+P(max_n >= x) = n/(m + n), not 0: m samples cannot show a smaller tail. The plug-in
+(k/(m + 1))^n is not used because its lower tail is liberal (it reads (1/(m + 1))^n when every
+sample lies above the measured maximum, against the exact 1/C(m + n, n)); the product is an
+exact test for iid samples (tests/test_orderstats_pvalue.py).
+
+``method="smooth"`` uses the same products with the count replaced by m·F_s(x_obs), F_s the
+smooth CDF of :mod:`toolkit.validation.distribution` (both k_< and k_<= become m·F_s(x); at a
+sample this lies between them): it interpolates between the samples and, where F_s is clamped to
+1 beyond the samples, gives the same floor n/(m + n) as the ECDF, so neither reading claims a
+tail that m samples cannot resolve.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy import stats
@@ -34,6 +71,13 @@ from toolkit.validation.results import Result, fmt
 
 _U_EDGES = np.linspace(0.0, 1.0, 20001)
 _U_MID = 0.5 * (_U_EDGES[1:] + _U_EDGES[:-1])
+
+
+@lru_cache(maxsize=64)
+def _beta(r: int, n: int):
+    """Beta(r, n - r + 1), the law of U_(r); frozen once per (r, n) (freezing a scipy
+    distribution costs more than the rest of :func:`order_statistic`)."""
+    return stats.beta(r, n - r + 1)
 
 
 def _beta_moments(qfun, beta) -> tuple[float, float]:
@@ -65,7 +109,8 @@ class ExtremeDistribution(Result):
     observed : float or None, N·m
         The measured extreme.
     p_le, p_ge : float or None
-        P(X_(r) <= observed) and P(X_(r) >= observed) under the prediction.
+        P(X_(r) <= observed) and P(X_(r) >= observed) under the prediction: exact for a
+        distribution, the exact Monte Carlo (rank) test for samples, never 0 (module docstring).
     p_two_sided : float or None
         min(1, 2 min(p_le, p_ge)).
     band_end : float or None, N·m
@@ -139,16 +184,33 @@ def extreme_cdf(x, predicted, n: int, which: str, method: str = "ecdf") -> np.nd
     return f**n if which == "max" else 1.0 - (1.0 - f) ** n
 
 
+def _all_below(k, m: int, n: int) -> float:
+    """Π_{i=0}^{n-1} (k + i)/(m + 1 + i): the BetaBinomial(m, n, 1) probability that the rank
+    count of the n-th order statistic is below ``k`` (k a count, or a fractional one for
+    ``smooth``; 0 <= k <= m + 1)."""
+    return float(np.prod((float(k) + np.arange(n)) / (m + 1.0 + np.arange(n))))
+
+
 def _tails(predicted, sample, observed: float, n: int, which: str, method: str):
-    if sample is None:
-        f_right = f_left = float(predicted.cdf(observed))
+    """P(X_(r) <= observed), P(X_(r) >= observed) and the two-sided p (formulas in the module
+    docstring)."""
+    if sample is None:  # a distribution: exact
+        f = float(predicted.cdf(observed))
+        if which == "max":
+            p_le, p_ge = f**n, 1.0 - f**n
+        else:
+            p_le, p_ge = 1.0 - (1.0 - f) ** n, (1.0 - f) ** n
+        return p_le, p_ge, min(1.0, 2.0 * min(p_le, p_ge))
+    m = sample.size
+    if method == "ecdf":
+        below = float(np.searchsorted(sample, observed, side="left"))  # #(samples < x)
+        at_or_below = float(np.searchsorted(sample, observed, side="right"))  # #(samples <= x)
     else:
-        f_right = float(cdf(sample, observed, method, side="right"))
-        f_left = float(cdf(sample, observed, method, side="left")) if method == "ecdf" else f_right
+        below = at_or_below = m * float(cdf(sample, observed, method))
     if which == "max":
-        p_le, p_ge = f_right**n, 1.0 - f_left**n
-    else:
-        p_le, p_ge = 1.0 - (1.0 - f_right) ** n, (1.0 - f_left) ** n
+        p_le, p_ge = _all_below(at_or_below + 1.0, m, n), 1.0 - _all_below(below, m, n)
+    else:  # counted from above: #(samples > x) = m - #(<= x), #(samples >= x) = m - #(< x)
+        p_le, p_ge = 1.0 - _all_below(m - at_or_below, m, n), _all_below(m - below + 1.0, m, n)
     return p_le, p_ge, min(1.0, 2.0 * min(p_le, p_ge))
 
 
@@ -193,7 +255,7 @@ def order_statistic(predicted, n: int, which: str, *, observed: float | None = N
     if not 0.0 < level < 1.0:
         raise InputError(f"interval level {level} must be in (0, 1)")
     lo_q, hi_q = (1.0 - level) / 2.0, (1.0 + level) / 2.0
-    beta = stats.beta(r, n - r + 1)
+    beta = _beta(r, n)
     sample = None
     if hasattr(predicted, "cdf") and hasattr(predicted, "icdf"):  # new-style scipy distribution
         os_ = stats.order_statistic(predicted, r=r, n=n)
