@@ -111,6 +111,10 @@ def test_unreadable_files_exit_2_with_one_line(files, tmp_path, capsys):
     assert errs[0].startswith("clutchbench detect: error: ") and "garbage.csv" in errs[0]
     assert "missing.csv" in errs[1] and "No such file" in errs[1]
     assert good in captured.out  # the readable file is still listed
+    # nothing readable: the error only, not "no engagement found" (nothing was looked at)
+    assert main(["detect", str(missing)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and "missing.csv" in captured.err
     # a bad option for the file: one line too
     assert main(["detect", good, "--lowpass", "900"]) == 2
     err = capsys.readouterr().err.strip().splitlines()

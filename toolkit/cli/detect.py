@@ -103,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             _write_csv(table, args.csv)
             print(f"{len(table)} engagement(s) from {len(files)} file(s) -> {args.csv}")
-    else:
+    elif files:  # with no file read the errors say it all ("no engagement found" would be false)
         _print_human(table, args)
     return 2 if errors else 0
 
