@@ -174,7 +174,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--n-mc", type=int, default=2000,
                     help="Monte Carlo size (the report's default)")
-    ap.add_argument("--replicates", type=int, default=100, help="campaigns of the size check")
+    ap.add_argument("--replicates", type=int, default=200, help="campaigns of the size check")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--prediction-seeds", type=int, nargs="+", default=[0, 1, 2],
                     help="seeds of the predictions the size check judges against")
