@@ -515,16 +515,32 @@ def test_streamed_chunk_checks_a_stored_crc(tmp_path):
                     mb._stream_chunk(signed, 1, plan, channel.id, table, True)
 
 
-@pytest.mark.parametrize("jitter", [False, True])
-def test_index_read_measured_rate_is_the_general_readers(tmp_path, jitter):
-    """The steps the index read computes chunk by chunk give the measured rate of the general
-    reader to the bit, on a regular clock (i / 1000: steps that differ in the last bits from
-    binade to binade) and on a jittered one."""
+@pytest.mark.parametrize("clock", ["i/1000", "jitter", "offset", "late", "one jittered chunk",
+                                   "even"])
+def test_index_read_measured_rate_is_the_general_readers(tmp_path, clock):
+    """The steps the index read computes chunk by chunk (ingest.mcap_blocks._AxisScan) give the
+    measured rate of the general reader to the bit: on a regular clock (i / 1000: steps that
+    differ in the last bits from binade to binade), one started at an offset, one late in the
+    hour (t ~ 3000 s), a jittered one, one jittered in a single chunk only, and an even count
+    of steps whose two middle ranks differ (the median is then their mean)."""
     from ingest.data_checks import median
 
     n = 40_000
     rng = np.random.default_rng(9)
-    t = np.cumsum(rng.uniform(0.0009, 0.0011, n)) if jitter else np.arange(n) / 1000.0
+    if clock == "jitter":
+        t = np.cumsum(rng.uniform(0.0009, 0.0011, n))
+    elif clock == "offset":
+        t = 0.1234567 + np.arange(n) / 1000.0
+    elif clock == "late":
+        t = 3000.0 + np.arange(n) * 1e-3
+    elif clock == "one jittered chunk":
+        t = np.arange(n) / 1000.0
+        t[20_000:24_000] += rng.uniform(-2e-4, 2e-4, 4000)
+    elif clock == "even":  # 40 001 samples: 40 000 steps, half one value, half another
+        n = 40_001
+        t = np.concatenate([np.arange(20_001) * 1e-3, 20.0 + np.arange(1, 20_001) * 2e-3])
+    else:
+        t = np.arange(n) / 1000.0
     rec = Recording(pd.DataFrame({"torque": rng.normal(5, 1, n)},
                                  index=pd.Index(t, name="time")),
                     {"nominal_rate": 1000.0, "channels": {"torque": {"si_unit": "N·m"}}})
