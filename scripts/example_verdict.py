@@ -6,7 +6,9 @@ Three questions, each answered by running the toolkit:
 1. The verdict on ``data/bench/paper-20`` as ``clutchbench report`` gives it (the Monte Carlo
    draws phi_r only), and with the simulated bench's own parameter spreads stated
    (``uncertain=``; ``toolkit.synth.DEFAULT_SPREADS`` mapped onto the Monte Carlo's names),
-   with the p-value of every required criterion.
+   with the p-value of every required criterion; and with phi_r only at twice the Monte Carlo
+   size (``--n-mc-more``): an order-statistic p-value from m samples is at least 2n/(m + n), so
+   a measured extreme beyond every sample shows no more than that bound, which more samples lower.
 2. Whether the campaign's own random draws look like their distribution: the 20 ratchet-pawl
    angles phi_r / phi_rmax of the manifest against Uniform(0, 1) (Eq. (18)), by the same
    Cramer-von Mises and Kolmogorov-Smirnov tests (``scipy.stats``).
@@ -60,11 +62,15 @@ def bench_spreads() -> dict[str, str]:
             if s.key in SPREAD_NAMES}
 
 
-def verdict_rows(n_mc: int, seed: int) -> list[dict]:
+def verdict_rows(n_mc: int, seed: int, n_mc_more: int) -> list[dict]:
+    """The verdict as the report gives it, with the bench's spreads stated, and with phi_r only
+    at ``n_mc_more`` samples (the order-statistic p-values of m samples are >= 2n/(m + n): a
+    measured extreme beyond every sample shows only that bound, and more samples lower it)."""
     rows = []
-    for label, unc in (("phi_r only (the default)", None),
-                       ("phi_r and the bench's spreads", bench_spreads())):
-        r = build_report(None, n_mc=n_mc, seed=seed, figures=False, uncertain=unc,
+    for label, unc, m in (("phi_r only (the default)", None, n_mc),
+                          ("phi_r and the bench's spreads", bench_spreads(), n_mc),
+                          (f"phi_r only, {n_mc_more} samples", None, n_mc_more)):
+        r = build_report(None, n_mc=m, seed=seed, figures=False, uncertain=unc,
                          progress=False, command="scripts/example_verdict.py").results
         like = r["conditions"][0]["like_with_like"]
         metrics = criteria_metrics(like)
@@ -77,8 +83,15 @@ def verdict_rows(n_mc: int, seed: int) -> list[dict]:
 
 def _row(label, unc, verdict, req, like) -> dict:
     return {"label": label, "uncertain": unc or {}, "verdict": verdict, "required": req,
+            "n_mc": like["predicted"]["n"],
             "measured_mean": like["measured"]["mean"], "predicted_mean": like["predicted"]["mean"],
             "measured_max": like["measured"]["max"], "predicted_max": like["predicted"]["max"]}
+
+
+def model_band() -> tuple[float, float]:
+    """The torque-meter amplitude's range over phi_r (the model with no parameter spread)."""
+    bp = engagement.load_bench_params(None)
+    return tuple(float(v) for v in engagement.band(bp, n=100).range(bp.compare["torque_meter"]))
 
 
 def draw_check() -> dict:
@@ -126,7 +139,7 @@ def size_check(replicates: int, n: int, n_mc: int, seed: int, prediction_seeds,
     return rows
 
 
-def render(rows, draws, size) -> str:
+def render(rows, draws, size, band) -> str:
     ids = list(rows[0]["required"])
     out = ["| Monte Carlo draws, criteria | verdict | measured mean / max (N·m) | "
            "predicted mean / max (N·m) | "
@@ -143,9 +156,12 @@ def render(rows, draws, size) -> str:
         out.append(f"| {r['label']} | {r['verdict']} | {r['measured_mean']:.1f} / "
                    f"{r['measured_max']:.1f} | {r['predicted_mean']:.1f} / {r['predicted_max']:.1f}"
                    f" | " + " | ".join(cells) + " |")
-    spreads = ", ".join(f"{k} {v}" for k, v in rows[-1]["uncertain"].items())
+    spreads = ", ".join(f"{k} {v}" for k, v in next(r for r in rows if r["uncertain"])
+                        ["uncertain"].items())
     out += ["", "Spreads stated in the rows 'phi_r and the bench's spreads' (`--uncertain`): "
-            f"{spreads}.", "",
+            f"{spreads}. Monte Carlo size {rows[0]['n_mc']} (the report's default) unless the row "
+            f"says otherwise. The model's band at the torque meter with phi_r only (its lowest and "
+            f"highest amplitude, `engagement.band`): [{band[0]:.2f}, {band[1]:.2f}] N·m.", "",
             f"The campaign's own {draws['n']} draws of phi_r / phi_rmax (manifest, seed "
             f"{draws['seed']}): mean {draws['mean']:.3f} "
             f"(expected 0.5 ± {draws['sd_of_mean']:.3f}); "
@@ -174,15 +190,18 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--n-mc", type=int, default=2000,
                     help="Monte Carlo size (the report's default)")
+    ap.add_argument("--n-mc-more", type=int, default=4000,
+                    help="Monte Carlo size of the extra phi_r-only rows")
     ap.add_argument("--replicates", type=int, default=200, help="campaigns of the size check")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--prediction-seeds", type=int, nargs="+", default=[0, 1, 2],
                     help="seeds of the predictions the size check judges against")
     ap.add_argument("--print", action="store_true", help="print, do not write docs/report.md")
     a = ap.parse_args(argv)
-    body = render(verdict_rows(a.n_mc, a.seed), draw_check(),
+    body = render(verdict_rows(a.n_mc, a.seed, a.n_mc_more), draw_check(),
                   size_check(a.replicates, 20, a.n_mc, a.seed, a.prediction_seeds)
-                  + size_check(a.replicates, 20, a.n_mc, a.seed, a.prediction_seeds, iid=True))
+                  + size_check(a.replicates, 20, a.n_mc, a.seed, a.prediction_seeds, iid=True),
+                  model_band())
     if a.print:
         sys.stdout.write(body)
         return 0
