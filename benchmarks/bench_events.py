@@ -134,13 +134,13 @@ def main() -> int:
     lines += [
         "",
         f"Target {'met' if met else 'NOT met'} by the default ({full_s:.3f} s, "
-        f"{full_s / cumsum_s:.1f} x cumsum); {load}. The whole-record pass (NaN fill, glitch "
-        "search, the one-cumsum detrended statistic in cache-sized blocks, MAD, hysteresis) "
+        f"{full_s / cumsum_s:.1f} x cumsum); {load}. The whole-record pass (dropouts bridged, "
+        "glitch search, the one-cumsum detrended statistic in cache-sized blocks, MAD, hysteresis) "
         f"takes {whole_s / cumsum_s:.0f} cumsum passes. The rest is per engagement: the default "
         f"fits every one (ingest/transient_fit.py: variable projection, Levenberg-Marquardt with "
         f"Kaufman's analytic Jacobian on onset, decay rates and frequencies, the onset grid one "
         f"sliding-window product; then the onset under the start constraints, four active sets "
-        f"on a one-sample grid), {per_event_ms:.1f} ms more per event than the filtered "
+        f"on a one-sample grid, ingest/transient_onset.py), {per_event_ms:.1f} ms more per event than the filtered "
         f"estimate; {fitted} of {found} are below 45 dB and are measured on the fit. Timings on "
         "this shared 2-core machine vary by up to 2x with the other jobs on it; the ratios are "
         "measured in the same run.",
