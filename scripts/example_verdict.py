@@ -20,7 +20,7 @@ Three questions, each answered by running the toolkit:
    2,000 iid draws is sparse, so the maximum's p-value moves with their luck). Several required
    criteria at 5 % each reject a right model more often than 5 % in all.
 
-    /work/venv/bin/python scripts/example_verdict.py               # written (~20 min, 2 cores)
+    /work/venv/bin/python scripts/example_verdict.py               # written (~21 min, idle 2 cores)
     /work/venv/bin/python scripts/example_verdict.py --print       # print, do not write
 """
 
