@@ -48,7 +48,8 @@ the product is close to the plug-in (k/(m + 1))^n. A measured maximum above ever
 P(max_n >= x) = n/(m + n), not 0: m samples cannot show a smaller tail. The plug-in
 (k/(m + 1))^n is not used because its lower tail is liberal (it reads (1/(m + 1))^n when every
 sample lies above the measured maximum, against the exact 1/C(m + n, n)); the product is an
-exact test for iid samples (tests/test_orderstats_pvalue.py).
+exact test for iid samples (tests/test_orderstats_pvalue.py) and an approximate one for a
+Latin-hypercube prediction, whose samples are not independent (docs/validation.md Sec. 4).
 
 ``method="smooth"`` uses the same products with the count replaced by m·F_s(x_obs), F_s the
 smooth CDF of :mod:`toolkit.validation.distribution` (both k_< and k_<= become m·F_s(x); at a
