@@ -12,6 +12,9 @@ The raw trace is kept for the flags.
 Detection (vectorised numpy over the whole record, the statistics in :mod:`ingest.trigger`;
 loops run over candidate events only):
 
+0. dropouts (NaN runs) are bridged, for the statistic only, by a straight line between the
+   medians of the samples either side (:func:`ingest.trigger.bridge_dropouts`); the
+   measurement skips them and flags the event ``dropout``;
 1. single-sample glitches are found by a median-of-3 test with curvature and isolation checks
    and replaced by the mean of their neighbours (never peaks, never events; counted and
    flagged);
