@@ -13,6 +13,8 @@ step-by-step cross-check ``method="step"``) and re-exports :func:`step_matrices`
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import scipy.linalg
 import scipy.signal
@@ -66,6 +68,50 @@ def step_matrices(M: np.ndarray, C: np.ndarray, K: np.ndarray, dt: float, beta: 
     return A, B0, B1
 
 
+@dataclass(frozen=True)
+class ModalSplit:
+    """The Newmark step of a line in its M-orthonormal modes: ``x = R p + P eta``.
+
+    Attributes
+    ----------
+    R, P : (ndof, nr), (ndof, m)
+        Rigid-body and elastic mode shapes (``scipy.linalg.eigh(K, M)``).
+    mu, V, U : (2m,), (2m, 2m), (2m, 2m) complex
+        Eigenvalues and eigenvectors of the elastic step matrix, ``U = V^-1``.
+    B0, B1 : (2m, m)
+        The elastic step's load matrices (:func:`step_matrices` in modal coordinates).
+    """
+
+    R: np.ndarray
+    P: np.ndarray
+    mu: np.ndarray
+    V: np.ndarray
+    U: np.ndarray
+    B0: np.ndarray
+    B1: np.ndarray
+
+
+def modal_split(line: ShaftLine, dt: float, beta: float, gamma: float) -> ModalSplit | None:
+    """The exact modal split of ``line``'s Newmark recurrence, or None where there is none:
+    no elastic mode, damping acting on a rigid-body mode (the split is then not exact), or an
+    elastic step matrix too ill conditioned to diagonalise (cond(V) >= 1e8). Shared by
+    :class:`ModalRecurrence` and :class:`toolkit.sectionpeaks.SectionPeaks`."""
+    M, C, K = line.M, line.C, line.K
+    lam, phi = scipy.linalg.eigh(K, M)
+    rigid = np.abs(lam) < 1e-9 * max(abs(lam).max(), 1.0)
+    R, P = phi[:, rigid], phi[:, ~rigid]
+    if not P.size:
+        return None
+    if R.size and np.abs(C @ R).max() > 1e-9 * max(np.abs(C).max(), 1e-300):
+        return None  # damping acts on the rigid-body mode: no exact split
+    Ae, B0e, B1e = step_matrices(np.eye(P.shape[1]), P.T @ C @ P, np.diag(lam[~rigid]),
+                                 dt, beta, gamma)
+    mu, V = np.linalg.eig(Ae)
+    if not np.linalg.cond(V) < 1e8:
+        return None
+    return ModalSplit(R, P, mu, V, np.linalg.inv(V), B0e, B1e)
+
+
 class ModalRecurrence:
     """The Newmark recurrence (Eq. (16)-(17)) of one shaft line, split exactly into modes.
 
@@ -79,29 +125,18 @@ class ModalRecurrence:
     Attributes
     ----------
     exact : bool
-        False when the split is not exact or not accurate: damping acts on a rigid-body mode,
-        or the elastic step matrix is ill conditioned to diagonalise (then :meth:`run` must not
-        be used; :class:`toolkit.newmark.NewmarkSolver` falls back to ``method="step"``).
+        False when the split is not exact or not accurate (:func:`modal_split` gives None:
+        then :meth:`run` must not be used; :class:`toolkit.newmark.NewmarkSolver` falls back to
+        ``method="step"``).
     """
 
     def __init__(self, line: ShaftLine, dt: float, beta: float, gamma: float):
         self.line, self.dt, self.beta, self.gamma = line, dt, beta, gamma
-        M, C, K = line.M, line.C, line.K
-        lam, phi = scipy.linalg.eigh(K, M)
-        rigid = np.abs(lam) < 1e-9 * max(abs(lam).max(), 1.0)
-        R, P = phi[:, rigid], phi[:, ~rigid]
-        if R.size and np.abs(C @ R).max() > 1e-9 * max(np.abs(C).max(), 1e-300):
-            ok = False  # damping acts on the rigid-body mode: no exact split
-        else:
-            Ce = P.T @ C @ P
-            Ae, B0e, B1e = step_matrices(np.eye(P.shape[1]), Ce, np.diag(lam[~rigid]),
-                                         dt, beta, gamma)
-            mu, V = np.linalg.eig(Ae)
-            ok = np.linalg.cond(V) < 1e8
-        if ok:
-            U = np.linalg.inv(V)
-            self._R, self._P, self._mu, self._V = R, P, mu, V
-            self._G0, self._G1 = U @ B0e @ P.T, U @ B1e @ P.T   # (2m, ndof) per-mode input
+        split = modal_split(line, dt, beta, gamma)
+        if split is not None:
+            U, P, mu = split.U, split.P, split.mu
+            self._R, self._P, self._mu, self._V = split.R, P, mu, split.V
+            self._G0, self._G1 = U @ split.B0 @ P.T, U @ split.B1 @ P.T   # (2m, ndof) per mode
             self._U = U
             # conjugate pairs: keep Im > 0 (weight 2) and real eigenvalues (weight 1)
             imag = mu.imag
@@ -110,7 +145,7 @@ class ModalRecurrence:
             real = np.abs(imag) <= tol
             self._modes = np.flatnonzero(keep | real)
             self._weight = np.where(keep, 2.0, 1.0)[self._modes]
-        self.exact = bool(ok)
+        self.exact = split is not None
 
     def run(self, f, general, x0, v0, W):
         """Rigid-body part by running sums, elastic part by modal IIR filters; (c, nout, s)."""

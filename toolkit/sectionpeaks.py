@@ -14,6 +14,7 @@ import numpy as np
 
 from toolkit.errors import InputError
 from toolkit.newmark import NewmarkSolver
+from toolkit.newmark_modal import modal_split
 from toolkit.shafting import ShaftLine
 
 #: Elements of the stacked filter outputs per block of trials in SectionPeaks.run (~1.6 MB:
@@ -39,30 +40,15 @@ class SectionPeaks:
     """
 
     def __init__(self, line: ShaftLine, dt: float, *, beta: float = 0.25, gamma: float = 0.5):
-        import scipy.linalg
-
-        from toolkit.newmark import step_matrices
-
         self.line, self.dt = line, float(dt)
-        M, C, K = line.M, line.C, line.K
-        lam, phi = scipy.linalg.eigh(K, M)
-        rigid = np.abs(lam) < 1e-9 * max(np.abs(lam).max(), 1.0)
-        R, P = phi[:, rigid], phi[:, ~rigid]
         self.fallback = None
-        ok = P.size > 0
-        if ok and R.size and np.abs(C @ R).max() > 1e-9 * max(np.abs(C).max(), 1e-300):
-            ok = False
-        if ok:
-            Ae, B0e, B1e = step_matrices(np.eye(P.shape[1]), P.T @ C @ P, np.diag(lam[~rigid]),
-                                         dt, beta, gamma)
-            mu, V = np.linalg.eig(Ae)
-            ok = np.linalg.cond(V) < 1e8
-        if not ok:
+        split = modal_split(line, self.dt, beta, gamma)
+        if split is None:
             self.fallback = NewmarkSolver(line, dt, beta=beta, gamma=gamma)
             return
-        U = np.linalg.inv(V)
+        P, mu, V, U = split.P, split.mu, split.V, split.U
         b_in = P.T[:, line.input_dof] * line.input_ratio            # (m,) modal input
-        G0, G1 = U @ (B0e @ b_in), U @ (B1e @ b_in)                  # (2m,)
+        G0, G1 = U @ (split.B0 @ b_in), U @ (split.B1 @ b_in)        # (2m,)
         Sx = line.section_stiffness @ P                              # (nsec, m)
         Q = np.hstack([Sx, np.zeros_like(Sx)]) @ V                   # (nsec, 2m)
         self._a, self._taps, self._corr = [], [], []
