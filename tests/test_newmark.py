@@ -82,6 +82,20 @@ def test_sdof_step_load_matches_discrete_and_continuous_closed_forms():
     np.testing.assert_allclose(res.section_torque[0, :, 0], k * x, rtol=0, atol=1e-12 * F0)
 
 
+def test_free_disk_has_no_modal_split_and_is_exact_under_a_constant_torque():
+    """A line with no elastic mode (one free disk, no section): no modal split exists, the
+    solver takes the step method (it failed in cond() of an empty matrix before), and the
+    average-acceleration scheme is exact for a constant torque: theta = F t^2 / (2 J)."""
+    from toolkit.newmark_modal import modal_split
+
+    line = build_shaft_line({"m": 2.0}, [], input="m", damping=Damping("explicit"), name="free")
+    assert modal_split(line, 1e-3, 0.25, 0.5) is None
+    assert NewmarkSolver(line, 1e-3).method == "step"
+    t = 1e-3 * np.arange(101)
+    res = newmark(line, np.full(t.size, 4.0), 1e-3)
+    np.testing.assert_allclose(res.theta[0, :, 0], 4.0 * t**2 / (2 * 2.0), rtol=0, atol=1e-15)
+
+
 def test_sdof_damped_step_response_second_order():
     J, k, zeta, F0 = 2.0, 8.0e4, 0.05, 50.0
     w = math.sqrt(k / J)
