@@ -11,7 +11,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import toolkit.errors
 from toolkit.cli import main
 from toolkit.report import DEFAULT_OUT
 from toolkit.resources import bundled

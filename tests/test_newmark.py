@@ -14,7 +14,6 @@ import scipy.signal
 from toolkit.errors import InputError
 from toolkit.newmark import (DEFAULT_DT, NewmarkSolver, decay_time, jump_correct, newmark,
                              step_matrices)
-from toolkit.resources import bundled
 from toolkit.shafting import Damping, Section, build_shaft_line
 
 

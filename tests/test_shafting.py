@@ -227,8 +227,6 @@ def test_geared_model_equals_hand_referred_twin(driven):
 
 
 def test_reference_shaft_choice_changes_nothing_physical(driven):
-    ps = load_params(DRIVEN)
-    slow = load_shaft_line(ps, "driven").__class__  # noqa: F841 (type only)
     text = DRIVEN.read_text(encoding="utf-8").replace('reference = "clutch_driven"',
                                                       'reference = "gearwheel"')
     on_gearwheel = load_shaft_line(loads_params(text, path="on_gearwheel.toml"), "driven")
