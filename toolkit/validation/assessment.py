@@ -20,10 +20,10 @@ from toolkit.validation.campaign import TorqueTrend, UPooling, torque_trend, u_p
 from toolkit.validation.distribution import as_sample
 from toolkit.validation.orderstats import OrderStatistics, extremes
 from toolkit.validation.paper import ExtremeDeviations, _value, extreme_deviations, load_reported
-from toolkit.validation.power import N_GRID, Alternative, PowerResult, power_analysis
+from toolkit.validation.power import N_GRID, Alternative, power_analysis
 from toolkit.validation.results import Result, fmt
-from toolkit.validation.twosample import (BandFraction, BootstrapInterval, TwoSampleTests,
-                                          band_fraction, bootstrap_intervals, two_sample_tests)
+from toolkit.validation.twosample import (BandFraction, TwoSampleTests, band_fraction,
+                                          bootstrap_intervals, two_sample_tests)
 from toolkit.validation.vv20 import VV20, MeasurementUncertainty, PeakUnderread, vv20
 
 
