@@ -148,3 +148,38 @@ def test_json_and_csv_are_exclusive(files, tmp_path, capsys):
     code = main(["detect", str(files["two.csv"][0]), "--json", "--csv", str(tmp_path / "x.csv")])
     assert code == 2
     assert "not allowed with argument" in capsys.readouterr().err
+
+
+def test_a_file_too_short_to_search_is_one_error_line_and_the_others_are_listed(files, tmp_path,
+                                                                                 capsys):
+    """A file that reads but cannot be searched (too short, no numbers) is an input error of
+    that file, like an unreadable one: the other files are still searched and listed (it
+    used to abort the whole command with the first such file, hiding the good files' rows)."""
+    from ingest import Recording
+
+    short = tmp_path / "short.csv"
+    t = np.arange(100) / 1000.0
+    write_csv(Recording(pd.DataFrame({"torque": np.zeros(100)}, index=pd.Index(t, name="time")),
+                        {"source": str(short)}), short)
+    good = str(files["two.csv"][0])
+    code = main(["detect", good, str(short)])
+    captured = capsys.readouterr()
+    assert code == 2
+    errs = captured.err.strip().splitlines()
+    assert len(errs) == 1 and "short.csv" in errs[0] and "too short" in errs[0]
+    assert captured.out.count(good) == 2  # its two engagements are listed
+    out = tmp_path / "events.csv"
+    assert main(["detect", good, str(short), "--csv", str(out)]) == 2
+    assert not out.exists()  # an incomplete table is not written
+
+
+def test_csv_output_never_replaces_an_input_file(files, tmp_path, capsys):
+    """``--csv OUT --force`` with OUT one of the recordings would replace the recording by its
+    events table (it did); refused as ``convert`` refuses OUT == IN, whatever --force says."""
+    src = tmp_path / "run.csv"
+    src.write_bytes(files["two.csv"][0].read_bytes())
+    before = src.read_bytes()
+    assert main(["detect", str(src), "--csv", str(src), "--force"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "run.csv" in err[0] and "input" in err[0]
+    assert src.read_bytes() == before

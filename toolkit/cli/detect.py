@@ -3,9 +3,11 @@ recordings, one row each, measured by a stated amplitude definition.
 
 Every file is read (CSV / LVM / catman / MCAP, by content) and searched with
 ``ingest.detect_events``; the rows of all files form one table with the file and the event index
-(``ingest.detect_campaign``). A file that cannot be read prints its one-line error on stderr and
-the exit code is 2 (the other files are still listed; ``--csv`` then writes nothing, since the
-table would be incomplete). A file with no engagement says so and adds no row (exit 0).
+(``ingest.detect_campaign``). A file that cannot be read, or read but not searched (too short, no
+numbers), prints its one-line error on stderr and the exit code is 2 (the other files are still
+listed; ``--csv`` then writes nothing, since the table would be incomplete). ``--csv OUT`` never
+replaces an existing OUT without ``--force``, nor one of the input files even with it. A file
+with no engagement says so and adds no row (exit 0).
 """
 
 from __future__ import annotations
@@ -65,23 +67,28 @@ def _options(args) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     if args.csv is not None:
+        # never the events table over a recording, --force or not (as convert refuses OUT == IN)
+        inputs = {Path(name).resolve() for name in args.files if Path(name).exists()}
+        if args.csv.exists() and args.csv.resolve() in inputs:
+            raise InputError(f"{args.csv} is one of the input recordings; choose another "
+                             "--csv OUT")
         refuse_overwrite(args.csv, args.force)  # before any work
     opts = _options(args)
     frames, errors, files = [], [], {}
     for name in args.files:
         try:
             rec = read(name)
-        except BAD_INPUT as exc:
+            df = detect_events(rec, definition=args.definition, method=args.method, **opts)
+        except (*BAD_INPUT, ValueError) as exc:
+            # unreadable, or read but not searchable (too short, no numbers, an option the
+            # recording cannot take such as the cut-off): an error of this file, the others
+            # are still searched
             line = _one_line(exc)
+            if not isinstance(exc, BAD_INPUT) and name not in line:
+                line = f"{name}: {line}"
             errors.append({"file": name, "error": line})
             print(f"clutchbench detect: error: {line}", file=sys.stderr)
             continue
-        try:
-            df = detect_events(rec, definition=args.definition, method=args.method, **opts)
-        except ValueError as exc:  # an option the recording cannot take (e.g. the cut-off)
-            if isinstance(exc, BAD_INPUT):
-                raise
-            raise InputError(f"{name}: {exc}") from None
         files[name] = {"events": int(len(df)), "glitches": df.attrs["glitches"],
                        "noise_sigma": df.attrs["noise_sigma"],
                        "threshold": df.attrs["threshold"]}
