@@ -151,7 +151,7 @@ def render(rows, draws, size, band) -> str:
             o = r["required"][i]
             adj = "" if o.get("adjusted") is None else f", adjusted {o['adjusted']:.3g}"
             value = "-" if o["value"] is None else f"{o['value']:.3g}"
-            state = "not evaluated" if o["passed"] is None else "pass" if o["passed"] else "FAIL"
+            state = o["state"]
             cells.append(f"{value}{adj} ({state})")
         out.append(f"| {r['label']} | {r['verdict']} | {r['measured_mean']:.1f} / "
                    f"{r['measured_max']:.1f} | {r['predicted_mean']:.1f} / {r['predicted_max']:.1f}"

@@ -179,3 +179,24 @@ def test_size_by_simulation_of_a_right_model():
         assert rejected[which] / reps <= 0.05 + tol
     # the beyond-every-sample case is frequent enough to have been exercised: n/(m + n) ~ 2 %
     assert beyond / reps == pytest.approx(n / (m + n), abs=4 * math.sqrt(0.02 / reps))
+
+
+@pytest.mark.parametrize("which", ["max", "min"])
+def test_floor_is_the_p_value_beyond_every_sample_on_the_observed_side(which):
+    """p_two_sided_floor = 2n/(m + n) on the outer side (a maximum above, a minimum below every
+    sample), 2/C(m + n, n) on the inner side; p_two_sided reaches it exactly beyond every sample
+    and stays above it inside; None for a scipy distribution (exact)."""
+    m, n = 500, 20
+    y = np.random.default_rng(7).normal(100.0, 5.0, m)
+    sign = 1.0 if which == "max" else -1.0
+    outer = 100.0 + sign * 50.0
+    for method in ("ecdf", "smooth"):
+        e = order_statistic(y, n, which, observed=outer, method=method)
+        assert e.p_two_sided_floor == pytest.approx(2 * n / (m + n), rel=1e-12)
+        assert e.p_two_sided == pytest.approx(e.p_two_sided_floor, rel=1e-12)
+        inner = order_statistic(y, n, which, observed=100.0 - sign * 50.0, method=method)
+        assert inner.p_two_sided_floor == pytest.approx(2 / math.comb(m + n, n), rel=1e-9)
+        inside = order_statistic(y, n, which, observed=float(np.quantile(y, 0.97 if sign > 0
+                                                                        else 0.03)), method=method)
+        assert inside.p_two_sided > 2 * inside.p_two_sided_floor
+    assert order_statistic(stats.norm(100, 5), n, which, observed=outer).p_two_sided_floor is None

@@ -367,3 +367,29 @@ def test_shown_path_relative_inside_the_tree_absolute_outside(tmp_path):
     assert shown_path(RUNS[0]) == RUNS[0].resolve().relative_to(ROOT).as_posix()
     assert shown_path(ROOT / "data" / "params" / "bench.toml") == "data/params/bench.toml"
     assert shown_path(tmp_path / "x.csv") == str((tmp_path / "x.csv").resolve())
+
+
+def test_unresolved_criteria_are_listed_with_the_monte_carlo_size_that_decides(report, written):
+    """Every required pass at its Monte Carlo floor is listed, and for an order statistic the
+    least --n-mc whose floor 2n/(m + n) is below the threshold. (With 4 trials and 120 samples the
+    floor is 8/124 = 0.065 > 0.05: a maximum beyond every sample cannot fail; m = 157 gives
+    8/161 < 0.05, m = 156 gives 8/160 = 0.05, not below.)"""
+    r = report.results
+    listed = {(u["section"], u["criterion"]) for u in r["unresolved"]}
+    for c in r["conditions"]:
+        for section in ("like_with_like", "paper"):
+            for o in c[section]["criteria"]["outcomes"]:
+                assert ((section, o["id"]) in listed) == (o["unresolved"] and o["required"])
+                assert (o["state"] == "unresolved") == o["unresolved"]
+    assert r["unresolved"], "the fixture has one (paper_max_of_n): the check above would be empty"
+    n = r["conditions"][0]["n"]
+    for u in r["unresolved"]:
+        assert u["value"] == pytest.approx(u["floor"]) and u["floor"] >= u["floor_needed"]
+        if u["metric"].startswith("order_statistics."):
+            m = u["n_mc_needed"]
+            assert 2 * n / (m + n) < u["floor_needed"] <= 2 * n / (m - 1 + n)
+    html = (written / "report.html").read_text(encoding="utf-8")
+    md = (written / "report.md").read_text(encoding="utf-8")
+    for u in r["unresolved"]:
+        assert f"--n-mc {u['n_mc_needed']}</code> or more decides it" in html
+        assert f"`--n-mc {u['n_mc_needed']}` or more decides it" in md

@@ -240,3 +240,54 @@ def test_bad_inputs():
         validate([1.0, np.nan, 3.0], _model(), **FAST)
     with pytest.raises(InputError, match="at least"):
         validate([1.0, 2.0], _model(), **FAST)
+
+
+def test_a_pass_at_the_monte_carlo_floor_is_unresolved(tmp_path):
+    """A p-value at its floor (the observation beyond every Monte Carlo sample) that passes says
+    only that the samples were too few: the outcome is 'unresolved' and the verdict INCONCLUSIVE.
+    The same value above its floor passes; a fail at the floor stands (more samples can only
+    lower p). In a Holm family of three, a floor below 0.05/3 is needed to decide."""
+    c = load_criteria(_write(tmp_path, HOLM))
+    at_floor = {"p": {"a": 0.5, "b": 0.0198, "b_floor": 0.0198, "c": 0.7, "d": 0.5}}
+    res = evaluate(c, at_floor)
+    b = next(o for o in res.outcomes if o.id == "b")
+    assert b.adjusted == pytest.approx(3 * 0.0198) and b.adjusted >= 0.05  # Holm passes it ...
+    assert b.unresolved and b.passed is None and b.state == "unresolved"  # ... at its floor
+    assert b.floor == 0.0198 and b.floor_needed == pytest.approx(0.05 / 3)
+    assert res.verdict == "INCONCLUSIVE"
+    assert b.to_dict()["state"] == "unresolved" and "floor below 0.01667" in res.summary()
+    above = {"p": {**at_floor["p"], "b": 0.0199}}
+    assert evaluate(c, above).verdict == "ACCEPT"
+    low = {"p": {**at_floor["p"], "b": 0.01, "b_floor": 0.01}}  # 3 x 0.01 < 0.05: fails
+    res = evaluate(c, low)
+    assert res.verdict == "REJECT" and not any(o.unresolved for o in res.outcomes)
+    # outside a family the threshold itself is the floor needed; a floor only matters for p-values
+    # compared '>=' (a pass means "no evidence against the model")
+    d = next(o for o in evaluate(c, {"p": {"a": .5, "b": .5, "c": .5, "d": .06, "d_floor": .06}})
+             .outcomes if o.id == "d")
+    assert d.unresolved and d.floor_needed == 0.05
+    le = load_criteria(_write(tmp_path, "[criteria.e]\nmetric = 'e'\ncomparison = '<='\n"
+                                        "threshold = 0.2\n"))
+    assert evaluate(le, {"e": 0.1, "e_floor": 0.1}).verdict == "ACCEPT"
+
+
+def test_too_few_monte_carlo_samples_leave_the_maximum_unresolved():
+    """End to end: a measured maximum beyond all of 100 samples has p = 2n/(m + n) = 1/3 at
+    n = 20 (it would pass 0.05), which m = 100 cannot push lower: unresolved, INCONCLUSIVE. With
+    m = 2000 the same data give p = 0.0198 and REJECT."""
+    y = _model(m=2000, seed=4)
+    x = np.quantile(y, (np.arange(20) + 0.5) / 20)
+    x[-1] = y.max() + 5.0
+    small = validate(x, y[:100], seed=1, **FAST)
+    o = next(o for o in small.criteria.outcomes if o.id == "max_of_n")
+    assert o.value == pytest.approx(40 / 120) and o.floor == pytest.approx(40 / 120)
+    assert o.unresolved and small.verdict == "INCONCLUSIVE", small.criteria.summary()
+    big = validate(x, y, seed=1, **FAST)
+    o = next(o for o in big.criteria.outcomes if o.id == "max_of_n")
+    assert o.value == pytest.approx(40 / 2020) and o.passed is False and big.verdict == "REJECT"
+    # the other Monte Carlo p-values say their floors too: 1/(1 + references), 1/(1 + resamples)
+    d = big.to_dict()
+    assert d["area"]["p_value_floor"] == pytest.approx(1 / (1 + FAST["n_reference"]))
+    assert d["tests"]["ad"]["p_value_floor"] == pytest.approx(1 / (1 + FAST["n_resamples"]))
+    assert d["tests"]["cvm"]["p_value_floor"] is None  # a formula's p-value has none
+    assert d["u_pooling"]["area_p_value_floor"] == pytest.approx(1 / (1 + FAST["n_reference"]))

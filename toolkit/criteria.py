@@ -23,7 +23,19 @@ A criteria file is a parameter file (:mod:`toolkit.params` format) with two part
     the torque-meter readings).
 
 Verdict: ``ACCEPT`` when every required criterion of the section passes, ``REJECT`` when one fails,
-``INCONCLUSIVE`` when a required metric could not be computed (missing or not finite).
+``INCONCLUSIVE`` when a required metric could not be computed (missing or not finite) or a
+required pass is unresolved (below).
+
+Monte Carlo resolution. A p-value estimated from m Monte Carlo samples cannot fall below a floor
+(an order statistic's 2n/(m + n), a reference distribution's 1/(1 + m)): at the floor the
+observation lies beyond every sample, and the samples cannot show how far. A metric that has such
+a floor gives it beside itself in the result, under its own name with ``_floor`` appended
+(``order_statistics.maximum.p_two_sided_floor``). A ``>=`` or ``>`` criterion whose value is at
+its floor and that passes is *unresolved* (``passed`` None, ``unresolved`` True): more samples
+could lower the p-value past the threshold, so the pass says only that m was too small to
+decide. ``floor_needed`` is a floor that would decide: the threshold, divided by the number of
+the family's p-values under a multiplicity adjustment (sufficient for Holm and Bonferroni). A
+fail at the floor stands: more samples can only lower the p-value further.
 
 Multiplicity. Several required p-value criteria, each at 5 %, reject a right model in more than
 5 % of campaigns (docs/report.md measures it for the bundled default file). A file may
@@ -230,6 +242,19 @@ class Outcome(_AsDict):
     description: str
     family: str | None = None
     adjusted: float | None = None  # the family's multiplicity-adjusted p-value (None: no family)
+    floor: float | None = None  # the least value the metric's Monte Carlo can give (None: none)
+    unresolved: bool = False  # passed at its floor: too few Monte Carlo samples to decide
+    floor_needed: float | None = None  # a floor below which the criterion is decided
+
+    @property
+    def state(self) -> str:
+        """``pass``, ``FAIL``, ``unresolved`` or ``not evaluated``."""
+        if self.unresolved:
+            return "unresolved"
+        return "not evaluated" if self.passed is None else ("pass" if self.passed else "FAIL")
+
+    def to_dict(self) -> dict:
+        return {**dataclasses.asdict(self), "state": self.state}
 
 
 @dataclass(frozen=True)
@@ -242,14 +267,19 @@ class CriteriaResult(_AsDict):
     outcomes: list
     verdict: str
 
+    def to_dict(self) -> dict:
+        return {**{k: getattr(self, k) for k in ("section", "name", "sha256")},
+                "outcomes": [o.to_dict() for o in self.outcomes], "verdict": self.verdict}
+
     def summary(self) -> str:
         lines = [f"Acceptance criteria '{self.name}' ({self.section}): {self.verdict}"]
         for o in self.outcomes:
-            mark = "not evaluated" if o.passed is None else ("pass" if o.passed else "FAIL")
             tag = "" if o.required else " (advisory)"
             adj = "" if o.adjusted is None else f" (adjusted {_fmt(o.adjusted)})"
-            lines.append(f"  [{mark}] {o.id}: {o.metric} = {_fmt(o.value)}{adj} {o.comparison} "
-                         f"{_fmt(o.threshold)}{tag}")
+            why = ("" if not o.unresolved else f": at its Monte Carlo floor; a floor below "
+                   f"{_fmt(o.floor_needed)} would decide")
+            lines.append(f"  [{o.state}] {o.id}: {o.metric} = {_fmt(o.value)}{adj} {o.comparison} "
+                         f"{_fmt(o.threshold)}{tag}{why}")
         return "\n".join(lines)
 
 
@@ -258,6 +288,10 @@ def evaluate(criteria: Criteria, result: dict, section: str = "like_with_like") 
     crits = criteria.for_section(section)
     values = [lookup(result, c.metric) for c in crits]
     adjusted = _adjusted(criteria, crits, values)
+    family_size = {}
+    for c in crits:
+        if c.id in adjusted:
+            family_size[c.family] = family_size.get(c.family, 0) + 1
     outcomes = []
     for c, value in zip(crits, values):
         tested = adjusted.get(c.id, value)
@@ -265,13 +299,22 @@ def evaluate(criteria: Criteria, result: dict, section: str = "like_with_like") 
         if isinstance(value, bool) or isinstance(c.threshold, bool):
             passed = None if not isinstance(value, bool) else bool(
                 COMPARISONS[c.comparison](value, c.threshold))
-        elif isinstance(tested, (int, float)) and math.isfinite(tested):
+        elif _number(tested):
             passed = bool(COMPARISONS[c.comparison](tested, c.threshold))
         else:
             passed = None
-        outcomes.append(Outcome(c.id, c.metric, c.comparison, c.threshold, value, passed,
-                                c.required, c.section, c.description, c.family,
-                                adjusted.get(c.id)))
+        floor = lookup(result, c.metric + "_floor")
+        floor = float(floor) if _number(floor) else None
+        needed = None
+        if floor is not None and c.comparison in (">=", ">") and _number(c.threshold):
+            needed = float(c.threshold) / (family_size.get(c.family, 1) if c.id in adjusted else 1)
+        # a pass at the floor: the samples cannot show how far beyond them the data lie
+        unresolved = bool(passed and needed is not None and _number(value)
+                          and value <= floor * (1.0 + 1e-9))
+        outcomes.append(Outcome(c.id, c.metric, c.comparison, c.threshold, value,
+                                None if unresolved else passed, c.required, c.section,
+                                c.description, c.family, adjusted.get(c.id), floor, unresolved,
+                                needed))
     required = [o for o in outcomes if o.required]
     if any(o.passed is False for o in required):
         verdict = "REJECT"
@@ -282,6 +325,11 @@ def evaluate(criteria: Criteria, result: dict, section: str = "like_with_like") 
     return CriteriaResult(section, criteria.name, criteria.sha256, outcomes, verdict)
 
 
+def _number(v: Any) -> bool:
+    """A finite int or float (not a bool)."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
 def _adjusted(criteria: Criteria, crits, values) -> dict[str, float]:
     """Criterion id -> multiplicity-adjusted p-value, per family (only finite p-values count;
     a family member whose p-value is missing is not evaluated and adjusts nothing)."""
@@ -289,8 +337,7 @@ def _adjusted(criteria: Criteria, crits, values) -> dict[str, float]:
         return {}
     families: dict[str, list[tuple[str, float]]] = {}
     for c, v in zip(crits, values):
-        if c.family is not None and isinstance(v, (int, float)) and not isinstance(v, bool) \
-                and math.isfinite(v):
+        if c.family is not None and _number(v):
             families.setdefault(c.family, []).append((c.id, float(v)))
     out: dict[str, float] = {}
     for members in families.values():

@@ -43,6 +43,7 @@ from toolkit.report_inputs import (ROOT, data_origin, engaging_torques, expand_r
                                    shown_path)
 from toolkit.resources import bundled
 from toolkit.validation import (paper_deviations, validate, validate_campaign)
+from toolkit.validation.orderstats import samples_for_floor
 from toolkit.validation.paper import load_reported
 from toolkit.validation.results import plain
 
@@ -143,6 +144,24 @@ def _trace_windows(events: pd.DataFrame, recordings: dict, before: float = 0.05,
         k = int(np.argmin(np.abs(t - tp)))
         peaks.append((tp - t0, float(x[k] - pre)))
     return traces, peaks
+
+
+def _unresolved(assessed: list[dict], n_mc: int) -> list[dict]:
+    """The required criteria that passed at their Monte Carlo floor (toolkit.criteria), per
+    engaging torque and comparison, with the ``--n-mc`` that would decide an order statistic's."""
+    out = []
+    for c in assessed:
+        for section in ("like_with_like", "paper"):
+            for o in c[section].criteria.outcomes:
+                if not (o.unresolved and o.required):
+                    continue
+                need = (samples_for_floor(c["n"], o.floor_needed)
+                        if o.metric.startswith("order_statistics.") else None)
+                out.append({"m_in": c["m_in"], "section": section, "criterion": o.id,
+                            "metric": o.metric, "value": o.value, "floor": o.floor,
+                            "floor_needed": o.floor_needed, "n_mc": int(n_mc),
+                            "n_mc_needed": need})
+    return out
 
 
 def build_report(recordings: Sequence[str | Path] | None = None, *, params: str | Path | None = None,
@@ -289,6 +308,7 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
         campaign = validate_campaign({lv: (amps[np.isclose(torques, lv)], model[lv]["samples"][section])
                                       for lv in levels if np.count_nonzero(np.isclose(torques, lv))},
                                      seed=seed)
+    unresolved = _unresolved(assessed, n_mc)
     verdicts = [c["like_with_like"].verdict for c in assessed]
     verdict = ("REJECT" if "REJECT" in verdicts else "INCONCLUSIVE" if "INCONCLUSIVE" in verdicts
                or not verdicts else "ACCEPT")
@@ -307,6 +327,7 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
                          f"{section}); worst over engaging torques",
         "paper_comparison_verdict": ("REJECT" if "REJECT" in paper_verdicts else "INCONCLUSIVE"
                                      if "INCONCLUSIVE" in paper_verdicts else "ACCEPT"),
+        "unresolved": unresolved,
         "definition": definition,
         "section": section,
         "paper_section": paper_section,

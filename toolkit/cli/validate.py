@@ -123,6 +123,11 @@ def run(args: argparse.Namespace) -> int:
               f"{t['ad']['p_value']:.3g}; inside band {v['band_fraction']['inside']}/"
               f"{v['band_fraction']['n']}")
         for o in v["criteria"]["outcomes"]:
-            mark = "not evaluated" if o["passed"] is None else ("pass" if o["passed"] else "FAIL")
-            print(f"    [{mark}] {o['id']}{'' if o['required'] else ' (advisory)'}")
+            why = (f": at its Monte Carlo floor {o['floor']:.3g}; a floor below "
+                   f"{o['floor_needed']:.3g} decides" if o["unresolved"] else "")
+            print(f"    [{o['state']}] {o['id']}{'' if o['required'] else ' (advisory)'}{why}")
+    for u in r.get("unresolved", []):
+        if u["n_mc_needed"]:
+            print(f"unresolved: {u['criterion']} ({u['section']}, M_in = {u['m_in']:g} N·m) at "
+                  f"--n-mc {u['n_mc']}; --n-mc {u['n_mc_needed']} or more decides it")
     return 0

@@ -93,6 +93,8 @@ class AreaMetric(Result):
     p_value : float
         P(d_ref >= d) (Monte Carlo, (1 + k) / (1 + n_sim)).
     n, n_sim, seed : int
+    p_value_floor : float
+        1 / (1 + n_sim), the least p-value n_sim references can give (d beyond all of them).
     """
 
     d: float
@@ -103,6 +105,7 @@ class AreaMetric(Result):
     n: int
     n_sim: int
     seed: int
+    p_value_floor: float | None = None
 
     def summary(self) -> str:
         return (f"area metric d = {fmt(self.d)} N·m ({100 * self.d_relative:.1f}% of the measured "
@@ -119,7 +122,7 @@ def area_validation(measured, predicted, *, n_sim: int = 2000, seed: int = 0) ->
     ref = area_reference(y, x.size, n_sim=n_sim, seed=seed)
     p = (1.0 + np.count_nonzero(ref >= d)) / (1.0 + ref.size)
     return AreaMetric(d, d / float(np.mean(x)), float(ref.mean()), float(np.quantile(ref, 0.95)),
-                      float(p), int(x.size), int(n_sim), int(seed))
+                      float(p), int(x.size), int(n_sim), int(seed), 1.0 / (1.0 + ref.size))
 
 
 @dataclass(frozen=True)

@@ -65,6 +65,8 @@ class UPooling(Result):
     area_reference_q95, area_p_value : float
         95th percentile of the area for a perfect model at the same n, and P(area_ref >= area).
     ks_statistic, ks_p_value : float
+    area_p_value_floor : float
+        1 / (1 + n_sim), the least ``area_p_value`` n_sim references can give.
     """
 
     n: int
@@ -75,6 +77,7 @@ class UPooling(Result):
     area_p_value: float
     ks_statistic: float
     ks_p_value: float
+    area_p_value_floor: float | None = None
 
     def summary(self) -> str:
         return (f"u-pooling over {len(self.conditions)} condition(s), n = {self.n}: area to "
@@ -109,7 +112,7 @@ def u_pooling(conditions: Mapping[str, tuple], *, n_sim: int = 4000, seed: int =
     return UPooling(int(u.size), [str(k) for k in conditions], u.tolist(), area,
                     float(np.quantile(ref, 0.95)),
                     float((1 + np.count_nonzero(ref >= area)) / (1 + ref.size)),
-                    float(ks.statistic), float(ks.pvalue))
+                    float(ks.statistic), float(ks.pvalue), 1.0 / (1.0 + ref.size))
 
 
 @dataclass(frozen=True)

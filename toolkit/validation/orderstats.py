@@ -60,6 +60,7 @@ tail that m samples cannot resolve.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -122,6 +123,13 @@ class ExtremeDistribution(Result):
         dp/dF = 2·n·F^(n-1) (maximum) or 2·n·(1 - F)^(n-1) (minimum) and F̃ = (k + 1/2)/(m + 1)
         so that an observation beyond every sample does not claim zero error. None for a
         distribution or when p is capped at 1.
+    p_two_sided_floor : float or None
+        The least two-sided p-value the m samples can give on the observed side (the tail that
+        gave ``p_two_sided``): that of an observation beyond every sample, 2n/(m + n) for a
+        maximum above or a minimum below them all. ``p_two_sided`` equal to it means that the
+        measured extreme lies beyond every sample, where m samples cannot show how far out it
+        is (:func:`toolkit.criteria.evaluate` then calls a pass unresolved). None for a
+        distribution (exact, no floor).
     """
 
     which: str
@@ -137,6 +145,7 @@ class ExtremeDistribution(Result):
     p_two_sided: float | None
     band_end: float | None
     p_mc_se: float | None = None
+    p_two_sided_floor: float | None = None
 
     @property
     def inside(self) -> bool | None:
@@ -278,14 +287,28 @@ def order_statistic(predicted, n: int, which: str, *, observed: float | None = N
             expected, std = _beta_moments(lambda u: quantile(sample, u, "smooth"), beta)
         interval = tuple(float(v) for v in quantile(sample, beta.ppf([lo_q, hi_q]), method))
         used, band_end = method, float(sample[0] if which == "min" else sample[-1])
-    p_le = p_ge = p2 = se = None
+    p_le = p_ge = p2 = se = floor = None
     if observed is not None:
         p_le, p_ge, p2 = _tails(predicted, sample, float(observed), n, which, method)
         if sample is not None:
             se = _p_mc_se(sample, float(observed), n, which, p2)
+            beyond = np.inf if p_ge <= p_le else -np.inf  # the observed side
+            floor = _tails(predicted, sample, beyond, n, which, method)[2]
     return ExtremeDistribution(which, n, used, expected, std, level, interval,
                                None if observed is None else float(observed), p_le, p_ge, p2,
-                               band_end, se)
+                               band_end, se, floor)
+
+
+def samples_for_floor(n: int, target: float) -> int:
+    """The least Monte Carlo size m whose order-statistic floor 2n/(m + n) lies below ``target``
+    (so that an extreme of n trials beyond every sample can reach a two-sided p < target)."""
+    if not 0.0 < target:
+        raise InputError(f"target floor {target} must be > 0")
+    n = int(n)
+    m = max(1, math.floor(2.0 * n / target - n))
+    while 2.0 * n / (m + n) >= target:  # the division rounds; step to the exact least m
+        m += 1
+    return m
 
 
 @dataclass(frozen=True)

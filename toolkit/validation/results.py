@@ -20,6 +20,8 @@ def plain(obj: Any) -> Any:
     if isinstance(obj, Result):
         return obj.to_dict()
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        if callable(getattr(obj, "to_dict", None)):  # its own dict (derived fields too)
+            return plain(obj.to_dict())
         return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
     if isinstance(obj, dict):
         return {str(k): plain(v) for k, v in obj.items()}

@@ -21,6 +21,7 @@
 from __future__ import annotations
 
 import inspect
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,12 +34,17 @@ from toolkit.validation.results import Result, fmt
 
 @dataclass(frozen=True)
 class TestResult(Result):
-    """One two-sample test: statistic and p-value (and how the p-value was obtained)."""
+    """One two-sample test: statistic and p-value (and how the p-value was obtained).
+
+    ``p_value_floor`` is the least p-value a Monte Carlo p-value can take (a permutation test of
+    R resamples: 1/(R + 1), the observed statistic beyond every resample); None for a p-value
+    from a formula or an exact enumeration."""
 
     name: str
     statistic: float
     p_value: float
     method: str
+    p_value_floor: float | None = None
 
     def summary(self) -> str:
         return f"{self.name}: statistic {fmt(self.statistic)}, p = {fmt(self.p_value, 3)} ({self.method})"
@@ -79,7 +85,15 @@ def two_sample_tests(measured, predicted, *, n_resamples: int = 999, seed: int =
                    "scipy ks_2samp, method auto"),
         TestResult("Cramér-von Mises", float(cvm.statistic), float(cvm.pvalue), "scipy default"),
         TestResult("Anderson-Darling", float(ad.statistic), float(ad.pvalue),
-                   f"permutation, {int(n_resamples)} resamples, seed {seed}"))
+                   f"permutation, {int(n_resamples)} resamples, seed {seed}",
+                   _permutation_floor(x.size, y.size, int(n_resamples))))
+
+
+def _permutation_floor(n: int, m: int, resamples: int) -> float | None:
+    """The least p-value of scipy's randomized two-sample permutation test, 1/(R + 1); None when
+    R resamples cover every split and scipy enumerates them (an exact test: more resamples
+    would change nothing)."""
+    return None if resamples >= math.comb(n + m, n) else 1.0 / (resamples + 1.0)
 
 
 def wilks_confidence(n: int, p: float) -> float:
