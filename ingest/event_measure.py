@@ -42,7 +42,7 @@ def _lowpass_sos(cutoff: float, fs: float) -> np.ndarray:
 
 
 def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
-             definition, dt, sigma_x, x_unfiltered, speeds=False):
+             definition, dt, sigma_x, x_unfiltered, speeds=False, noise_floor=0.0):
     """Measure candidate ``k`` of a record: one row of :func:`ingest.detect_events`' table
     (the columns of :data:`COLUMN_UNITS`, the flags of :data:`FLAGS`).
 
@@ -53,7 +53,9 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
     the flags and the samples used); ``glitches`` the despiked samples. ``opts`` the options
     (:data:`ingest.events.DEFAULTS`), ``definition`` the amplitude definition of the
     ``amplitude`` column, ``dt`` the sample step (s), ``sigma_x`` the record's white-noise
-    sigma (N·m), ``speeds`` as :func:`ingest.speed_sync.sync_time` takes them. Loops over
+    sigma (N·m), ``speeds`` as :func:`ingest.speed_sync.sync_time` takes them,
+    ``noise_floor`` (N·m) the least noise the reading can show (its quantisation noise,
+    :func:`ingest.trigger.resolution` / sqrt(12); 0 for a continuous reading). Loops over
     events, not samples.
     """
     n = len(x)
@@ -76,7 +78,8 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
     if len(pre_seg) < 5:
         pre_seg = x[max(0, pre_hi - 5):pre_hi + 1]
     pre = float(np.median(pre_seg))
-    noise = float(MAD_TO_SIGMA * np.median(np.abs(pre_seg - pre)))
+    # (a quantised reading quieter than its step has a MAD of 0, not no noise)
+    noise = max(float(MAD_TO_SIGMA * np.median(np.abs(pre_seg - pre))), float(noise_floor))
     end_i = min(n, lo_i + win + (hi_i - lo_i), nxt)
 
     seg = slice(lo_i, end_i)

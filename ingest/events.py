@@ -60,8 +60,9 @@ from ingest.amplitude import DEFINITIONS
 from ingest.event_measure import COLUMN_UNITS, COLUMNS, FLAGS, measure_event
 from ingest.recording import IngestError, Recording
 from ingest.speed_sync import speed_channels
-from ingest.trigger import (bridge_dropouts, detrended_deviation, find_glitches, hysteresis_runs,
-                            robust_sigma, split_runs, sta_lta)
+from ingest.trigger import (bridge_dropouts, detrended_deviation, deviation_gain, find_glitches,
+                            hysteresis_runs, resolution, robust_sigma, rounding_sigma, split_runs,
+                            sta_lta)
 
 METHODS = ("mad", "sta_lta")
 
@@ -140,7 +141,8 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         ``definition``), ``amplitude_peak``, ``amplitude_overshoot``, ``amplitude_half_pp``
         (N·m), ``duration`` (s, from the onset to the first sample after which |x - post|
         stays below ``settle_fraction`` x the ``definition`` amplitude), ``noise`` (N·m,
-        1.4826 MAD of the pre-event stretch),
+        1.4826 MAD of the pre-event stretch, at least the quantisation noise q / sqrt(12) of a
+        reading with resolution q, :func:`ingest.trigger.resolution`),
         ``snr_db`` (20 log10(amplitude_peak / noise)), ``frequency`` (Hz, strongest fitted
         mode), ``fit_rms`` (N·m), ``estimator`` (what the amplitudes were measured on: "fit" or
         "filtered"), flags ``clipped``, ``dropout``, ``overlap`` (the next event starts inside
@@ -180,6 +182,11 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     # 1. glitches
     step = max(1, n // 100_000)  # pairs of neighbours, strided: the white-noise sigma
     sigma_x = robust_sigma(x[1::step] - x[:-1:step]) / math.sqrt(2.0)
+    # a quantised reading (ADC counts, a rounded log) whose noise is below its step has a MAD
+    # of 0: its noise is taken as the quantisation noise q / sqrt(12) (single-count flips of a
+    # quiet reading made dozens of events at "8 sigmas" of a zero spread)
+    q_noise = resolution(x_raw[1::step] - x_raw[:-1:step]) / math.sqrt(12.0)
+    sigma_x = max(sigma_x, q_noise)
     glitches = np.zeros(0, dtype=np.int64)
     if opts["despike"]:
         glitches = find_glitches(x, sigma_x, opts["glitch_threshold"])
@@ -208,10 +215,15 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     if n <= g + b + m + 2:
         raise IngestError(source, f"recording too short ({n} samples) for a "
                           f"{opts['baseline']} s baseline")
-    dev = detrended_deviation(x, m, b, g)
+    sub = x[::max(1, n // 1000)]
+    ref = float(np.median(sub))  # the typical level: the cumulative sum of x - ref rounds less
+    dev = detrended_deviation(x, m, b, g, ref=ref)
+    # the statistic's spread, floored by what the reading can resolve (its quantisation noise
+    # through the statistic) and by the sums' rounding: a noise-free or constant record has no
+    # spread, and "8 sigmas" of nothing is any rounding error
     sigma_s = robust_sigma(dev)
-    if not np.isfinite(sigma_s) or sigma_s <= 0:
-        sigma_s = max(sigma_x, 1e-12)
+    floor = max(q_noise * deviation_gain(m, b, g), rounding_sigma(x, ref), 1e-300)
+    sigma_s = floor if not np.isfinite(sigma_s) else max(sigma_s, floor)
     if method == "mad":
         thr = 8.0 if opts["threshold"] is None else float(opts["threshold"])
         stat = np.abs(dev)  # in N·m: thresholds scaled instead of the array
@@ -247,7 +259,7 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     channels = speed_channels(recording)
     rows = [
         measure_event(k, s, f_on, starts, t, x, x_raw, glitches, recording, opts,
-                 definition, dt, sigma_x, x_unfiltered, channels)
+                 definition, dt, sigma_x, x_unfiltered, channels, noise_floor=q_noise)
         for k, (s, f_on) in enumerate(zip(starts, first_on))
     ]
     # an engagement needs a catching-up of its own: a transient whose synchronisation is the

@@ -27,7 +27,8 @@ import numpy as np
 MAD_TO_SIGMA = 1.482602218505602
 
 
-def detrended_deviation(x: np.ndarray, m: int, b: int, g: int, block: int = 1 << 14) -> np.ndarray:
+def detrended_deviation(x: np.ndarray, m: int, b: int, g: int, block: int = 1 << 14, *,
+                        ref: float = 0.0) -> np.ndarray:
     """Centred ``m``-sample moving mean of ``x`` minus a trailing baseline: the straight line
     through the means of the two halves of ``[i - g - b, i - g)``, extrapolated to ``i``.
 
@@ -36,11 +37,22 @@ def detrended_deviation(x: np.ndarray, m: int, b: int, g: int, block: int = 1 <<
     whole-array version spent most of its time moving memory). No rolling windows; the first
     ``g + b`` samples are 0. Slow drift and slow ramps cancel to first order; a step or an impact
     does not.
+
+    ``ref`` (same unit as ``x``) is subtracted before the cumulative sum; the result does not
+    depend on it but for rounding: the sum of a record at a large offset carries rounding
+    errors of ``eps`` x its running total, which on a constant record of 1234.567 N·m made
+    deviations of ~1e-13 that the noise-free record's zero spread turned into events. With
+    ``ref`` at the record's typical level a constant record gives exactly 0
+    (:func:`rounding_sigma` bounds what is left).
     """
     n = len(x)
     c0 = np.empty(n + 1)
     c0[0] = 0.0
-    np.cumsum(x, out=c0[1:])
+    if ref:
+        np.subtract(x, ref, out=c0[1:])
+        np.cumsum(c0[1:], out=c0[1:])
+    else:
+        np.cumsum(x, out=c0[1:])
     h = b // 2
     b = 2 * h
     out = np.zeros(n)
@@ -67,6 +79,50 @@ def detrended_deviation(x: np.ndarray, m: int, b: int, g: int, block: int = 1 <<
         seg -= newer
         seg += older
     return out
+
+
+def deviation_gain(m: int, b: int, g: int) -> float:
+    """RMS of :func:`detrended_deviation` per unit RMS of white noise in ``x``:
+    ``sqrt(1/m + h (c_new^2 + c_old^2))``, the moving mean's share and the extrapolated line's
+    (``h = b // 2`` samples per half, weights as in :func:`detrended_deviation`)."""
+    h = b // 2
+    kappa = g + (h + 1) / 2.0
+    c_new = 1.0 / h + kappa / (h * h)
+    c_old = kappa / (h * h)
+    return float(np.sqrt(1.0 / m + h * (c_new ** 2 + c_old ** 2)))
+
+
+def rounding_sigma(x: np.ndarray, ref: float) -> float:
+    """Bound (same unit as ``x``) of the floating-point rounding in :func:`detrended_deviation`
+    of ``x`` with ``ref`` subtracted: each output combines differences of cumulative sums whose
+    terms are each rounded by at most ``eps`` x the running total, at most ``n`` x
+    ``max |x - ref|``; 4 x ``eps`` x that total covers the combination's weights (at most
+    about 3.2 for the default windows). A spread below this is rounding, not signal."""
+    if len(x) == 0:
+        return 0.0
+    top = max(float(np.max(x)) - ref, ref - float(np.min(x)))
+    return 4.0 * float(np.finfo(np.float64).eps) * len(x) * max(top, 0.0)
+
+
+def resolution(d: np.ndarray, min_count: int = 20) -> float:
+    """The reading's resolution ``q`` from differences ``d`` between consecutive samples: the
+    smallest nonzero |difference| when at least ``min_count`` of them are nonzero and 90 % of
+    those are whole multiples of it (within 1 %), else 0 (NaN ignored).
+
+    A quantised reading (an ADC count, a rounded log) cannot show noise below about
+    ``q / sqrt(12)``. The multiples test keeps a continuous reading (whose smallest difference
+    is an accident of its noise) and a noise-free one (a model trace, a clean step: a few
+    differences, which are signal) from being read as quantised.
+    """
+    a = np.abs(d[np.isfinite(d)])
+    a = a[a > 0]
+    if len(a) < min_count:
+        return 0.0
+    q = float(a.min())
+    r = a / q
+    if np.mean(np.abs(r - np.round(r)) < 0.01) < 0.9:
+        return 0.0
+    return q
 
 
 def robust_sigma(x: np.ndarray, max_samples: int = 100_000) -> float:
@@ -243,5 +299,6 @@ def sta_lta(cf: np.ndarray, nsta: int, nlta: int, seed: float | None = None) -> 
     return out
 
 
-__all__ = ["MAD_TO_SIGMA", "bridge_dropouts", "detrended_deviation", "find_glitches", "hysteresis_runs",
-           "robust_sigma", "split_runs", "sta_lta"]
+__all__ = ["MAD_TO_SIGMA", "bridge_dropouts", "detrended_deviation", "deviation_gain",
+           "find_glitches", "hysteresis_runs", "resolution", "robust_sigma", "rounding_sigma",
+           "split_runs", "sta_lta"]

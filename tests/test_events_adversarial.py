@@ -1,0 +1,94 @@
+"""``ingest.detect_events`` on recordings it was not designed around: constant, noise-free and
+quantised readings, engagements at the very start of the record, bursts of a few bad samples,
+engagements closer than the window. Each test names what a user saw before the fix it guards.
+
+Recordings are built with numpy (and ``tests/engagement_traces.py`` for the engagement shape);
+tolerances are the issue's (onset 5 ms, amplitude 2 %) unless stated.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import engagement_traces as et  # noqa: E402
+
+from ingest import Recording, detect_events  # noqa: E402
+
+
+
+def _rec(x, rate=1000.0):
+    x = np.asarray(x, dtype=np.float64)
+    t = np.arange(len(x)) / rate
+    return Recording(pd.DataFrame({"torque": x}, index=pd.Index(t, name="time")),
+                     {"source": "adversarial.csv", "nominal_rate": rate})
+
+
+def _one(t0, duration, *, amplitude=20.0, noise=0.1, rate=1000.0, seed=0, **kw):
+    """One Fig. 12-like engagement (25 Hz, 0.15 s impact, 20 % jump) at ``t0``."""
+    shape = pd.DataFrame({"amplitude": [amplitude], "frequency": [25.0], "impact": [0.15],
+                          "level_fraction": [0.4], "jump": [0.2], "c": [0.2], "sign": [1.0]})
+    return et.engagement_trace([t0], shape, duration=duration, rate=rate, noise=noise, seed=seed,
+                               **kw)
+
+
+# -- constant, noise-free and quantised readings ----------------------------------------------
+
+@pytest.mark.parametrize("level", [0.1, 1234.567, -3.3e4, 1e5 + 0.1])
+@pytest.mark.parametrize("n", [5_000, 200_000])
+def test_a_constant_torque_has_no_event(level, n):
+    """A constant reading at an offset that float64 does not hold exactly made 3-5 events of
+    amplitude 0 (the cumulative sum's rounding, ~1e-13, against a zero spread)."""
+    df = detect_events(_rec(np.full(n, level)))
+    assert len(df) == 0
+
+
+def test_a_noise_free_engagement_is_one_event():
+    """A noise-free engagement (a model trace, a simulation without noise) gave a second
+    event 2.6 s later, in the 1e-16 tail of its decay."""
+    trace = _one(2.0, 5.0, noise=0.0)
+    df = detect_events(trace.recording)
+    assert len(df) == 1
+    assert df["onset_time"].iloc[0] == pytest.approx(2.0, abs=1e-3)
+    assert df["amplitude_peak"].iloc[0] == pytest.approx(20.0, rel=1e-3)
+
+
+@pytest.mark.parametrize("sd", [0.2, 0.4])
+def test_a_quiet_quantised_reading_has_no_event(sd):
+    """Noise below the reading's step (an ADC count of 1 N·m, noise 0.2-0.4 counts): the MAD
+    is 0 and single-count flips were events (64 false events in 20 s at 0.2 counts)."""
+    x = np.round(np.random.default_rng(1).normal(0.0, sd, 20_000))
+    df = detect_events(_rec(x))
+    assert len(df) == 0
+    assert df.attrs["noise_sigma"] == pytest.approx(1.0 / np.sqrt(12.0), rel=1e-9)
+
+
+def test_resolution_only_of_a_quantised_reading():
+    from ingest.trigger import resolution
+
+    rng = np.random.default_rng(0)
+    assert resolution(np.diff(np.round(rng.normal(0, 0.2, 10_000)))) == 1.0
+    assert resolution(np.diff(np.round(rng.normal(0, 3.0, 10_000), 2))) == pytest.approx(0.01)
+    assert resolution(np.diff(rng.normal(0, 1.0, 10_000))) == 0.0  # continuous
+    step = np.r_[np.zeros(3000), np.full(3000, 10.0)]
+    assert resolution(np.diff(step)) == 0.0  # one difference is signal, not a step of the ADC
+
+
+def test_a_quantised_engagement_has_its_noise_floor():
+    """The engagement of a quiet quantised reading is found, with a finite SNR (the
+    quantisation noise, not a MAD of 0 and an SNR of inf)."""
+    trace = _one(2.0, 5.0, noise=0.0)
+    x = np.round(trace.recording.data["torque"].to_numpy()
+                 + np.random.default_rng(1).normal(0, 0.5, 5000))
+    df = detect_events(_rec(x))
+    assert len(df) == 1
+    assert df["noise"].iloc[0] == pytest.approx(1.0 / np.sqrt(12.0), rel=1e-9)
+    assert np.isfinite(df["snr_db"].iloc[0])
+    assert df["onset_time"].iloc[0] == pytest.approx(2.0, abs=5e-3)
+    assert df["amplitude_peak"].iloc[0] == pytest.approx(20.0, rel=0.03)
