@@ -92,7 +92,13 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
         at = np.abs(raw) >= float(rng) * (1 - 1e-9)
         clipped = bool(at.any())
         ok &= ~at
-    if len(finite_raw) >= 3:
+    # three equal samples at the window's extreme: a flat top at the sensor's range, where the
+    # noise makes equal samples improbable, i.e. at least 3 resolution steps of noise. A
+    # noise-free reading (a model trace, a clean step, whose settled level is its extreme) and
+    # a quantised one quieter than that repeat samples without clipping (the flat level was
+    # removed as clipped: a clean 10 N·m step measured 0 N·m, flagged clipped)
+    flat_means_clipped = sigma_x > 0 and sigma_x >= 3.0 * math.sqrt(12.0) * float(noise_floor)
+    if len(finite_raw) >= 3 and flat_means_clipped:
         for extreme in (np.nanmax(raw), np.nanmin(raw)):
             flat = raw == extreme
             if np.convolve(flat, np.ones(3), "valid").max() >= 3:

@@ -92,3 +92,37 @@ def test_a_quantised_engagement_has_its_noise_floor():
     assert np.isfinite(df["snr_db"].iloc[0])
     assert df["onset_time"].iloc[0] == pytest.approx(2.0, abs=5e-3)
     assert df["amplitude_peak"].iloc[0] == pytest.approx(20.0, rel=0.03)
+
+
+def test_a_noise_free_step_is_measured_not_flagged_clipped():
+    """A clean step (no noise: its settled level is the window's flat extreme) was flagged
+    clipped and its level dropped from the measurement: post NaN, amplitude 0 N·m."""
+    df = detect_events(_rec(np.r_[np.zeros(3000), np.full(3000, 10.0)]))
+    assert len(df) == 1
+    row = df.iloc[0]
+    assert row["onset_time"] == pytest.approx(3.0, abs=1e-3)
+    assert row["pre_level"] == 0.0 and row["post_level"] == pytest.approx(10.0, rel=1e-9)
+    assert not row["clipped"]
+    trace = _one(2.0, 5.0, noise=0.0)
+    assert not detect_events(trace.recording)["clipped"].any()
+
+
+def test_a_quiet_quantised_engagement_is_not_flagged_clipped():
+    """0.2 counts of noise on a 1-count reading: peaks repeat a count for 3 samples without any
+    clipping; flagged clipped, those samples dropped, the onset came 31 ms early and the
+    amplitude 31 % high."""
+    trace = _one(2.0, 5.0, noise=0.0)
+    x = np.round(trace.recording.data["torque"].to_numpy()
+                 + np.random.default_rng(1).normal(0, 0.2, 5000))
+    df = detect_events(_rec(x))
+    assert len(df) == 1 and not df["clipped"].iloc[0]
+    assert df["onset_time"].iloc[0] == pytest.approx(2.0, abs=5e-3)
+    assert df["amplitude_peak"].iloc[0] == pytest.approx(20.0, rel=0.03)
+
+
+def test_clipping_at_the_range_is_still_inferred_from_flat_tops():
+    trace = _one(2.0, 5.0, noise=0.1, clip=15.0)
+    df = detect_events(trace.recording)
+    assert len(df) == 1 and df["clipped"].iloc[0]
+    # the clipped samples are left out of the fit, which carries the peak over them
+    assert df["amplitude_peak"].iloc[0] == pytest.approx(20.0, rel=0.02)
