@@ -156,13 +156,7 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
                                                            free["coef"][2::2]))])
         fit_rms = free["rms"]
     else:
-        # fallback: the despiked trace, low-passed (zero phase) at 100 Hz when fs allows
-        y = np.where(ok, x[seg], np.nan)
-        good = np.flatnonzero(ok)
-        fill = np.interp(np.arange(len(y)), good, y[good]) if len(good) else y
-        if fs > 250:
-            fill = signal.sosfiltfilt(_lowpass_sos(100.0, fs), fill)
-        model = np.where(ok, fill, np.nan)
+        # fallback: the despiked trace, low-passed (zero phase) at 100 Hz when fs allows.
         # onset: on the despiked trace before any low-pass (a zero-phase filter's pre-ringing
         # moves a jump's first departure earlier by ~1/cut-off): the first sample of three in a
         # row beyond 4 noise sigmas, less half a sample (the departure lies between samples)
@@ -170,8 +164,22 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
         run3 = dep[:-2] & dep[1:-1] & dep[2:] if len(dep) >= 3 else dep
         i_on = lo_i + (int(np.argmax(run3)) if run3.any() else hi_i - lo_i)
         t0 = float(t[i_on]) - (0.5 * dt if i_on > lo_i else 0.0)
-        # before the onset the event has not started: the pre level (the filter's smearing of
-        # a jump would otherwise enter overshoot and half_pp)
+        y = np.where(ok, x[seg], np.nan)
+        good = np.flatnonzero(ok)
+        fill = np.interp(np.arange(len(y)), good, y[good]) if len(good) else y
+        # filtered without the jump at the onset: a jump, filtered, rings (Gibbs) and its ~7 %
+        # overshoot was the peak of a step-like engagement (a clean 10 N·m step measured
+        # 10.68 N·m). The step from the pre level to the first sample of the event is taken
+        # out before the filter and put back after (on a smooth start it is a few noise
+        # sigmas, whose ringing is gone before the peak)
+        if fs > 250:
+            k_on = i_on - lo_i
+            jump = np.zeros(len(fill))
+            if np.isfinite(fill[k_on]):
+                jump[k_on:] = fill[k_on] - pre
+            fill = signal.sosfiltfilt(_lowpass_sos(100.0, fs), fill - jump) + jump
+        model = np.where(ok, fill, np.nan)
+        # before the onset the event has not started: the pre level
         model = np.where(ts < t0, pre, model)
         tail = model[-max(3, int(opts["post_window"] * fs)):]
         post = float(np.nanmedian(tail)) if np.isfinite(tail).any() else float("nan")

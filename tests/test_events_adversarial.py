@@ -126,3 +126,21 @@ def test_clipping_at_the_range_is_still_inferred_from_flat_tops():
     assert len(df) == 1 and df["clipped"].iloc[0]
     # the clipped samples are left out of the fit, which carries the peak over them
     assert df["amplitude_peak"].iloc[0] == pytest.approx(20.0, rel=0.02)
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+@pytest.mark.parametrize("noise", [0.0, 0.001, 0.01])
+def test_a_step_is_measured_without_the_filters_overshoot(sign, noise):
+    """A step of 10 N·m, clean or at 60-80 dB (the filtered estimator, above 45 dB): its
+    peak amplitude is the step. The 100 Hz zero-phase low-pass across the jump rang and its
+    overshoot was the peak: 10.68 N·m (+6.8 %), up or down."""
+    x = np.r_[np.zeros(3000), np.full(3000, sign * 10.0)]
+    x = x + np.random.default_rng(2).normal(0.0, noise, len(x)) if noise else x
+    df = detect_events(_rec(x))
+    assert len(df) == 1 and df["estimator"].iloc[0] == "filtered"
+    row = df.iloc[0]
+    assert row["onset_time"] == pytest.approx(3.0, abs=1e-3)
+    tol = 10.0 * 1e-9 + 4.0 * noise  # the raw samples' noise, at most a few sigmas
+    assert row["amplitude_peak"] == pytest.approx(10.0, abs=tol)
+    assert row["amplitude_half_pp"] == pytest.approx(5.0, abs=tol)
+    assert row["post_level"] == pytest.approx(sign * 10.0, abs=tol)
