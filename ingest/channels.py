@@ -64,12 +64,16 @@ def split_name_unit(header: str) -> tuple[str, str | None]:
     ('Torque', 'N·m')
     >>> split_name_unit("Torque/kN·m")
     ('Torque', 'kN·m')
+    >>> split_name_unit("Drehzahl Antrieb in U/min")
+    ('Drehzahl Antrieb', 'U/min')
     >>> split_name_unit("speed")
     ('speed', None)
     """
     text = header.strip()
-    for pattern, must_parse in ((_UNIT_IN_BRACKETS, False), (_UNIT_AFTER_SLASH, True),
-                                (_UNIT_AFTER_IN, True)):
+    # "in" before the slash: in "Drehzahl Antrieb in U/min" the unit is "U/min", not "min"
+    # after a name "Drehzahl Antrieb in U" (which read 60 U/min as 3600 s)
+    for pattern, must_parse in ((_UNIT_IN_BRACKETS, False), (_UNIT_AFTER_IN, True),
+                                (_UNIT_AFTER_SLASH, True)):
         m = pattern.match(text)
         if not m or not m.group("name").strip():
             continue
