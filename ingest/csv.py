@@ -176,13 +176,14 @@ def read_csv(
                 i = int(np.flatnonzero(tarr.is_null().to_numpy(zero_copy_only=False))[0])
                 raise IngestError(path, "time is missing or not a timestamp", where=locate(i))
             ints = tarr.cast(pa.int64()).to_numpy(zero_copy_only=False)
+            if not tz_aware and timezone:
+                # every stamp to UTC, not only the first: the elapsed time across a DST change
+                # is the real one (1 ms, not 1 h + 1 ms), and the repeated hour is ordered
+                ints = _local_to_utc(path, ints, timezone)
             t0 = int(ints.min())
             raw_t = (ints - t0).astype(np.float64) / 1e9
-            stamp = pd.Timestamp(t0, unit="ns")
-            if tz_aware:
-                stamp = stamp.tz_localize("UTC")
-            else:
-                stamp = stamp.tz_localize(timezone or "UTC")
+            stamp = pd.Timestamp(t0, unit="ns").tz_localize("UTC")
+            if not tz_aware:
                 time_meta["timezone"] = timezone or "not stated; taken as UTC"
             start_time = stamp.tz_convert("UTC").isoformat()
             time_meta.update(form="iso8601", unit="s")
@@ -295,6 +296,26 @@ def _find_time_column(path, lay, names, units, keep, time_column) -> int | None:
         if _ISO.match(cell) or kind == "time" or (is_time_name(names[k]) and kind is None):
             return k
     return None
+
+
+def _local_to_utc(path, ints: np.ndarray, timezone: str) -> np.ndarray:
+    """Naive local wall-clock times (int64 ns) in ``timezone`` -> UTC ns.
+
+    The hour repeated when DST ends is resolved by the order of the samples (pandas'
+    ``ambiguous="infer"``); a time that cannot be told (a file entirely inside the repeated
+    hour) or that does not exist on the local clock (inside the hour skipped when DST starts)
+    is an error, never a guess.
+    """
+    local = pd.DatetimeIndex(ints.view("datetime64[ns]"))
+    try:
+        utc = local.tz_localize(timezone, ambiguous="infer", nonexistent="raise")
+    except KeyError:
+        raise IngestError(path, f"timezone={timezone!r}: unknown time zone (give an IANA name "
+                          "such as 'Europe/Berlin')") from None
+    except ValueError as exc:
+        raise IngestError(path, f"local times in {timezone} cannot be converted to UTC "
+                          f"({exc}); write the times with a UTC offset") from None
+    return utc.as_unit("ns").asi8
 
 
 def _time_unit(path, name, unit, time_unit, raw, nominal):

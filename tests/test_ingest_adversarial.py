@@ -35,3 +35,47 @@ def test_unit_after_in_with_a_slash_is_the_whole_unit(tmp_path):
     assert rec.meta["channels"]["speed_drive"]["unit"] == "U/min"
     np.testing.assert_allclose(rec.data["speed_drive"], [2 * math.pi, 4 * math.pi], rtol=1e-15)
     np.testing.assert_allclose(rec.data["torque"], [1500.0, 2000.0], rtol=1e-15)
+
+
+# --------------------------------------------------------------------------------------------
+# CSV: naive local timestamps across a DST change (timezone=)
+# --------------------------------------------------------------------------------------------
+def _iso_file(tmp_path, name, stamps):
+    return _write(tmp_path, name, "time,torque [N·m]\n" +
+                  "".join(f"{s},{k}\n" for k, s in enumerate(stamps)))
+
+
+def test_naive_times_across_dst_start_keep_the_real_step(tmp_path):
+    # Europe/Berlin, 2024-03-31: 01:59:59.999 CET is followed 1 ms later by 03:00:00.000 CEST.
+    # Only the first stamp was localised, so the axis had a 3600 s hole ("3600000 samples
+    # missing") in a file with none.
+    p = _iso_file(tmp_path, "spring.csv", ["2024-03-31 01:59:59.998", "2024-03-31 01:59:59.999",
+                                           "2024-03-31 03:00:00.000", "2024-03-31 03:00:00.001"])
+    rec = ingest.read(p, timezone="Europe/Berlin")
+    np.testing.assert_allclose(rec.data.index, [0.0, 0.001, 0.002, 0.003], atol=1e-12)
+    assert rec.meta["issues"] == []
+    assert rec.meta["start_time"] == "2024-03-31T00:59:59.998000+00:00"
+
+
+def test_naive_times_across_dst_end_are_ordered_by_the_file(tmp_path):
+    # 2024-10-27: the wall clock goes from 02:59:59.999 CEST back to 02:00:00.000 CET. This
+    # was a ValueError traceback from pandas ("Cannot infer dst time").
+    p = _iso_file(tmp_path, "fall.csv", ["2024-10-27 02:59:59.998", "2024-10-27 02:59:59.999",
+                                         "2024-10-27 02:00:00.000", "2024-10-27 02:00:00.001"])
+    rec = ingest.read(p, timezone="Europe/Berlin")
+    np.testing.assert_allclose(rec.data.index, [0.0, 0.001, 0.002, 0.003], atol=1e-12)
+    assert rec.meta["start_time"] == "2024-10-27T00:59:59.998000+00:00"
+    assert rec.meta["time"]["timezone"] == "Europe/Berlin"
+
+
+def test_naive_times_that_cannot_be_placed_are_a_clear_error(tmp_path):
+    inside = _iso_file(tmp_path, "inside.csv", ["2024-10-27 02:30:00.000",
+                                                "2024-10-27 02:30:00.001"])
+    with pytest.raises(IngestError, match=r"inside\.csv: local times in Europe/Berlin cannot"):
+        ingest.read(inside, timezone="Europe/Berlin")
+    skipped = _iso_file(tmp_path, "skipped.csv", ["2024-03-31 02:30:00.000",
+                                                  "2024-03-31 02:30:00.001"])
+    with pytest.raises(IngestError, match=r"skipped\.csv: .*nonexistent"):
+        ingest.read(skipped, timezone="Europe/Berlin")
+    with pytest.raises(IngestError, match=r"inside\.csv: timezone='Mars/Olympus': unknown"):
+        ingest.read(inside, timezone="Mars/Olympus")
