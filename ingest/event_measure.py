@@ -68,18 +68,27 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
     lo_i = max(0, start - int(round(0.03 * fs)))
     # (the centred moving mean crosses up to m/2 samples early at a jump: search past it)
     hi_i = min(n - 1, max(lo_i + 1, first_on + max(1, int(round(opts["smooth"] * fs))) + 1))
-    # pre-event stretch: before the search range
+    # pre-event stretch: before the search range; when the record starts inside the search's
+    # 30 ms lead, what there is before the statistic left "off" (less the centred moving
+    # mean's half-width, by which it leaves early at a jump)
     pre_hi = lo_i
+    if start - int(round(0.03 * fs)) < 0:
+        pre_hi = max(0, start - max(1, int(round(opts["smooth"] * fs))) // 2 - 1)
     pre_lo = max(0, pre_hi - int(round(opts["pre_window"] * fs)))
     prev_end = int(starts[k - 1]) + win if k > 0 else 0
     pre_lo = max(pre_lo, min(prev_end, pre_hi - 10))
+    # the record starts less than 50 ms before the event: too little of it before for the
+    # pre level and the noise (or none: the record starts inside the event)
+    truncated |= bool(pre_lo == 0 and pre_hi < int(round(0.05 * fs)))
     pre_seg = x_raw[pre_lo:pre_hi]
     pre_seg = pre_seg[np.isfinite(pre_seg)]
+    few = len(pre_seg) < 10  # too few for a MAD: the record's white-noise sigma instead
     if len(pre_seg) < 5:
         pre_seg = x[max(0, pre_hi - 5):pre_hi + 1]
     pre = float(np.median(pre_seg))
     # (a quantised reading quieter than its step has a MAD of 0, not no noise)
-    noise = max(float(MAD_TO_SIGMA * np.median(np.abs(pre_seg - pre))), float(noise_floor))
+    noise = float(sigma_x) if few else float(MAD_TO_SIGMA * np.median(np.abs(pre_seg - pre)))
+    noise = max(noise, float(noise_floor))
     end_i = min(n, lo_i + win + (hi_i - lo_i), nxt)
 
     seg = slice(lo_i, end_i)

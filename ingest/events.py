@@ -25,7 +25,9 @@ loops run over candidate events only):
    slow drift and slow load ramps cancel, a step or an impact does not. ``method="mad"``
    thresholds it in units of its own robust spread (1.4826 MAD); ``method="sta_lta"`` thresholds
    the ratio of its short- to long-term mean square (ObsPy's classic STA/LTA idea, cumsum-based;
-   the LTA seeded with the noise level before the record, so it works from the start);
+   the LTA seeded with the noise level before the record, so it works from the start). Until
+   the record holds a full baseline (the first ``baseline + guard`` seconds) the baseline is
+   the mean of all of the record ``guard`` seconds back, from 10 samples on;
 4. hysteresis: an event starts where the statistic leaves the "off" level and holds while it
    stays above it, and counts only if it reaches the "on" level; quiet spells shorter than
    ``hold`` do not split an event; a candidate must rise to its maximum within ``rise`` seconds
@@ -146,7 +148,8 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         ``snr_db`` (20 log10(amplitude_peak / noise)), ``frequency`` (Hz, strongest fitted
         mode), ``fit_rms`` (N·m), ``estimator`` (what the amplitudes were measured on: "fit" or
         "filtered"), flags ``clipped``, ``dropout``, ``overlap`` (the next event starts inside
-        the window), ``truncated`` (the record ends inside it),
+        the window), ``truncated`` (the record ends inside the window, or starts less than
+        50 ms before the event: too little pre-event stretch for the pre level and the noise),
         ``glitch_removed``, ``fit_poor``, ``no_sync``, ``merged_suspect`` (a second step in the
         fit residual: two engagements too close to split, measured as one), and ``quality``
         (their names joined by commas). ``df.attrs`` holds ``definition``, ``method``, ``options``, ``threshold``,
@@ -217,7 +220,8 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
                           f"{opts['baseline']} s baseline")
     sub = x[::max(1, n // 1000)]
     ref = float(np.median(sub))  # the typical level: the cumulative sum of x - ref rounds less
-    dev = detrended_deviation(x, m, b, g, ref=ref)
+    early = 10  # samples of record before the statistic starts (a mean baseline until b)
+    dev = detrended_deviation(x, m, b, g, ref=ref, early=early)
     # the statistic's spread, floored by what the reading can resolve (its quantisation noise
     # through the statistic) and by the sums' rounding: a noise-free or constant record has no
     # spread, and "8 sigmas" of nothing is any rounding error
@@ -232,9 +236,9 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         thr = 25.0 if opts["threshold"] is None else float(opts["threshold"])
         cf = np.square(dev / sigma_s)
         # cf is 1 on average in noise (dev / its robust sigma, squared): the LTA is seeded with
-        # 1 before the record and over the first g + b samples, where the statistic does not
+        # 1 before the record and over the first g + early samples, where the statistic does not
         # exist yet, so that STA/LTA works from the start (an engagement at 0.5 s is found)
-        cf[:g + b] = 1.0
+        cf[:g + early] = 1.0
         stat = sta_lta(cf, max(1, int(round(opts["sta"] * fs))),
                        max(2, int(round(opts["lta"] * fs))), seed=1.0)
         on, off = thr, opts["off_fraction"] * thr

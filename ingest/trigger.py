@@ -28,15 +28,20 @@ MAD_TO_SIGMA = 1.482602218505602
 
 
 def detrended_deviation(x: np.ndarray, m: int, b: int, g: int, block: int = 1 << 14, *,
-                        ref: float = 0.0) -> np.ndarray:
+                        ref: float = 0.0, early: int = 10) -> np.ndarray:
     """Centred ``m``-sample moving mean of ``x`` minus a trailing baseline: the straight line
     through the means of the two halves of ``[i - g - b, i - g)``, extrapolated to ``i``.
 
     One cumulative sum; then each output sample is a fixed combination of six of its entries,
     evaluated in blocks of ``block`` samples so that the temporaries stay in cache (the
-    whole-array version spent most of its time moving memory). No rolling windows; the first
-    ``g + b`` samples are 0. Slow drift and slow ramps cancel to first order; a step or an impact
-    does not.
+    whole-array version spent most of its time moving memory). No rolling windows. Slow drift
+    and slow ramps cancel to first order; a step or an impact does not.
+
+    Near the start, where ``[i - g - b, i - g)`` is not all in the record yet, the baseline is
+    the mean of all of ``[0, i - g)`` (a constant: too short a stretch for a slope), from
+    ``i = g + early`` on; the first ``g + early`` samples are 0. (With them all 0 up to
+    ``g + b``, an engagement in the first 0.21 s went unseen until the full baseline, which by
+    then held the step: it was reported 80 ms late and 28 % small, unflagged.)
 
     ``ref`` (same unit as ``x``) is subtracted before the cumulative sum; the result does not
     depend on it but for rounding: the sum of a record at a large offset carries rounding
@@ -78,6 +83,10 @@ def detrended_deviation(x: np.ndarray, m: int, b: int, g: int, block: int = 1 <<
         older *= c_old
         seg -= newer
         seg += older
+    e_lo, e_hi = g + max(1, early), min(g + b, hi_i)
+    if e_hi > e_lo:
+        i = np.arange(e_lo, e_hi)
+        out[e_lo:e_hi] = (c0[i - hm + m] - c0[i - hm]) / m - c0[i - g] / (i - g)
     return out
 
 

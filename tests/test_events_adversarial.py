@@ -144,3 +144,48 @@ def test_a_step_is_measured_without_the_filters_overshoot(sign, noise):
     assert row["amplitude_peak"] == pytest.approx(10.0, abs=tol)
     assert row["amplitude_half_pp"] == pytest.approx(5.0, abs=tol)
     assert row["post_level"] == pytest.approx(sign * 10.0, abs=tol)
+
+
+# -- the start and the end of the record ------------------------------------------------------
+
+@pytest.mark.parametrize("method", ["mad", "sta_lta"])
+@pytest.mark.parametrize("t0, noise", [(0.1, 0.1), (0.15, 1.0)])
+def test_an_engagement_in_the_first_fifth_of_a_second(method, t0, noise):
+    """Before the statistic had its full 0.21 s baseline it was 0: an engagement at 0.1 s was
+    reported at 0.18 s with 14.5 of its 20 N·m, unflagged. Now measured as any other."""
+    df = detect_events(_one(t0, 3.0, noise=noise).recording, method=method)
+    assert len(df) == 1
+    row = df.iloc[0]
+    assert row["onset_time"] == pytest.approx(t0, abs=5e-3)
+    assert row["amplitude_peak"] == pytest.approx(20.0, rel=0.02)
+    assert not row["truncated"]
+
+
+@pytest.mark.parametrize("method", ["mad", "sta_lta"])
+@pytest.mark.parametrize("t0", [0.02, 0.045])
+def test_an_engagement_in_the_first_50_ms_is_measured_and_flagged(method, t0):
+    """Too little record before it for the pre level and the noise: flagged ``truncated``;
+    onset and amplitude are still right here (the pre stretch is what there is)."""
+    df = detect_events(_one(t0, 3.0, noise=0.1).recording, method=method)
+    assert len(df) == 1
+    row = df.iloc[0]
+    assert row["truncated"]
+    assert row["onset_time"] == pytest.approx(t0, abs=5e-3)
+    assert row["amplitude_peak"] == pytest.approx(20.0, rel=0.02)
+    assert row["noise"] == pytest.approx(0.1, rel=0.5)
+
+
+def test_a_record_that_starts_inside_an_engagement_is_flagged_truncated():
+    """Cut off at the start: its pre level is not in the record. The ringing was reported as
+    an event of 0.6 N·m with the new level as its pre level, flagged only ``no_sync``."""
+    df = detect_events(_one(0.0, 3.0, noise=0.1).recording)
+    assert len(df) >= 1 and df["truncated"].iloc[0]
+
+
+@pytest.mark.parametrize("method", ["mad", "sta_lta"])
+def test_short_noise_records_have_no_event(method):
+    """The statistic now starts 20 ms into the record (a mean baseline until the full one):
+    still no false event there, on 100 one-second records of white noise."""
+    found = sum(len(detect_events(_rec(np.random.default_rng(s).normal(0.0, 1.0, 1000)),
+                                  method=method)) for s in range(100))
+    assert found == 0
