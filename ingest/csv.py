@@ -47,7 +47,7 @@ from ingest.csv_writer import DIALECTS, write_csv
 from ingest.filehash import Fingerprint
 from ingest.data_checks import check_and_scan
 from ingest.recording import DataIssue, IngestError, Recording, processing_step
-from ingest.units import kind_of, si_factor
+from ingest.units import kind_of, same_unit, si_factor
 
 
 def read_csv(
@@ -126,12 +126,18 @@ def read_csv(
     names = list(lay.names[:nf]) + [f"column {k + 1}" for k in range(len(lay.names), nf)]
     units = list(lay.units[:nf]) if lay.units else [None] * nf
     units += [None] * (nf - len(units))
-    # unit in the header text ("Torque [N·m]") where no units row gave one
+    # unit in the header text ("Torque [N·m]") where no units row gave one; where both give
+    # one they must agree (a file saying kN·m and N·m for one column is not to be guessed at)
+    given = options.get("units") or {}
     for k, name in enumerate(names):
         bare, unit = split_name_unit(name)
         names[k] = bare
         if units[k] is None:
             units[k] = unit
+        elif unit is not None and bare not in given and same_unit(unit, units[k]) is False:
+            raise IngestError(path, f"the header says {unit!r} but the units row says "
+                              f"{units[k]!r}; give the unit with units={{{bare!r}: '...'}}",
+                              where=f"column {k + 1} ({bare!r})")
     keep = [k for k in range(nf) if names[k] != "" or _is_value(lay.first_row[k])]
     for k in keep:
         if names[k] == "":

@@ -134,9 +134,27 @@ def si_factor(text: str, kind: str) -> float:
                         f"(expected something convertible to {SI_UNITS[kind] or '1'})") from exc
 
 
+def same_unit(a: str, b: str) -> bool | None:
+    """Whether two unit spellings mean the same unit (``"Nm"`` and ``"N·m"``: True;
+    ``"kN·m"`` and ``"N·m"``: False); None if either does not parse.
+
+    >>> same_unit("Nm", "N·m"), same_unit("kNm", "N·m"), same_unit("U/min", "rpm")
+    (True, False, True)
+    """
+    try:
+        ua, ub = parse_unit(a), parse_unit(b)
+    except UnitError:
+        return None
+    try:
+        return math.isclose(float((1.0 * ua).to(ub).magnitude), 1.0, rel_tol=1e-12)
+    except pint.DimensionalityError:
+        return False
+
+
 def to_si(value, text: str, kind: str):
     """Convert a value or array from unit ``text`` to the SI unit of ``kind``."""
     return value * si_factor(text, kind)
 
 
-__all__ = ["UREG", "SI_UNITS", "UnitError", "parse_unit", "kind_of", "si_factor", "to_si"]
+__all__ = ["UREG", "SI_UNITS", "UnitError", "parse_unit", "kind_of", "si_factor", "same_unit",
+           "to_si"]

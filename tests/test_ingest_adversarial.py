@@ -79,3 +79,22 @@ def test_naive_times_that_cannot_be_placed_are_a_clear_error(tmp_path):
         ingest.read(skipped, timezone="Europe/Berlin")
     with pytest.raises(IngestError, match=r"inside\.csv: timezone='Mars/Olympus': unknown"):
         ingest.read(inside, timezone="Mars/Olympus")
+
+
+# --------------------------------------------------------------------------------------------
+# CSV: a unit in the header and in a units row
+# --------------------------------------------------------------------------------------------
+def test_units_row_and_header_unit_must_agree(tmp_path):
+    body = "0,1.5,100\n0.001,2,110\n"
+    same = _write(tmp_path, "same.csv", "time [s],torque [Nm],speed drive [U/min]\n"
+                  "s,N·m,rpm\n" + body)
+    rec = ingest.read(same)
+    np.testing.assert_array_equal(rec.data["torque"], [1.5, 2.0])
+    # the two said kN·m and N·m: the row won silently, a factor 1000 either way
+    clash = _write(tmp_path, "clash.csv", "time [s],torque [kN·m],speed drive [rpm]\n"
+                   "s,N·m,rpm\n" + body)
+    with pytest.raises(IngestError, match=r"clash\.csv: column 2 \('torque'\): the header says "
+                       r"'kN·m' but the units row says 'N·m'"):
+        ingest.read(clash)
+    rec = ingest.read(clash, units={"torque": "kN·m"})  # the user settles it
+    np.testing.assert_array_equal(rec.data["torque"], [1500.0, 2000.0])
