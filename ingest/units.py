@@ -52,6 +52,14 @@ _ALIASES = {
     "u/min": "rpm",
     "min-1": "rpm",
     "min^-1": "rpm",
+    "rev/min": "rpm",
+    "revs/min": "rpm",
+    "min1": "rpm",  # "min-1" with its hyphen dropped by the key
+    "danm": "daN*m",  # decanewton-metre (French exports); pint reads "daNm" as a length
+    "inlb": "lbf*in",
+    "inlbf": "lbf*in",
+    "lbin": "lbf*in",
+    "lbfin": "lbf*in",
     "rps": "revolution/s",
     "rev/s": "revolution/s",
     "r/s": "revolution/s",
@@ -67,7 +75,9 @@ class UnitError(ValueError):
 
 def _normalise(text: str) -> str:
     s = text.strip().strip("[]()").strip()
-    key = re.sub(r"[\s·.*⋅]", "", s).lower()
+    # the key drops the separators exporters put between unit symbols, the hyphen included
+    # ("N-m", "lbf-ft", "ft-lb"): pint would read a hyphen as a minus
+    key = re.sub(r"[\s·.*⋅-]", "", s).lower()
     if key in _ALIASES:
         return _ALIASES[key]
     s = s.replace("⁻¹", "**-1").translate(_SUPERSCRIPTS)
@@ -76,6 +86,7 @@ def _normalise(text: str) -> str:
     # "N.m" / "kN.m" (a dot as multiplication between letters)
     s = re.sub(r"(?<=[A-Za-z])\.(?=[A-Za-z])", "*", s)
     s = re.sub(r"(?<=[A-Za-z])\s+(?=[A-Za-z])", "*", s)
+    s = re.sub(r"(?<=[A-Za-z])-(?=[A-Za-z])", "*", s)  # "N-m/rad"
     # "Nm" / "kNm" / "Nmm": pint would read "Nm" as nanometre
     s = re.sub(r"^(k|M|m)?Nm(m)?(?=$|[*/])", lambda m: f"{m.group(1) or ''}N*m{m.group(2) or ''}", s)
     s = re.sub(r"(?<=\d)\^", "**", s).replace("^", "**")

@@ -98,3 +98,32 @@ def test_units_row_and_header_unit_must_agree(tmp_path):
         ingest.read(clash)
     rec = ingest.read(clash, units={"torque": "kN·m"})  # the user settles it
     np.testing.assert_array_equal(rec.data["torque"], [1500.0, 2000.0])
+
+
+# --------------------------------------------------------------------------------------------
+# Units as exporters spell them
+# --------------------------------------------------------------------------------------------
+_LBF_FT = 0.45359237 * 9.80665 * 0.3048  # N·m, by the definitions of lb, g_n and ft
+_LBF_IN = 0.45359237 * 9.80665 * 0.0254
+
+
+@pytest.mark.parametrize("unit, kind, factor", [
+    ("lbf-ft", "torque", _LBF_FT), ("ft-lbf", "torque", _LBF_FT), ("lb-ft", "torque", _LBF_FT),
+    ("ft-lb", "torque", _LBF_FT), ("N-m", "torque", 1.0), ("kN-m", "torque", 1e3),
+    ("daNm", "torque", 10.0), ("in-lbf", "torque", _LBF_IN), ("lbf-in", "torque", _LBF_IN),
+    ("N-m/rad", "torsional_stiffness", 1.0),
+    ("rev/min", "angular_speed", 2 * math.pi / 60), ("revs/min", "angular_speed",
+                                                     2 * math.pi / 60),
+])
+def test_hyphenated_and_rev_units(unit, kind, factor):
+    # each was "unknown unit" (pint reads a hyphen as a minus, knows no "rev"; "daNm" parsed
+    # as deca-nanometre, a length)
+    assert ingest.units.si_factor(unit, kind) == pytest.approx(factor, rel=1e-12)
+
+
+def test_torque_in_lbf_ft_spelled_with_a_hyphen_is_read(tmp_path):
+    p = _write(tmp_path, "lbfft.csv", "time [s],Torque [lbf-ft],n_out [rev/min]\n"
+               "0,1,60\n0.001,2,60\n")
+    rec = ingest.read(p)
+    np.testing.assert_allclose(rec.data["torque"], [_LBF_FT, 2 * _LBF_FT], rtol=1e-12)
+    np.testing.assert_allclose(rec.data["speed_driven"], 2 * math.pi, rtol=1e-12)
