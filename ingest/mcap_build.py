@@ -223,6 +223,16 @@ def _window(path, start, end, start_time, a0) -> tuple[float | None, float | Non
         e = _window_bound(end, start_time, a0)
     except ValueError as exc:
         raise IngestError(path, str(exc)) from None
+    # an infinite bound on its own side is no bound (--end inf: to the end); NaN is no time
+    for name, v in (("start", s), ("end", e)):
+        if v is not None and np.isnan(v):
+            raise IngestError(path, f"{name}=nan is not a time; give seconds or leave it out")
+    if s == -np.inf:
+        s = None
+    if e == np.inf:
+        e = None
+    if s == np.inf or e == -np.inf:
+        raise IngestError(path, f"empty time window: start={start!r}, end={end!r}")
     if s is not None and e is not None and e <= s:
         raise IngestError(path, f"empty time window: end ({e:g} s) is not after start ({s:g} s)")
     return s, e

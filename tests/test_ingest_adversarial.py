@@ -127,3 +127,54 @@ def test_torque_in_lbf_ft_spelled_with_a_hyphen_is_read(tmp_path):
     rec = ingest.read(p)
     np.testing.assert_allclose(rec.data["torque"], [_LBF_FT, 2 * _LBF_FT], rtol=1e-12)
     np.testing.assert_allclose(rec.data["speed_driven"], 2 * math.pi, rtol=1e-12)
+
+
+# --------------------------------------------------------------------------------------------
+# MCAP: windows with infinite or NaN bounds
+# --------------------------------------------------------------------------------------------
+def _recording(n=3000, rate=1000.0, channels=True):
+    t = np.arange(n) / rate
+    df = pd.DataFrame({"torque": 100 * np.sin(t), "speed_drive": 10 * t, "speed_driven": 9 * t},
+                      index=pd.Index(t, name="time"))
+    chans = {k: {"si_unit": u} for k, u in ingest.CANONICAL_UNITS.items()} if channels else {}
+    return ingest.Recording(df, {"source": "synthetic", "format": "csv", "nominal_rate": rate,
+                                 "channels": chans, "issues": [], "processing": []})
+
+
+@pytest.fixture(scope="module")
+def small_mcap(tmp_path_factory):
+    path = tmp_path_factory.mktemp("mcap") / "small.mcap"
+    ingest.write_mcap(_recording(), path, block=100, chunk_size=8000)
+    return path
+
+
+@pytest.mark.parametrize("unindexed", [False, True])
+def test_infinite_window_bounds_are_no_bound(small_mcap, tmp_path, unindexed):
+    # --end inf / start=-inf were an OverflowError traceback (int(inf)) from the log-time map
+    path = small_mcap
+    if unindexed:  # cut before the summary: streamed, the window applied on the axis
+        data = small_mcap.read_bytes()
+        path = tmp_path / "cut.mcap"
+        path.write_bytes(data[:len(data) - 2000])
+    whole = ingest.read(path)
+    for kw in ({"end": math.inf}, {"start": -math.inf}, {"start": -math.inf, "end": math.inf}):
+        rec = ingest.read(path, **kw)
+        assert rec.data.equals(whole.data), kw
+    rec = ingest.read(path, start=1.0, end=math.inf)
+    assert rec.data.equals(whole.data[whole.data.index >= 1.0])
+    for kw in ({"start": math.nan}, {"end": math.nan}):
+        with pytest.raises(IngestError, match=r"\.mcap: (start|end)=nan is not a time"):
+            ingest.read(path, **kw)
+    for kw in ({"start": math.inf}, {"end": -math.inf}):
+        with pytest.raises(IngestError, match=r"\.mcap: empty time window"):
+            ingest.read(path, **kw)
+
+
+def test_cli_convert_end_inf_is_a_whole_read(small_mcap, tmp_path, capsys):
+    out = tmp_path / "whole.csv"
+    assert main(["convert", str(small_mcap), str(out), "--end", "inf"]) == 0
+    assert len(ingest.read(out).data) == 3000
+    assert main(["convert", str(small_mcap), str(tmp_path / "x.csv"), "--start", "nan"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "start=nan is not a time" in err
+    assert not (tmp_path / "x.csv").exists()
