@@ -47,8 +47,21 @@ def replace_atomically(path: str | os.PathLike, write: Callable[[str], object], 
     -------
     pathlib.Path
         ``path``. On any error the temporary file is removed and ``path`` is untouched.
+
+    Raises
+    ------
+    FileNotFoundError
+        ``path``'s folder does not exist (naming ``path``).
+    IsADirectoryError
+        ``path`` is a directory.
     """
     path = Path(path)
+    # said of the output the user named, not of the temporary file the error would name
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{path}: the folder {str(folder)!r} does not exist")
+    if path.is_dir():
+        raise IsADirectoryError(f"{path}: is a directory, not a file")
     tmp = _create_beside(path, path.suffix if suffix is None else suffix)
     try:
         write(str(tmp))

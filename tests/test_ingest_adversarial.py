@@ -178,3 +178,22 @@ def test_cli_convert_end_inf_is_a_whole_read(small_mcap, tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "start=nan is not a time" in err
     assert not (tmp_path / "x.csv").exists()
+
+
+# --------------------------------------------------------------------------------------------
+# convert: where OUT cannot be written
+# --------------------------------------------------------------------------------------------
+def test_convert_into_a_missing_folder_or_onto_a_directory_names_out(small_mcap, tmp_path,
+                                                                      capsys):
+    # the errors named the temporary file (".x.csv.244a19bd.csv: No such file or directory")
+    out = tmp_path / "nodir" / "x.csv"
+    assert main(["convert", str(small_mcap), str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"{out}: the folder {str(out.parent)!r} does not exist" in err
+    assert ".x.csv." not in err and not out.parent.exists()
+    folder = tmp_path / "d.csv"
+    folder.mkdir()
+    assert main(["convert", str(small_mcap), str(folder), "--force"]) == 2
+    err = capsys.readouterr().err
+    assert f"{folder}: is a directory" in err and ".d.csv." not in err
+    assert list(folder.iterdir()) == [] and sorted(p.name for p in tmp_path.iterdir()) == ["d.csv"]
