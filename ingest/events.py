@@ -119,6 +119,33 @@ def _options(options: dict) -> dict:
     return opts
 
 
+def _short_record_sigma(dev, sigma_s, floor, white, lo, hi, after, hold, lead):
+    """The statistic's noise sigma in a record short enough to be mostly engagement.
+
+    Each engagement holds the statistic up for about ``window + baseline + guard`` (the
+    trailing baseline catches up with its step only after ``baseline + guard``), so in a
+    record shorter than ten of those (7.1 s by default) one or two engagements can be most of
+    the statistic, and its MAD is theirs: a 0.3 s record holding a 20 N·m engagement in 0.1
+    N·m of noise had a "noise" of 5.9 N·m and no event. Here the candidate stretches, found
+    at 8 x the smaller of the MAD and the white-noise level through the statistic
+    (``white``), ``lead`` samples before each and ``after`` behind, are left out and the MAD
+    is taken over
+    the rest of ``dev[lo:hi]`` (at least 20 samples; else ``sigma_s`` stands). Never above
+    ``sigma_s``, never below ``floor``.
+    """
+    prelim = 8.0 * max(min(sigma_s, white), floor)
+    ps, pe, _ = hysteresis_runs(np.abs(dev), prelim, 0.5 * prelim, hold)
+    if len(ps) == 0:
+        return sigma_s
+    quiet = np.zeros(len(dev), dtype=bool)
+    quiet[lo:hi] = True
+    for s, e in zip(ps, pe):
+        quiet[max(0, s - lead):e + after] = False
+    if quiet.sum() < 20:
+        return sigma_s
+    return float(min(sigma_s, max(robust_sigma(dev[quiet]), floor)))
+
+
 def detect_events(recording: Recording, *, definition: str = "peak", method: str = "mad",
                   **options) -> pd.DataFrame:
     """Find the engagements in a recording and measure each one.
@@ -228,6 +255,12 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     sigma_s = robust_sigma(dev)
     floor = max(q_noise * deviation_gain(m, b, g), rounding_sigma(x, ref), 1e-300)
     sigma_s = floor if not np.isfinite(sigma_s) else max(sigma_s, floor)
+    win = int(round(opts["window"] * fs))
+    hold = max(1, int(round(opts["hold"] * fs)))
+    if n < 10 * (win + b + g):
+        sigma_s = _short_record_sigma(dev, sigma_s, floor, sigma_x * deviation_gain(m, b, g),
+                                      g + early, n - m + m // 2 + 1, b + g, hold,
+                                      int(round(0.03 * fs)))
     if method == "mad":
         thr = 8.0 if opts["threshold"] is None else float(opts["threshold"])
         stat = np.abs(dev)  # in N·m: thresholds scaled instead of the array
@@ -242,7 +275,6 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         stat = sta_lta(cf, max(1, int(round(opts["sta"] * fs))),
                        max(2, int(round(opts["lta"] * fs))), seed=1.0)
         on, off = thr, opts["off_fraction"] * thr
-    hold = max(1, int(round(opts["hold"] * fs)))
     starts, ends, first_on = hysteresis_runs(stat, on, off, hold)
     # rise gate: the largest |dev| of an engagement comes within `rise` s of its start
     rise = int(round(opts["rise"] * fs))

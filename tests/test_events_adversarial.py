@@ -189,3 +189,35 @@ def test_short_noise_records_have_no_event(method):
     found = sum(len(detect_events(_rec(np.random.default_rng(s).normal(0.0, 1.0, 1000)),
                                   method=method)) for s in range(100))
     assert found == 0
+
+
+@pytest.mark.parametrize("duration", [0.3, 0.5, 1.0])
+@pytest.mark.parametrize("noise", [0.1, 1.0])
+def test_a_short_record_that_is_mostly_engagement(duration, noise):
+    """0.3-1 s records (shorter than or about the measurement window) holding one engagement
+    at 0.1 s: its statistic was most of the record and its MAD was taken for the noise (5.9
+    N·m for 0.1 N·m of noise at 0.3 s: no event found). Now the spread is taken off the
+    candidate stretches in a record under 7.1 s."""
+    trace = _one(0.1, duration, noise=noise)
+    df = detect_events(trace.recording)
+    assert len(df) == 1
+    assert df["onset_time"].iloc[0] == pytest.approx(0.1, abs=5e-3)
+    assert df["amplitude_peak"].iloc[0] == pytest.approx(20.0, rel=0.02)
+    assert df["truncated"].iloc[0] == (duration < 0.6)  # the window ends after the record
+    # the statistic's spread is the noise's through it (0.48 x the sample sigma), not the event's
+    assert df.attrs["statistic_sigma"] == pytest.approx(0.479 * noise, rel=0.15)
+
+
+@pytest.mark.parametrize("hum", [0.0, 1.0, 10.0])
+def test_short_hummy_noise_records_have_no_event(hum):
+    """The short-record spread leaves out candidate stretches: on noise with a 50 Hz hum up to
+    10 x the noise, and a slow drift, still no event in records of 0.5-6 s."""
+    found = 0
+    for s in range(10):
+        for duration in (0.5, 3.0, 6.0):
+            rng = np.random.default_rng(s)
+            t = np.arange(int(duration * 1000)) / 1000.0
+            x = (rng.normal(0, 0.1, len(t)) + hum * 0.1 * np.sin(2 * np.pi * 50 * t + s)
+                 + 0.05 * np.sin(2 * np.pi * t / 30 + s))
+            found += sum(len(detect_events(_rec(x), method=m)) for m in ("mad", "sta_lta"))
+    assert found == 0
