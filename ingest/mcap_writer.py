@@ -25,7 +25,7 @@ from ingest.mcap_layouts import (
     _BLOCK_MAGIC,
     _NS,
 )
-from ingest.recording import Recording, processing_step
+from ingest.recording import CANONICAL_UNITS, Recording, processing_step
 
 
 def _jsonable(obj: Any) -> Any:
@@ -105,7 +105,11 @@ def write_mcap(recording: Recording, path: str | Path, *, force: bool = False,
             raise ValueError(f"channel {name!r} ({dt}) is not exactly representable as float64")
     time = recording.time
     chmeta = recording.meta.get("channels") or {}
-    columns = [{"name": n, "unit": (chmeta.get(n) or {}).get("si_unit")} for n in names]
+    # a canonical channel is in its SI unit by definition (as write_csv writes it), also when
+    # the Recording was built in code without meta["channels"]: without it the file was
+    # unreadable ("taken as torque but has no unit")
+    columns = [{"name": n, "unit": (chmeta.get(n) or {}).get("si_unit") or CANONICAL_UNITS.get(n)}
+               for n in names]
     spec = {"format": BLOCK_ENCODING, "byte_order": "little", "dtype": "float64",
             "time": {"name": "time", "unit": "s"}, "columns": columns, "dtypes": dtypes}
     stored = _jsonable(dict(recording.meta))

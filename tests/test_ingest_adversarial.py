@@ -197,3 +197,13 @@ def test_convert_into_a_missing_folder_or_onto_a_directory_names_out(small_mcap,
     err = capsys.readouterr().err
     assert f"{folder}: is a directory" in err and ".d.csv." not in err
     assert list(folder.iterdir()) == [] and sorted(p.name for p in tmp_path.iterdir()) == ["d.csv"]
+
+
+def test_write_mcap_of_a_recording_built_in_code_reads_back(tmp_path):
+    # a Recording with no meta["channels"] (built in code, as write_csv accepts it) was
+    # written with no unit for its canonical channels, and read_mcap refused the file
+    rec = _recording(n=50, channels=False)
+    path = ingest.write_mcap(rec, tmp_path / "built.mcap")
+    back = ingest.read(path)
+    assert back.data.equals(rec.data)
+    assert {k: v["unit"] for k, v in back.meta["channels"].items()} == ingest.CANONICAL_UNITS
