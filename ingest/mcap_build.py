@@ -77,6 +77,11 @@ def _build(path, state, sha256, fingerprint, *, channels, start, end, sort, unit
         present = {n for n, _ in names_units}
         explicit = {k: (k if k in present else None)
                     for k in ("torque", "speed_drive", "speed_driven")}
+        if "torque" not in present:
+            # not one write_mcap file (a Recording always has a torque): e.g. two block topics
+            # whose columns clash ('a.torque', 'b.torque'); map the torque by name and unit,
+            # so that the error says it is ambiguous rather than that there is none
+            del explicit["torque"]
     by_convention = any(c.layout.si_by_convention for c in cols)
     chmap = map_channels(names_units, explicit, path, units=units,
                          assume_si=assume_si or by_convention)

@@ -207,3 +207,53 @@ def test_write_mcap_of_a_recording_built_in_code_reads_back(tmp_path):
     back = ingest.read(path)
     assert back.data.equals(rec.data)
     assert {k: v["unit"] for k, v in back.meta["channels"].items()} == ingest.CANONICAL_UNITS
+
+
+# --------------------------------------------------------------------------------------------
+# MCAP: two clutchbench block channels in one file
+# --------------------------------------------------------------------------------------------
+def _two_block_topics(path, names_b):
+    import json
+
+    from mcap.writer import Writer
+
+    from ingest.mcap_layouts import _BLOCK_HEAD, _BLOCK_MAGIC, BLOCK_ENCODING, BLOCK_SCHEMA
+
+    def spec(cols):
+        return json.dumps({"format": BLOCK_ENCODING, "byte_order": "little", "dtype": "float64",
+                           "time": {"name": "time", "unit": "s"},
+                           "columns": [{"name": n, "unit": u} for n, u in cols]}).encode()
+
+    with open(path, "wb") as fh:
+        w = Writer(fh)
+        w.start()
+        ca = w.register_channel("/a", BLOCK_ENCODING,
+                                w.register_schema(BLOCK_SCHEMA, BLOCK_ENCODING,
+                                                  spec([("torque", "N·m")])))
+        cb = w.register_channel("/b", BLOCK_ENCODING,
+                                w.register_schema(BLOCK_SCHEMA, BLOCK_ENCODING, spec(names_b)))
+        for k in range(5):
+            t = (np.arange(100) + 100 * k) / 1000.0
+            for ch, m, scale in ((ca, 1, 1.0), (cb, len(names_b), 2.0)):
+                vals = np.tile((scale * t)[:, None], (1, m))
+                payload = _BLOCK_HEAD.pack(_BLOCK_MAGIC, m, len(t)) + t.tobytes() + \
+                    vals.T.tobytes()
+                w.add_message(ch, log_time=int(t[0] * 1e9), publish_time=int(t[0] * 1e9),
+                              data=payload)
+        w.finish()
+    return path
+
+
+def test_two_block_topics_with_one_column_name_say_ambiguous(tmp_path):
+    path = _two_block_topics(tmp_path / "two.mcap", [("torque", "N·m")])
+    # said "no torque channel" while listing 'a.torque' [N·m] and 'b.torque' [N·m]
+    with pytest.raises(IngestError, match=r"two\.mcap: ambiguous torque channel: 'a\.torque' "
+                       r"\[N·m\], 'b\.torque' \[N·m\]"):
+        ingest.read(path)
+    rec = ingest.read(path, channels={"torque": "b.torque"})
+    assert list(rec.data.columns) == ["torque", "a.torque"]
+    np.testing.assert_array_equal(rec.data["torque"], 2 * rec.data["a.torque"])
+    assert list(ingest.read(path, topics="/a").data.columns) == ["torque"]
+    # distinct names: one recording of both topics, as before
+    both = ingest.read(_two_block_topics(tmp_path / "ok.mcap", [("speed_drive", "rad/s")]))
+    assert list(both.data.columns) == ["torque", "speed_drive"] and len(both.data) == 500
