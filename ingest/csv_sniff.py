@@ -126,7 +126,7 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal) -> None:
     end = len(lines)
     while end and not lines[end - 1].strip():
         end -= 1
-    best = None
+    best = single = None
     for d in ([delimiter] if delimiter else _DELIMITERS):
         run, nf = 0, None
         i = end - 1
@@ -150,6 +150,12 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal) -> None:
             i -= 1
         if nf and (nf >= 2 or delimiter) and run and (best is None or run > best[1]):
             best = (d, run, nf, i + 1)
+        elif nf == 1 and run and single is None:
+            single = (d, run, nf, i + 1)
+    if best is None and single is not None:
+        # one column of values (a lone torque channel, the rate in the preamble): taken only
+        # when no delimiter splits the rows, so "0,100" rows stay two columns, not 0.1 kN·m
+        best = single
     if best is None:
         # no numbers: header only, or not a table at all
         for k, ln in enumerate(lines):

@@ -257,3 +257,29 @@ def test_two_block_topics_with_one_column_name_say_ambiguous(tmp_path):
     # distinct names: one recording of both topics, as before
     both = ingest.read(_two_block_topics(tmp_path / "ok.mcap", [("speed_drive", "rad/s")]))
     assert list(both.data.columns) == ["torque", "speed_drive"] and len(both.data) == 500
+
+
+# --------------------------------------------------------------------------------------------
+# CSV: one column of values
+# --------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("rows", [["1.5"], ["1.5", "2", "-0.0", "1e300"]])
+def test_a_lone_torque_column_with_the_rate_in_the_preamble(tmp_path, rows):
+    # "no data rows: the file has header text but no numbers (header only?)": a table of one
+    # column was never taken as a table
+    p = _write(tmp_path, "lone.csv", "Sample rate: 2 kHz\n\ntorque [kN·m]\n" +
+               "".join(r + "\n" for r in rows))
+    rec = ingest.read(p)
+    expected = [1e3 * float(r) for r in rows]
+    np.testing.assert_array_equal(rec.data["torque"], expected)
+    assert np.signbit(rec.data["torque"].to_numpy()).tolist() == [str(r).startswith("-")
+                                                                  for r in rows]
+    np.testing.assert_allclose(rec.data.index, np.arange(len(rows)) / 2000.0, atol=0)
+    assert rec.meta["nominal_rate"] == 2000.0
+
+
+def test_integer_pairs_stay_two_columns(tmp_path):
+    # the one-column reading must not take "0,100" for a decimal comma
+    p = _write(tmp_path, "ints.csv", "time [ms],torque [N·m]\n0,100\n1,102\n2,104\n")
+    rec = ingest.read(p)
+    np.testing.assert_array_equal(rec.data["torque"], [100.0, 102.0, 104.0])
+    np.testing.assert_allclose(rec.data.index, [0.0, 0.001, 0.002], rtol=1e-15)
