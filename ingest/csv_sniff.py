@@ -35,6 +35,7 @@ _HAS_DOT = re.compile(r"\d\.\d|^\.\d|\d\.$")
 _HAS_COMMA = re.compile(r"\d,\d|^,\d|\d,$")
 _DURATION = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)\s*(sec|secs|s|ms|min|hr|hrs)$")
 _MARKER_SET = frozenset(ERROR_MARKERS)
+_TIME_OF_DAY = re.compile(r"^\d{1,2}:\d{2}:\d{2}([.,]\d+)?$")
 
 
 @dataclasses.dataclass
@@ -161,6 +162,12 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal) -> None:
         for k, ln in enumerate(lines):
             for d in _DELIMITERS:
                 first = _cells(ln, d)[0].strip().strip('"') if d in ln else ""
+                if _TIME_OF_DAY.match(first):
+                    # no date: the axis would be ambiguous at midnight and across DST
+                    raise IngestError(
+                        path, f"time cell {first!r} is a time of day without a date; export "
+                        "date and time (ISO 8601, e.g. 2024-05-14T10:21:33.001) or relative "
+                        "seconds", where=f"line {k + 1}")
                 if _DURATION.match(first):
                     raise IngestError(
                         path, f"time cell {first!r} is duration text (MATLAB writetable of a "

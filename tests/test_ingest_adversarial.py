@@ -283,3 +283,11 @@ def test_integer_pairs_stay_two_columns(tmp_path):
     rec = ingest.read(p)
     np.testing.assert_array_equal(rec.data["torque"], [100.0, 102.0, 104.0])
     np.testing.assert_allclose(rec.data.index, [0.0, 0.001, 0.002], rtol=1e-15)
+
+
+def test_time_of_day_without_a_date_is_named(tmp_path):
+    # was "the file has header text but no numbers (header only?)"
+    p = _write(tmp_path, "tod.csv", "Zeit;Drehmoment [N·m]\n23:59:59,999;1,5\n00:00:00,000;2\n")
+    with pytest.raises(IngestError, match=r"tod\.csv: line 2: time cell '23:59:59,999' is a "
+                       r"time of day without a date"):
+        ingest.read(p)
