@@ -15,9 +15,10 @@ loops run over candidate events only):
 0. dropouts (NaN runs) are bridged, for the statistic only, by a straight line between the
    medians of the samples either side (:func:`ingest.trigger.bridge_dropouts`); the
    measurement skips them and flags the event ``dropout``;
-1. single-sample glitches are found by a median-of-3 test with curvature and isolation checks
-   and replaced by the mean of their neighbours (never peaks, never events; counted and
-   flagged);
+1. single-sample glitches are found by a median-of-3 test with curvature and isolation checks,
+   bursts of two or three samples (at most ``glitch_width``, 3 ms) by the same tests against
+   the chord of their neighbours, and both bridged by a straight line between the samples
+   either side (never peaks, never events; their samples counted and the event flagged);
 2. optional zero-phase Butterworth low-pass (``lowpass``, Hz; ``scipy.signal.sosfiltfilt``),
    recorded in ``recording.meta["processing"]``;
 3. the statistic is the deviation of a short moving average (``smooth``) from a trailing
@@ -63,8 +64,8 @@ from ingest.event_measure import COLUMN_UNITS, COLUMNS, FLAGS, measure_event
 from ingest.recording import IngestError, Recording
 from ingest.speed_sync import speed_channels
 from ingest.trigger import (bridge_dropouts, detrended_deviation, deviation_gain, find_glitches,
-                            hysteresis_runs, resolution, robust_sigma, rounding_sigma, split_runs,
-                            sta_lta)
+                            hysteresis_runs, patch_glitches, resolution, robust_sigma,
+                            rounding_sigma, split_runs, sta_lta)
 
 METHODS = ("mad", "sta_lta")
 
@@ -86,6 +87,10 @@ DEFAULTS = {
     "lowpass": None,  # Hz, zero-phase Butterworth cut-off (order 4, applied forwards-backwards)
     "despike": True,
     "glitch_threshold": 8.0,  # |x - median3| in noise sigmas for a glitch
+    # s: bursts of bad samples up to this long (and up to 3 samples) are glitches too; 3 ms is
+    # under a quarter period of the fastest mode of Fig. 12's range (50 Hz: 5 ms), and at a
+    # low rate (200 Hz: 5 ms a sample) it leaves single samples only
+    "glitch_width": 0.003,
     "sensor_range": None,  # N·m, |x| >= this is clipped
     # "fit" (step + damped modes), "filtered" (the despiked window, low-passed at 100 Hz), or
     # "auto": the fit's curve below `fit_below_snr` dB, the filtered window above (where its
@@ -219,13 +224,14 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     sigma_x = max(sigma_x, q_noise)
     glitches = np.zeros(0, dtype=np.int64)
     if opts["despike"]:
-        glitches = find_glitches(x, sigma_x, opts["glitch_threshold"])
+        width = max(1, min(3, int(math.floor(float(opts["glitch_width"]) * fs + 1e-9))))
+        glitches = find_glitches(x, sigma_x, opts["glitch_threshold"], width=width)
         if len(nan_idx):
             glitches = glitches[~np.isin(glitches, nan_idx)]
         if len(glitches):
             if x is x_raw:
                 x = x_raw.copy()
-            x[glitches] = 0.5 * (x[glitches - 1] + x[glitches + 1])
+            patch_glitches(x, glitches)
     x_unfiltered = x
     # 2. low-pass
     if opts["lowpass"] is not None:

@@ -8,7 +8,8 @@ Vectorised numpy over the whole record (the per-event work is in :mod:`ingest.ev
 * :func:`robust_sigma`: the noise level as 1.4826 x the median absolute deviation (MAD);
 * :func:`bridge_dropouts`: NaN runs bridged, for the statistic only, by a straight line
   between the medians of the samples on either side;
-* :func:`find_glitches`: single-sample glitches (median-of-3 test, curvature, isolation);
+* :func:`find_glitches`: glitches of one sample (median-of-3 test, curvature, isolation) and
+  bursts of two or three (chord, curvature, isolation); :func:`patch_glitches` bridges them;
 * :func:`hysteresis_runs`: runs above an "off" level that reach an "on" level, quiet spells
   shorter than ``hold`` not splitting a run;
 * :func:`split_runs`: a run whose envelope rises again after its peak holds a second engagement;
@@ -176,43 +177,108 @@ def bridge_dropouts(x: np.ndarray, nan_idx: np.ndarray, k: int = 8) -> np.ndarra
     return out
 
 
-def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0) -> np.ndarray:
-    """Indices of single-sample glitches in ``x``.
+def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0, width: int = 1) -> np.ndarray:
+    """Indices of the samples of glitches in ``x``: runs of 1 to ``width`` samples that leave
+    the reading and come back (sorted; a run of w samples gives w indices).
 
-    A sample is a glitch when it is more than ``k`` sigma from the median of itself and its
-    two neighbours, and its departure from the mean of its 1-neighbours is not smaller than
-    half its departure from the mean of its 2-neighbours (a smooth peak curves: the second is
-    about four times the first; a spike is equally far from both), and its two neighbours are
-    closer to each other than to it (a step is not a spike).
+    A single sample is a glitch when it is more than ``k`` sigma from the median of itself and
+    its two neighbours, and its departure from the mean of its 1-neighbours is not smaller
+    than half its departure from the mean of its 2-neighbours (a smooth peak curves: the
+    second is about four times the first; a spike is equally far from both), and its two
+    neighbours are closer to each other than to it (a step is not a spike).
+
+    A run of ``w = 2..width`` samples (a burst: a connector, a bus error) is one when every
+    sample of it lies more than ``k`` sigma beyond the chord between the samples either side,
+    on one side, and by more than those two differ (isolated: a step is not a burst), and
+    the chord between the next samples out is not twice as far from it (a smooth peak over
+    ``w`` samples, however large, curves: about 8/3 for three samples, 3 for two). Runs
+    that touch a single-sample glitch are left to that test.
     """
     n = len(x)
     if n < 5 or not np.isfinite(sigma) or sigma <= 0:
         return np.zeros(0, dtype=np.int64)
     lim = k * sigma
-    # necessary: steps into and out of the sample of opposite sign, their product beyond lim^2
-    # (in cache-sized blocks: three whole-record temporaries cost more than the arithmetic)
-    found = []
+    width = max(1, int(width))
+    # necessary: steps into and out of the run of opposite sign, their product beyond lim^2
+    # (in cache-sized blocks, the differences once per block for every width: whole-record
+    # temporaries cost more than the arithmetic)
+    found = {w: [] for w in range(1, width + 1)}
     block = 1 << 15
     for s in range(1, n - 1, block):
         e = min(n - 1, s + block)
-        seg = x[s - 1:e + 1]
-        d = seg[1:] - seg[:-1]
-        prod = d[:-1] * d[1:]
-        found.append(np.flatnonzero(prod < -lim * lim) + s)
-    cand = np.concatenate(found) if found else np.zeros(0, dtype=np.int64)
+        seg = x[s - 1:min(n, e + width)]
+        d = seg[1:] - seg[:-1]  # d[j] = x[s + j] - x[s - 1 + j]
+        for w in range(1, width + 1):
+            m = min(e - s, len(d) - w)
+            if m <= 0:
+                continue
+            prod = d[:m] * d[w:w + m]  # into x[i] times out of x[i + w - 1]
+            found[w].append(np.flatnonzero(prod < -lim * lim) + s)
+    cand = np.concatenate(found[1]) if found[1] else np.zeros(0, dtype=np.int64)
     cand = cand[(cand >= 2) & (cand < n - 2)]
-    if len(cand) == 0:
+    single = cand
+    if len(single):
+        a, b, c = x[cand - 1], x[cand], x[cand + 1]
+        med = np.maximum(np.minimum(a, b), np.minimum(np.maximum(a, b), c))
+        cand = cand[np.abs(b - med) > lim]
+        d1 = x[cand] - 0.5 * (x[cand - 1] + x[cand + 1])
+        d2 = x[cand] - 0.5 * (x[cand - 2] + x[cand + 2])
+        ok = (np.abs(d2) < 2.0 * np.abs(d1)) & (np.sign(d1) == np.sign(d2))
+        # isolated: the neighbours agree with each other better than with the sample (a step
+        # into a falling oscillation, the first sample of an engagement with a jump, is not a
+        # glitch)
+        ok &= np.abs(x[cand + 1] - x[cand - 1]) < np.abs(d1)
+        single = cand[ok]
+    if width < 2:
+        return single
+    out = [single]
+    taken = set(int(i) for i in single)
+    for w in range(2, width + 1):
+        cand = np.concatenate(found[w]) if found[w] else np.zeros(0, dtype=np.int64)
+        cand = cand[(cand >= 2) & (cand + w + 1 < n)]
+        for r in _glitch_runs(x, cand, w, lim):
+            # not touching a glitch already found (a sample of it, or next to one)
+            if any(j in taken for j in range(r - 1, r + w + 1)):
+                continue
+            taken.update(range(r, r + w))
+            out.append(np.arange(r, r + w))
+    return np.unique(np.concatenate(out)).astype(np.int64)
+
+
+def _glitch_runs(x: np.ndarray, cand: np.ndarray, w: int, lim: float) -> np.ndarray:
+    """Those of the candidate first indices ``cand`` whose ``w``-sample runs
+    ``x[i:i + w]`` are glitches (the tests of :func:`find_glitches`; vectorised)."""
+    if not len(cand):
         return cand
-    a, b, c = x[cand - 1], x[cand], x[cand + 1]
-    med = np.maximum(np.minimum(a, b), np.minimum(np.maximum(a, b), c))
-    cand = cand[np.abs(b - med) > lim]
-    d1 = x[cand] - 0.5 * (x[cand - 1] + x[cand + 1])
-    d2 = x[cand] - 0.5 * (x[cand - 2] + x[cand + 2])
-    ok = (np.abs(d2) < 2.0 * np.abs(d1)) & (np.sign(d1) == np.sign(d2))
-    # isolated: the neighbours agree with each other better than with the sample (a step into
-    # a falling oscillation, the first sample of an engagement with a jump, is not a glitch)
-    ok &= np.abs(x[cand + 1] - x[cand - 1]) < np.abs(d1)
+    a, c = x[cand - 1], x[cand + w]
+    aa, cc = x[cand - 2], x[cand + w + 1]
+    ks = np.arange(w)
+    frac1 = (ks + 1) / (w + 1)
+    frac2 = (ks + 2) / (w + 3)
+    run = x[cand[:, None] + ks]
+    d1 = run - (a[:, None] + frac1 * (c - a)[:, None])
+    d2 = run - (aa[:, None] + frac2 * (cc - aa)[:, None])
+    sign = np.sign(d1[:, :1])
+    ok = (np.abs(d1) > lim).all(axis=1) & (np.sign(d1) == sign).all(axis=1)
+    ok &= (np.sign(d2) == sign).all(axis=1)
+    ok &= np.abs(c - a) < np.abs(d1).min(axis=1)
+    ok &= (np.abs(d2) < 1.4 * np.abs(d1)).all(axis=1)
     return cand[ok]
+
+
+def patch_glitches(x: np.ndarray, idx: np.ndarray) -> None:
+    """Replace, in place, each run of consecutive indices ``idx`` (sorted; from
+    :func:`find_glitches`) by the straight line between the samples either side of it (one
+    sample: their mean)."""
+    if not len(idx):
+        return
+    first = np.concatenate(([True], np.diff(idx) != 1))
+    starts = idx[first]
+    lengths = np.diff(np.concatenate((np.flatnonzero(first), [len(idx)])))
+    run = np.repeat(np.arange(len(starts)), lengths)
+    before, after = x[starts - 1], x[starts + lengths]
+    frac = (idx - starts[run] + 1) / (lengths[run] + 1)
+    x[idx] = before[run] + frac * (after[run] - before[run])
 
 
 def hysteresis_runs(stat: np.ndarray, on: float, off: float, hold: int):
@@ -309,5 +375,5 @@ def sta_lta(cf: np.ndarray, nsta: int, nlta: int, seed: float | None = None) -> 
 
 
 __all__ = ["MAD_TO_SIGMA", "bridge_dropouts", "detrended_deviation", "deviation_gain",
-           "find_glitches", "hysteresis_runs", "resolution", "robust_sigma", "rounding_sigma",
-           "split_runs", "sta_lta"]
+           "find_glitches", "hysteresis_runs", "patch_glitches", "resolution", "robust_sigma",
+           "rounding_sigma", "split_runs", "sta_lta"]

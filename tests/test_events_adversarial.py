@@ -221,3 +221,54 @@ def test_short_hummy_noise_records_have_no_event(hum):
                  + 0.05 * np.sin(2 * np.pi * t / 30 + s))
             found += sum(len(detect_events(_rec(x), method=m)) for m in ("mad", "sta_lta"))
     assert found == 0
+
+
+# -- bursts of bad samples ---------------------------------------------------------------------
+
+@pytest.mark.parametrize("width", [2, 3])
+def test_bursts_of_two_or_three_bad_samples_are_not_events(width):
+    """Bursts of 2-3 samples of 100 noise sigmas in noise: each was an event of 6-10 N·m
+    (only single samples were glitches). Now removed, counted, no event."""
+    x = np.random.default_rng(4).normal(0.0, 0.1, 20_000)
+    for i, size in ((3000, 10.0), (7000, -10.0), (12000, 10.0)):
+        x[i:i + width] += size
+    df = detect_events(_rec(x))
+    assert len(df) == 0 and df.attrs["glitches"] == 3 * width
+
+
+@pytest.mark.parametrize("width", [2, 3])
+def test_a_burst_in_an_engagement_does_not_set_its_peak(width):
+    """A 15 N·m burst 100 ms after the onset: it set the peak (20.44 N·m at 2.100 s for two
+    samples, 23.2 N·m and merged_suspect for three); one at 4 s made a second event."""
+    trace = _one(2.0, 5.0, noise=0.1)
+    x = trace.recording.data["torque"].to_numpy().copy()
+    x[2100:2100 + width] += 15.0
+    x[4000:4000 + width] -= 15.0
+    df = detect_events(_rec(x))
+    assert len(df) == 1
+    row = df.iloc[0]
+    assert row["glitch_removed"] and not row["merged_suspect"]
+    assert row["peak_time"] == pytest.approx(trace.truth["peak_time"].iloc[0], abs=1.5e-3)
+    assert row["amplitude_peak"] == pytest.approx(20.0, rel=0.02)
+
+
+def test_smooth_peaks_are_not_bursts():
+    """The curvature test: the peaks of a 10-50 Hz oscillation of 100 noise sigmas at 1 kHz
+    (three samples beyond 8 sigmas of their chord at 50 Hz) are not glitches."""
+    from ingest.trigger import find_glitches
+
+    rng = np.random.default_rng(9)
+    t = np.arange(20_000) / 1000.0
+    for f in (10.0, 25.0, 50.0):
+        x = 10.0 * np.sin(2 * np.pi * f * t + 0.3) + rng.normal(0.0, 0.1, len(t))
+        assert len(find_glitches(x, 0.1, 8.0, width=3)) == 0
+
+
+def test_bursts_at_a_low_rate_are_left_alone():
+    """At 200 Hz three samples are 15 ms, half a period of a 33 Hz mode: only single samples
+    are glitches there (``glitch_width`` 3 ms)."""
+    trace = _one(2.0, 5.0, noise=0.1, rate=200.0)
+    x = trace.recording.data["torque"].to_numpy().copy()
+    x[200:202] += 10.0  # at 1 s: two samples, 10 ms, could be a real 50 Hz half period
+    df = detect_events(_rec(x, rate=200.0))
+    assert df.attrs["glitches"] == 0
