@@ -117,12 +117,14 @@ def _sniff(path, head: bytes, complete: bool, *, encoding, delimiter, decimal) -
     else:
         if any("catman" in ln.lower() for ln in lines[:8]):
             lay.format = "catman"
-        _sniff_table(path, lines, lay, delimiter, decimal)
+        # a last line with no line end (complete head): perhaps a row cut by a crash
+        unterminated = complete and bool(raw_lines) and bool(raw_lines[-1].strip())
+        _sniff_table(path, lines, lay, delimiter, decimal, unterminated)
     lay.data_offset = int(offsets[lay.data_line])
     return lay
 
 
-def _sniff_table(path, lines, lay: _Layout, delimiter, decimal) -> None:
+def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=False) -> None:
     # the delimiter that gives the longest trailing run of data rows with a constant field count
     end = len(lines)
     while end and not lines[end - 1].strip():
@@ -131,6 +133,9 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal) -> None:
     for d in ([delimiter] if delimiter else _DELIMITERS):
         run, nf = 0, None
         i = end - 1
+        if unterminated and i > 0 and lines[i - 1].strip() and \
+                len(_cells(lines[i], d)) < len(_cells(lines[i - 1], d)):
+            i -= 1  # a row cut short by the end of the file: not the table; the parse names it
         while i >= 0:
             line = lines[i]
             if not line.strip():

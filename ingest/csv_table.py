@@ -75,6 +75,12 @@ def _diagnose(path, lay: _Layout, col, types, markers) -> None:
                 if "End_of_Header" in joined or "LabVIEW" in joined:
                     raise IngestError(path, "a second LVM segment starts here; only "
                                       "single-segment LVM files are read", where=f"line {line}")
+                if len(row) < lay.n_fields and next(reader, None) is None and \
+                        not _ends_with_newline(path):
+                    raise IngestError(path, f"the last row is cut off ({len(row)} of "
+                                      f"{lay.n_fields} fields and no line end: was the "
+                                      "recording interrupted?); delete that line to read the "
+                                      "rows before it", where=f"line {line}")
                 raise IngestError(path, f"{len(row)} fields where the header has "
                                   f"{lay.n_fields}", where=f"line {line}")
             for k, cell in enumerate(row):
@@ -103,6 +109,15 @@ def _diagnose(path, lay: _Layout, col, types, markers) -> None:
                                       where=where)
                 raise IngestError(path, f"non-numeric cell {c!r} (expected a number or a DAQ "
                                   "error marker)", where=where)
+
+
+def _ends_with_newline(path) -> bool:
+    with open(path, "rb") as fh:
+        fh.seek(0, 2)
+        if fh.tell() == 0:
+            return False
+        fh.seek(-1, 2)
+        return fh.read(1) == b"\n"
 
 
 class _Locator:

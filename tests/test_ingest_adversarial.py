@@ -291,3 +291,49 @@ def test_time_of_day_without_a_date_is_named(tmp_path):
     with pytest.raises(IngestError, match=r"tod\.csv: line 2: time cell '23:59:59,999' is a "
                        r"time of day without a date"):
         ingest.read(p)
+
+
+# --------------------------------------------------------------------------------------------
+# CSV: errors that named the wrong problem
+# --------------------------------------------------------------------------------------------
+_TABLE = "time [s],torque [N·m],speed drive [rpm]\n" + \
+    "".join(f"{i / 1000!r},{1.5 * i!r},{100 + i}\n" for i in range(6))
+
+
+@pytest.mark.parametrize("rows", [6, 5000])  # within the sniffed 64 KiB, and beyond it
+@pytest.mark.parametrize("tail", ["0.9,7.", "0.9"])
+def test_a_last_row_cut_by_a_crash_is_named(tmp_path, rows, tail):
+    # was "no time column and no sample rate in the header" (the cut row taken for the table
+    # and the rows above it for its header) or "2 fields where the header has 3"
+    body = "".join(f"{i / 1000!r},{1.5 * i!r},{100 + i}\n" for i in range(rows))
+    p = _write(tmp_path, "cut.csv", "time [s],torque [N·m],speed drive [rpm]\n" + body + tail)
+    with pytest.raises(IngestError, match=rf"cut\.csv: line {rows + 2}: the last row is cut off "
+                       rf"\({tail.count(',') + 1} of 3 fields and no line end"):
+        ingest.read(p)
+    # the same rows with a line end are whole: read as they are
+    whole = _write(tmp_path, "whole.csv", "time [s],torque [N·m],speed drive [rpm]\n" + body)
+    assert len(ingest.read(whole).data) == rows
+    unterminated = _write(tmp_path, "unterminated.csv", _TABLE.rstrip("\n"))
+    assert len(ingest.read(unterminated).data) == 6
+
+
+def test_utf16_text_is_not_called_binary(tmp_path):
+    p = tmp_path / "excel_unicode.txt"
+    p.write_bytes(_TABLE.replace(",", "\t").encode("utf-16"))
+    with pytest.raises(IngestError, match=r"excel_unicode\.txt: UTF-16 text .*save it as UTF-8"):
+        ingest.read(p)
+
+
+def test_digit_grouping_is_named_as_such(tmp_path):
+    # was "mixed decimal separators: '1.234,5' where line 2 has '1.234,5'"
+    p = _write(tmp_path, "grouped.csv", "time [s];torque [N·m]\n0;1.234,5\n0,001;1.235,5\n")
+    with pytest.raises(IngestError, match=r"grouped\.csv: line 2, column 2: '1\.234,5' has both "
+                       r"'\.' and ','"):
+        ingest.read(p)
+
+
+def test_cr_only_line_ends_are_named(tmp_path):
+    # was "the file has header text but no numbers (header only?)"
+    p = _write(tmp_path, "mac.csv", _TABLE.replace("\n", "\r"))
+    with pytest.raises(IngestError, match=r"mac\.csv: lines end in CR only"):
+        ingest.read(p)
