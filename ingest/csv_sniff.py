@@ -103,6 +103,9 @@ def _is_units_row(cells: list[str]) -> bool:
 def _sniff(path, head: bytes, complete: bool, *, encoding, delimiter, decimal) -> _Layout:
     if not head.strip():
         raise IngestError(path, "file is empty")
+    if b"\n" not in head and head.count(b"\r") > 1:
+        raise IngestError(path, "lines end in CR only (classic Mac OS line ends); only LF "
+                          "and CR LF line ends are read: convert the file")
     text, enc = _decode_head(head, encoding)
     bom = 3 if head.startswith(b"\xef\xbb\xbf") and not encoding else 0
     raw_lines = head[bom:].split(b"\n")
@@ -249,6 +252,11 @@ def _sniff_decimal(path, lines, start, d) -> str:
         if first_dot and first_comma:
             break
     if first_dot and first_comma:
+        if first_dot[:2] == first_comma[:2]:  # both marks in one cell: digit grouping
+            i, j, c = first_dot
+            raise IngestError(path, f"{c!r} has both '.' and ',' (a thousands separator?); "
+                              "export the numbers without digit grouping",
+                              where=f"line {i + 1}, column {j + 1}")
         early, later = sorted((first_dot, first_comma))
         raise IngestError(path, f"mixed decimal separators: {later[2]!r} where line "
                           f"{early[0] + 1} has {early[2]!r}", where=f"line {later[0] + 1}, "
