@@ -128,6 +128,11 @@ def sniff(path: str | Path) -> Format:
         for fmt in FORMATS:
             if fmt.check(fh):
                 return fmt
+    if first.startswith((b"\xff\xfe", b"\xfe\xff")):
+        # Excel's "Unicode Text" and some Windows DAQ exports: text, but not one the readers
+        # read; saying "binary content" of it sent the user looking for the wrong problem
+        raise IngestError(path, "UTF-16 text (a byte-order mark FF FE / FE FF: e.g. Excel's "
+                          "'Unicode Text'); save it as UTF-8 or Latin-1 CSV")
     raise IngestError(path, f"not a bench recording: binary content (starts {first[:8]!r}) "
                       "that is neither MCAP (magic \\x89MCAP0\\r\\n) nor text (CSV, LVM, catman)")
 
