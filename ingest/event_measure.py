@@ -190,8 +190,13 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
         model = np.where(ok, fill, np.nan)
         # before the onset the event has not started: the pre level
         model = np.where(ts < t0, pre, model)
-        tail = model[-max(3, int(opts["post_window"] * fs)):]
-        post = float(np.nanmedian(tail)) if np.isfinite(tail).any() else float("nan")
+        # the post level: the window's last post_window s, after the onset. A record that ends
+        # sooner after the onset shows no settled level (its median took the pre-event
+        # samples: the post level of an engagement 30 ms before the end was its pre level)
+        n_post = max(3, int(opts["post_window"] * fs))
+        tail = model[ts >= t0][-n_post:]
+        post = (float(np.nanmedian(tail)) if len(tail) >= n_post and np.isfinite(tail).any()
+                else float("nan"))
         frequency = float("nan")
         fit_rms = float(fit["rms"]) if fit is not None else float("nan")
     # the window starts at the last sample before the onset (at the pre-event level), so that
@@ -208,6 +213,11 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
     # duration: from the onset to the first sample after which |x - post| stays below the
     # fraction (the sample after the last one at or above it)
     duration = (float(t[min(n - 1, i0 + int(above[-1]) + 1)]) - t0) if len(above) else 0.0
+    if not np.isfinite(post) or not np.isfinite(thr) or (len(above) and above[-1] == len(w) - 1):
+        # no settled level, or not settled by the window's end (the record's end, the next
+        # event's onset, or a trace that never settles): the duration is not seen (it read as
+        # the time to the window's end: 29 ms for an engagement 30 ms before the record's end)
+        duration = float("nan")
     sync, no_sync = sync_time(recording, t0, t[lo_i + a + ip], opts["sync_search"], speeds)
     row = {
         "event": k,

@@ -174,7 +174,8 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         ``end_time`` (s), ``pre_level``, ``post_level`` (N·m), ``amplitude`` (by
         ``definition``), ``amplitude_peak``, ``amplitude_overshoot``, ``amplitude_half_pp``
         (N·m), ``duration`` (s, from the onset to the first sample after which |x - post|
-        stays below ``settle_fraction`` x the ``definition`` amplitude), ``noise`` (N·m,
+        stays below ``settle_fraction`` x the ``definition`` amplitude; NaN when it has not
+        by the window's end, or there is no post level), ``noise`` (N·m,
         1.4826 MAD of the pre-event stretch, at least the quantisation noise q / sqrt(12) of a
         reading with resolution q, :func:`ingest.trigger.resolution`),
         ``snr_db`` (20 log10(amplitude_peak / noise)), ``frequency`` (Hz, strongest fitted

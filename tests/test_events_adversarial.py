@@ -272,3 +272,35 @@ def test_bursts_at_a_low_rate_are_left_alone():
     x[200:202] += 10.0  # at 1 s: two samples, 10 ms, could be a real 50 Hz half period
     df = detect_events(_rec(x, rate=200.0))
     assert df.attrs["glitches"] == 0
+
+
+@pytest.mark.parametrize("before_end", [0.03, 0.08])
+def test_an_engagement_the_record_cuts_has_no_made_up_post_level_or_duration(before_end):
+    """30-80 ms before the record's end (above 45 dB: the filtered estimator): the post level
+    was the median of the last 0.15 s, half of it before the onset (30 ms: the pre level, so
+    overshoot = peak), and the duration the time to the record's end. Now both NaN (not in
+    the record), flagged truncated; the onset and the peak are still right."""
+    t0 = 3.0 - before_end
+    df = detect_events(_one(t0, 3.0, noise=0.1).recording)
+    assert len(df) == 1
+    row = df.iloc[0]
+    assert row["truncated"] and row["estimator"] == "filtered"
+    assert np.isnan(row["post_level"]) and np.isnan(row["amplitude_overshoot"])
+    assert np.isnan(row["duration"])
+    assert row["onset_time"] == pytest.approx(t0, abs=5e-3)
+    assert row["amplitude_peak"] == pytest.approx(20.0, rel=0.02)
+
+
+def test_an_engagement_that_does_not_settle_in_the_window_has_no_duration():
+    """A slowly decaying oscillation (10 % after 3 s) never stays within 10 % of its level
+    inside the 0.5 s window: its duration is not 0.5 s, it is not seen (NaN)."""
+    shape = pd.DataFrame({"amplitude": [20.0], "frequency": [25.0], "impact": [3.0],
+                          "level_fraction": [0.4], "jump": [0.2], "c": [0.2], "sign": [1.0]})
+    trace = et.engagement_trace([2.0], shape, duration=10.0, noise=0.1, seed=3)
+    df = detect_events(trace.recording)
+    row = df.iloc[0]
+    assert row["onset_time"] == pytest.approx(2.0, abs=5e-3)
+    assert np.isnan(row["duration"])
+    # settling engagements keep theirs (the test record's: 0.1 s)
+    assert detect_events(_one(2.0, 5.0).recording)["duration"].iloc[0] == pytest.approx(
+        0.1, abs=0.01)
