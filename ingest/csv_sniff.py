@@ -35,6 +35,7 @@ _HAS_DOT = re.compile(r"\d\.\d|^\.\d|\d\.$")
 _HAS_COMMA = re.compile(r"\d,\d|^,\d|\d,$")
 _DURATION = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)\s*(sec|secs|s|ms|min|hr|hrs)$")
 _MARKER_SET = frozenset(ERROR_MARKERS)
+_QUANTITY = re.compile(r"^[+-]?(\d+[.,]?\d*|[.,]\d+)([eE][+-]?\d+)?\s*[A-Za-zµ°%]")
 _TIME_OF_DAY = re.compile(r"^\d{1,2}:\d{2}:\d{2}([.,]\d+)?$")
 
 
@@ -89,8 +90,8 @@ def _is_units_row(cells: list[str]) -> bool:
         return False
     known = False
     for c in nonempty:
-        if _is_number(c):
-            return False
+        if _is_number(c) or _QUANTITY.match(c):
+            return False  # "1 kHz" (catman's rate row) is a quantity, not a unit
         try:
             parse_unit(c)
         except UnitError:

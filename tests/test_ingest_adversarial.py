@@ -337,3 +337,22 @@ def test_cr_only_line_ends_are_named(tmp_path):
     p = _write(tmp_path, "mac.csv", _TABLE.replace("\n", "\r"))
     with pytest.raises(IngestError, match=r"mac\.csv: lines end in CR only"):
         ingest.read(p)
+
+
+# --------------------------------------------------------------------------------------------
+# catman: a rate row written in kHz
+# --------------------------------------------------------------------------------------------
+def test_catman_rate_row_in_khz_is_not_the_units_row(tmp_path):
+    # "1 kHz" parses as a unit (pint: 1 * kHz), so the rate row was taken for the units row:
+    # every channel "in 1 kHz", the time column lost ("no time column and no sample rate")
+    src = Path(__file__).parent / "data" / "csv" / "catman_ascii.txt"
+    text = src.read_bytes().decode("latin-1")
+    assert "1000 Hz\t1000 Hz\t1000 Hz\t1000 Hz" in text
+    p = _write(tmp_path, "catman_khz.txt",
+               text.replace("1000 Hz\t1000 Hz\t1000 Hz\t1000 Hz", "1 kHz\t1 kHz\t1 kHz\t1 kHz"),
+               encoding="latin-1")
+    rec, ref = ingest.read(p), ingest.read(src)
+    assert rec.data.equals(ref.data)
+    assert rec.meta["nominal_rate"] == 1000.0
+    assert {k: v["unit"] for k, v in rec.meta["channels"].items()} == \
+        {"torque": "N·m", "speed_drive": "U/min", "speed_driven": "U/min"}
