@@ -126,6 +126,9 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
     raw_peak = float(np.max(np.abs(ys[ok]))) if ok.any() else 0.0
     if opts["estimator"] == "auto" and ok.sum() > 20:
         use_fit = 20.0 * math.log10(max(raw_peak, 1e-300) / level) < opts["fit_below_snr"]
+        # samples missing in the window (NaN or a gap in the time axis): the fit's curve spans
+        # them, the filtered window only draws a straight line across (and loses a peak there)
+        use_fit = use_fit or dropout
     # "auto" fits every event: above fit_below_snr only for the merged-pair check below
     if opts["estimator"] != "filtered" and ok.sum() > 20:
         modes = 3 if opts["modes"] == "auto" else int(opts["modes"])
@@ -206,25 +209,33 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
     i0 = max(lo_i, int(np.searchsorted(t, t_curve)) - 1)
     a = i0 - lo_i
     w = model[a:min(len(model), a + win)]
+    tw = t[i0:i0 + len(w)]  # the times of w
+    if not fit_poor and gaps.any():
+        # a gap in the time axis (samples missing, not NaN): the fitted curve is evaluated on
+        # the regular grid over it, as it is over NaN samples (the curve was only evaluated at
+        # the samples there were: a gap over the peak lost it, 16.6 of 20 N·m)
+        t_end = min(float(tw[-1]), float(t[i0]) + opts["window"])
+        tw = float(t[i0]) + dt * np.arange(int(math.floor((t_end - t[i0]) / dt + 1e-9)) + 1)
+        w = fit_model(tw, fit["free"], dt) + pre
     amps = {d: float(amplitude(w, d, pre=pre, post=post)) for d in DEFINITIONS}
     ip = int(peak_index(w, definition, pre=pre, post=post))
     thr = opts["settle_fraction"] * amps[definition]
     above = np.flatnonzero(np.abs(w - post) >= thr)
     # duration: from the onset to the first sample after which |x - post| stays below the
     # fraction (the sample after the last one at or above it)
-    duration = (float(t[min(n - 1, i0 + int(above[-1]) + 1)]) - t0) if len(above) else 0.0
+    duration = (float(tw[min(len(w) - 1, int(above[-1]) + 1)]) - t0) if len(above) else 0.0
     if not np.isfinite(post) or not np.isfinite(thr) or (len(above) and above[-1] == len(w) - 1):
         # no settled level, or not settled by the window's end (the record's end, the next
         # event's onset, or a trace that never settles): the duration is not seen (it read as
         # the time to the window's end: 29 ms for an engagement 30 ms before the record's end)
         duration = float("nan")
-    sync, no_sync = sync_time(recording, t0, t[lo_i + a + ip], opts["sync_search"], speeds)
+    sync, no_sync = sync_time(recording, t0, float(tw[ip]), opts["sync_search"], speeds)
     row = {
         "event": k,
         "onset_time": t0,
         "sync_time": sync,
-        "peak_time": float(t[min(n - 1, i0 + ip)]),
-        "end_time": float(t[min(n - 1, i0 + len(w) - 1)]),
+        "peak_time": float(tw[ip]),
+        "end_time": float(tw[-1]),
         "pre_level": pre,
         "post_level": post,
         "amplitude": amps[definition],

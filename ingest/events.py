@@ -5,8 +5,9 @@ amplitude of an event is computed by :func:`ingest.amplitude.amplitude`, the fun
 traces go through too (``docs/amplitude.md``), applied to a noise-free estimate of the event:
 below 45 dB SNR the least-squares fit of a step plus damped modes (the free response of a
 lightly damped shaft line to the spline impact, Eqs. (16)-(17); :mod:`ingest.transient_fit`),
-its free-start variant; above it, or where the fit does not reach the noise (``fit_poor``),
-the despiked window low-passed at 100 Hz (zero phase). The ``estimator`` column says which.
+its free-start variant, and wherever samples are missing in the window (NaN or a gap in the
+time axis: the curve spans them); above it, or where the fit does not reach the noise
+(``fit_poor``), the despiked window low-passed at 100 Hz (zero phase). The ``estimator`` column says which.
 The raw trace is kept for the flags.
 
 Detection (vectorised numpy over the whole record, the statistics in :mod:`ingest.trigger`;
@@ -228,7 +229,13 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         width = max(1, min(3, int(math.floor(float(opts["glitch_width"]) * fs + 1e-9))))
         glitches = find_glitches(x, sigma_x, opts["glitch_threshold"], width=width)
         if len(nan_idx):
-            glitches = glitches[~np.isin(glitches, nan_idx)]
+            # not in or next to a dropout: its tests there compare a real sample with the
+            # bridge's line (the first sample after a dropout over a peak was "despiked", and
+            # its made-up value went into the fit: 19.55 of 20 N·m)
+            near = np.zeros(n, dtype=bool)
+            for off in range(-(width + 2), width + 3):
+                near[np.clip(nan_idx + off, 0, n - 1)] = True
+            glitches = glitches[~near[glitches]]
         if len(glitches):
             if x is x_raw:
                 x = x_raw.copy()

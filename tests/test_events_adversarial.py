@@ -304,3 +304,36 @@ def test_an_engagement_that_does_not_settle_in_the_window_has_no_duration():
     # settling engagements keep theirs (the test record's: 0.1 s)
     assert detect_events(_one(2.0, 5.0).recording)["duration"].iloc[0] == pytest.approx(
         0.1, abs=0.01)
+
+
+# -- missing samples over the peak --------------------------------------------------------------
+
+def _gappy(trace, lo, hi, *, as_nan):
+    """The trace's recording with the samples in (lo, hi) s NaN, or cut from the time axis."""
+    d = trace.recording.data
+    cut = (d.index > lo) & (d.index < hi)
+    if as_nan:
+        x = d["torque"].to_numpy().copy()
+        x[cut] = np.nan
+        return _rec(x)
+    t = d.index.to_numpy()[~cut]
+    return Recording(pd.DataFrame({"torque": d["torque"].to_numpy()[~cut]},
+                                  index=pd.Index(t, name="time")), {"source": "gappy.csv"})
+
+
+@pytest.mark.parametrize("as_nan", [True, False])
+@pytest.mark.parametrize("noise", [0.05, 0.3])
+def test_samples_missing_over_the_peak(as_nan, noise):
+    """20 ms of samples missing over the peak (at 2.018 s), as NaN or as a gap in the time
+    axis, at 36-52 dB. The fitted curve spans them: it was only evaluated at the samples there
+    were (a time-axis gap: 16.6 of 20 N·m), above 45 dB the filtered window drew a straight
+    line across, and next to a NaN run a real sample was 'despiked' against the bridge's line
+    (19.55 N·m). Now the peak within 2 %, flagged dropout, both ways alike."""
+    trace = _one(2.0, 5.0, noise=noise)
+    df = detect_events(_gappy(trace, 2.005, 2.025, as_nan=as_nan))
+    assert len(df) == 1
+    row = df.iloc[0]
+    assert row["dropout"] and not row["glitch_removed"] and row["estimator"] == "fit"
+    assert row["amplitude_peak"] == pytest.approx(20.0, rel=0.02)
+    assert row["peak_time"] == pytest.approx(2.018, abs=2e-3)
+    assert row["onset_time"] == pytest.approx(2.0, abs=5e-3)
