@@ -143,8 +143,8 @@ def read_csv(
         if names[k] == "":
             names[k] = f"column {k + 1}"
 
-    header_rate = _rate_from_header(lay.header, path) or \
-        _rate_from_header(lay.lvm.get("segment", {}), path)
+    header_rate = _rate_from_header(lay.header, path, lay.decimal) or \
+        _rate_from_header(lay.lvm.get("segment", {}), path, lay.decimal)
     nominal = float(rate) if rate else header_rate
 
     # ---- the time column

@@ -65,27 +65,72 @@ def _norm_key(key: str) -> str:
     return re.sub(r"[^a-z0-9]", "", key.lower())
 
 
-def _quantity(value: Any, default_unit: str):
+#: Sample-rate units as DAQ software writes them (NI "S/s"), which pint reads otherwise
+#: ("S" is the siemens).
+_SAMPLES_PER_S = re.compile(r"^(k|M)?(S|Sa|SPS|sps|Sps|samples?|Samples?)(\s*/\s*s(ec)?)?$")
+
+
+def _unit_cell(value: Any) -> bool:
+    text = str(value).strip().strip("[]()")
+    if not text or re.match(r"^[+-]?[\d.,]", text):
+        return False
+    if _SAMPLES_PER_S.match(text):
+        return True
+    try:
+        parse_unit(text)
+    except UnitError:
+        return False
+    return True
+
+
+def _joined(value: Any) -> Any:
+    """``["1", "kHz"]`` (a ``key;value;unit`` line) -> ``"1 kHz"``; other values as they are
+    (a list of numbers is one value per channel, LVM style)."""
+    if isinstance(value, list) and len(value) == 2 and _unit_cell(value[1]) and \
+            not _unit_cell(value[0]):
+        return f"{value[0]} {value[1]}"
+    return value
+
+
+def _quantity(value: Any, default_unit: str, decimal: str | None = None):
+    """A preamble value (``"1 kHz"``, ``"0,001"``, ``["1", "ms"]``) -> a pint quantity, or None.
+
+    ``decimal`` is the file's decimal mark: the other mark between groups of three digits is
+    digit grouping (``1.000 Hz`` in a decimal-comma file is 1000 Hz, ``1,000 Hz`` in a
+    decimal-point file too); without it (or otherwise) a comma is a decimal comma.
+    """
+    value = _joined(value)
     if isinstance(value, list):
         value = value[0] if value else ""
-    text = re.sub(r"^([+-]?\d*),(\d)", r"\1.\2", str(value).strip())  # a decimal comma
+    text = str(value).strip()
+    if decimal in (",", "."):
+        other = "." if decimal == "," else ","
+        m = re.match(rf"^([+-]?[1-9]\d{{0,2}}(?:{re.escape(other)}\d{{3}})+)(?![\d.,])", text)
+        if m:
+            text = m.group(1).replace(other, "") + text[m.end():]
+    text = re.sub(r"^([+-]?\d*),(\d)", r"\1.\2", text)  # a decimal comma
     m = re.match(r"^([+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?)\s*(.*)$", text)
     if not m:
         return None
     unit = m.group(4).strip().strip("[]()") or default_unit
+    sps = _SAMPLES_PER_S.match(unit)
+    if sps:
+        unit = f"{sps.group(1) or ''}Hz"
     try:
         return float(m.group(1)) * UREG.Quantity(1, parse_unit(unit))
     except (UnitError, ValueError):
         return None
 
 
-def _rate_from_header(header: dict, path) -> float | None:
-    """Nominal sample rate (Hz) from a preamble: a rate key or an interval key."""
+def _rate_from_header(header: dict, path, decimal: str | None = None) -> float | None:
+    """Nominal sample rate (Hz) from a preamble: a rate key or an interval key (``decimal``:
+    the file's decimal mark, see :func:`_quantity`)."""
     for key, value in header.items():
         nk = _norm_key(key)
         q = None
+        value = _joined(value)
         if nk in _RATE_KEYS:
-            q = _quantity(value, "Hz")
+            q = _quantity(value, "Hz", decimal)
             if q is not None:
                 try:
                     return float(q.to("Hz").magnitude)
@@ -93,7 +138,7 @@ def _rate_from_header(header: dict, path) -> float | None:
                     q = None
         if nk in _DT_KEYS:
             vals = value if isinstance(value, list) else [value]
-            qs = [_quantity(v, "s") for v in vals if str(v).strip()]
+            qs = [_quantity(v, "s", decimal) for v in vals if str(v).strip()]
             secs = []
             for q in qs:
                 if q is None:

@@ -356,3 +356,38 @@ def test_catman_rate_row_in_khz_is_not_the_units_row(tmp_path):
     assert rec.meta["nominal_rate"] == 1000.0
     assert {k: v["unit"] for k, v in rec.meta["channels"].items()} == \
         {"torque": "N·m", "speed_drive": "U/min", "speed_driven": "U/min"}
+
+
+# --------------------------------------------------------------------------------------------
+# Preamble rates (files without a time column take their axis from them)
+# --------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("line, rate", [
+    ("Abtastrate;1;kHz", 1000.0),  # key;value;unit: the unit cell was ignored -> 1 Hz
+    ("Abtastrate;1,0;kHz", 1000.0),
+    ("Messintervall;1;ms", 1000.0),  # -> 1 s
+    ("Abtastrate;1.000;Hz", 1000.0),  # digit grouping in a decimal-comma file -> 1 Hz
+    ("Abtastrate: 2.000 Hz", 2000.0),
+    ("Abtastrate;500;S/s", 500.0),
+    ("Abtastrate;0,5;kHz", 500.0),
+])
+def test_semicolon_preamble_rates(tmp_path, line, rate):
+    p = _write(tmp_path, "pre.csv", line + "\nDrehmoment [N·m];x [V]\n" +
+               "".join(f"{k},5;{k}\n" for k in range(5)))
+    rec = ingest.read(p)
+    assert rec.meta["nominal_rate"] == pytest.approx(rate, rel=1e-12)
+    np.testing.assert_allclose(rec.data.index, np.arange(5) / rate, rtol=1e-12)
+
+
+@pytest.mark.parametrize("line, rate", [
+    ("Sample rate: 500 S/s", 500.0),  # NI's unit: was "no sample rate in the header"
+    ("Sample rate: 1000 samples/s", 1000.0),
+    ("Sample rate: 2 kS/s", 2000.0),
+    ("Sample rate: 1,000 Hz", 1000.0),  # digit grouping in a decimal-point file
+    ("Sample interval: 0,001 s", 1000.0),  # a decimal comma (a leading 0 is no group)
+    ("Sample rate: 1.000 Hz", 1.0),  # a decimal point in a decimal-point file
+])
+def test_comma_file_preamble_rates(tmp_path, line, rate):
+    p = _write(tmp_path, "pre.csv", line + "\ntorque [N·m]\tx [V]\n" +
+               "".join(f"{k}.5\t{k}\n" for k in range(5)))
+    rec = ingest.read(p)
+    assert rec.meta["nominal_rate"] == pytest.approx(rate, rel=1e-12)
