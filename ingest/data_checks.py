@@ -29,7 +29,8 @@ class AxisFacts:
     step_min, step_max : float, s
         Its least and greatest element (NaN if it holds a NaN).
     nan_free : tuple of bool
-        Per value column: True if the column certainly holds no NaN (False: look).
+        Per value column: True if the column certainly holds no NaN and no infinity (its sum
+        is finite; False: look).
     """
 
     step: np.ndarray
@@ -77,13 +78,18 @@ def _check_time_axis(time, values, *, path, locate, sort):
     values = np.asarray(values, dtype=np.float64)
     if values.ndim == 1:
         values = values[:, None]
-    if len(time) >= 2:
+    ends_finite = len(time) == 0 or (math.isfinite(float(time[0])) and
+                                     math.isfinite(float(time[-1])))
+    if len(time) >= 2 and ends_finite:
         step = np.diff(time)
         if step.min() > 0:  # the usual case, one reduction: increasing, no NaN (NaN -> min NaN)
             return time, values, issues, step
     if np.isnan(time).any():
         i = int(np.flatnonzero(np.isnan(time))[0])
         raise IngestError(path, "time is missing or not a number", where=locate(i))
+    if np.isinf(time).any():
+        i = int(np.flatnonzero(np.isinf(time))[0])
+        raise IngestError(path, "time is infinite (a value beyond float64?)", where=locate(i))
     if len(time) < 2:
         return time, values, issues, None
 
@@ -153,7 +159,8 @@ def check_and_scan(time, values, channel_names, *, path, locate, sort=False,
     -------
     time, values, issues, measured_rate
     """
-    if known is not None and len(time) >= 2 and known.step_min > 0:  # increasing, no NaN
+    if known is not None and len(time) >= 2 and known.step_min > 0 and \
+            math.isfinite(float(time[0])) and math.isfinite(float(time[-1])):  # increasing, finite
         time = np.asarray(time, dtype=np.float64)
         values = np.asarray(values, dtype=np.float64)
         if values.ndim == 1:
@@ -168,9 +175,35 @@ def check_and_scan(time, values, channel_names, *, path, locate, sort=False,
         step = np.diff(time)
     # known.step_min > 0: the steps hold no NaN, the median need not look for one
     rate = measured_rate(time, step, nan_free=known is not None)
+    # one sum per column tells the finite ones (a NaN or an infinity makes it non-finite)
+    finite = known.nan_free if known is not None else tuple(
+        bool(math.isfinite(float(np.add.reduce(values[:, j])))) for j in range(values.shape[1]))
+    issues += _infinite_issues(time, values, channel_names, finite, locate)
     issues += scan_data_issues(time, values, channel_names, nominal_rate=nominal_rate,
-                               measured=rate, step=step, known=known)
+                               measured=rate, step=step, known=known, finite=finite)
     return time, values, issues, rate
+
+
+def _infinite_issues(time, values, channel_names, finite, locate) -> list[DataIssue]:
+    """±inf samples, reported (``infinite_value``) and kept: a DAQ's out-of-range in a binary
+    stream, or a value beyond float64 (``1e309``, or ``1e307`` kN·m in N·m). Kept, because a
+    Recording round-trips through MCAP bit for bit; reported, because one such sample makes a
+    peak, a mean or a fit infinite downstream (a CSV's text markers ``inf`` / ``-inf`` are
+    DAQ error markers instead: NaN, ``error_marker``)."""
+    issues: list[DataIssue] = []
+    for j, name in enumerate(channel_names):
+        if finite[j]:
+            continue
+        bad = np.isinf(values[:, j])
+        if not bad.any():
+            continue
+        rows = np.flatnonzero(bad)
+        issues.append(DataIssue(
+            "infinite_value", f"{len(rows)} infinite value(s) in {name!r} (kept; out of range, "
+            "or beyond float64 in SI)", start=float(time[rows[0]]), end=float(time[rows[-1]]),
+            count=int(len(rows)), channel=name,
+            where=locate(int(rows[0])) if locate is not None else None))
+    return issues
 
 
 def measured_rate(time: np.ndarray, step: np.ndarray | None = None, *,
@@ -217,6 +250,7 @@ def scan_data_issues(
     measured: float | None = None,
     step: np.ndarray | None = None,
     known: AxisFacts | None = None,
+    finite: tuple | None = None,
 ) -> list[DataIssue]:
     """Gaps, NaN runs and a rate mismatch, reported (never repaired). Vectorised.
 
@@ -250,9 +284,9 @@ def scan_data_issues(
     if values.ndim == 1:
         values = values[:, None]
     for j, name in enumerate(channel_names):
-        if known is not None and known.nan_free[j]:
+        if known is not None and known.nan_free[j] or finite is not None and finite[j]:
             continue
-        if math.isfinite(float(np.add.reduce(values[:, j]))):  # a NaN anywhere makes it NaN
+        if finite is None and math.isfinite(float(np.add.reduce(values[:, j]))):  # NaN -> NaN
             continue
         isnan = np.isnan(values[:, j])
         if not isnan.any():

@@ -48,6 +48,7 @@ ISSUE_KINDS = (
     "sorted",  # the user asked to sort; rows were reordered
     "nan_run",  # a run of NaN in one channel (kept, never interpolated)
     "error_marker",  # a DAQ error string (OverRange, -inf, ...) read as NaN
+    "infinite_value",  # a ±inf sample (binary out-of-range, beyond float64): kept, reported
     "rate_mismatch",  # measured rate differs from the stated one by more than 1 %
     "truncated",  # the file ends mid-record (bench crash); data before the damage kept
     "header_mismatch",  # the header states something the data contradicts (e.g. sample count)

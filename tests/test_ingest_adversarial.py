@@ -391,3 +391,42 @@ def test_comma_file_preamble_rates(tmp_path, line, rate):
                "".join(f"{k}.5\t{k}\n" for k in range(5)))
     rec = ingest.read(p)
     assert rec.meta["nominal_rate"] == pytest.approx(rate, rel=1e-12)
+
+
+# --------------------------------------------------------------------------------------------
+# Infinite values: beyond float64, out of range in a binary stream
+# --------------------------------------------------------------------------------------------
+def test_values_beyond_float64_are_reported(tmp_path):
+    # the text marker "inf" was NaN and reported, but 1e309 (inf at the parse) and 1e307 kN·m
+    # (inf in N·m) were inf with no word: one such sample makes a peak infinite
+    p = _write(tmp_path, "ovf.csv", "time [s],torque [kN·m],x [V]\n0,1e307,1e309\n0.001,1,-1e309\n"
+               "0.002,2,1e300\n")
+    rec = ingest.read(p)
+    np.testing.assert_array_equal(rec.data["torque"], [np.inf, 1e3, 2e3])
+    np.testing.assert_array_equal(rec.data["x"], [np.inf, -np.inf, 1e300])
+    assert [(i["kind"], i["channel"], i["count"], i["where"], i["start"], i["end"])
+            for i in rec.meta["issues"]] == [("infinite_value", "torque", 1, "line 2", 0.0, 0.0),
+                                             ("infinite_value", "x", 2, "line 2", 0.0, 0.001)]
+
+
+@pytest.mark.parametrize("window", [{}, {"start": 0.0, "end": 10.0}])
+def test_infinite_samples_in_mcap_blocks_are_reported_and_kept(tmp_path, window):
+    rec = _recording(n=500)
+    data = rec.data.copy()
+    torque = data["torque"].to_numpy().copy()
+    torque[[10, 11, 300]] = [np.inf, -np.inf, np.inf]
+    data["torque"] = torque
+    path = ingest.write_mcap(ingest.Recording(data, dict(rec.meta)), tmp_path / "inf.mcap",
+                             block=100, chunk_size=8000)
+    back = ingest.read(path, **window)
+    assert back.data.equals(data)  # kept bit for bit: write_mcap -> read_mcap is exact
+    [issue] = [i for i in back.meta["issues"] if i["kind"] == "infinite_value"]
+    assert issue["count"] == 3 and issue["start"] == 0.010 and issue["end"] == 0.300
+    assert issue["channel"] == "torque"
+
+
+def test_an_infinite_time_is_an_error_not_a_traceback(tmp_path):
+    # 2e308 ms overflowed to inf: a ZeroDivisionError traceback from the rate
+    p = _write(tmp_path, "tinf.csv", "time [ms],torque [N·m]\n0,1\n1e308,1\n2e308,2\n")
+    with pytest.raises(IngestError, match=r"tinf\.csv: line 4: time is infinite"):
+        ingest.read(p)
