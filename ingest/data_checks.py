@@ -178,13 +178,13 @@ def check_and_scan(time, values, channel_names, *, path, locate, sort=False,
     # one sum per column tells the finite ones (a NaN or an infinity makes it non-finite)
     finite = known.nan_free if known is not None else tuple(
         bool(math.isfinite(float(np.add.reduce(values[:, j])))) for j in range(values.shape[1]))
-    issues += _infinite_issues(time, values, channel_names, finite, locate)
+    issues += _infinite_issues(time, values, channel_names, finite)
     issues += scan_data_issues(time, values, channel_names, nominal_rate=nominal_rate,
                                measured=rate, step=step, known=known, finite=finite)
     return time, values, issues, rate
 
 
-def _infinite_issues(time, values, channel_names, finite, locate) -> list[DataIssue]:
+def _infinite_issues(time, values, channel_names, finite) -> list[DataIssue]:
     """±inf samples, reported (``infinite_value``) and kept: a DAQ's out-of-range in a binary
     stream, or a value beyond float64 (``1e309``, or ``1e307`` kN·m in N·m). Kept, because a
     Recording round-trips through MCAP bit for bit; reported, because one such sample makes a
@@ -201,9 +201,8 @@ def _infinite_issues(time, values, channel_names, finite, locate) -> list[DataIs
         issues.append(DataIssue(
             "infinite_value", f"{len(rows)} infinite value(s) in {name!r} (kept; out of range, "
             "or beyond float64 in SI)", start=float(time[rows[0]]), end=float(time[rows[-1]]),
-            count=int(len(rows)), channel=name,
-            where=locate(int(rows[0])) if locate is not None else None))
-    return issues
+            count=int(len(rows)), channel=name))  # no "where": the same issue read back from
+    return issues  # an MCAP copy equals it (as a nan_run does), so it is not listed twice
 
 
 def measured_rate(time: np.ndarray, step: np.ndarray | None = None, *,

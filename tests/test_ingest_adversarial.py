@@ -404,9 +404,12 @@ def test_values_beyond_float64_are_reported(tmp_path):
     rec = ingest.read(p)
     np.testing.assert_array_equal(rec.data["torque"], [np.inf, 1e3, 2e3])
     np.testing.assert_array_equal(rec.data["x"], [np.inf, -np.inf, 1e300])
-    assert [(i["kind"], i["channel"], i["count"], i["where"], i["start"], i["end"])
-            for i in rec.meta["issues"]] == [("infinite_value", "torque", 1, "line 2", 0.0, 0.0),
-                                             ("infinite_value", "x", 2, "line 2", 0.0, 0.001)]
+    assert [(i["kind"], i["channel"], i["count"], i["start"], i["end"])
+            for i in rec.meta["issues"]] == [("infinite_value", "torque", 1, 0.0, 0.0),
+                                             ("infinite_value", "x", 2, 0.0, 0.001)]
+    # through MCAP and back: the same issues, not listed twice
+    back = ingest.read(ingest.write_mcap(rec, tmp_path / "ovf.mcap"))
+    assert back.data.equals(rec.data) and back.meta["issues"] == rec.meta["issues"]
 
 
 @pytest.mark.parametrize("window", [{}, {"start": 0.0, "end": 10.0}])
