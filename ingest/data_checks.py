@@ -176,8 +176,10 @@ def check_and_scan(time, values, channel_names, *, path, locate, sort=False,
     # known.step_min > 0: the steps hold no NaN, the median need not look for one
     rate = measured_rate(time, step, nan_free=known is not None)
     # one sum per column tells the finite ones (a NaN or an infinity makes it non-finite)
-    finite = known.nan_free if known is not None else tuple(
-        bool(math.isfinite(float(np.add.reduce(values[:, j])))) for j in range(values.shape[1]))
+    with np.errstate(invalid="ignore", over="ignore"):  # inf + -inf: NaN, no warning
+        finite = known.nan_free if known is not None else tuple(
+            bool(math.isfinite(float(np.add.reduce(values[:, j]))))
+            for j in range(values.shape[1]))
     issues += _infinite_issues(time, values, channel_names, finite)
     issues += scan_data_issues(time, values, channel_names, nominal_rate=nominal_rate,
                                measured=rate, step=step, known=known, finite=finite)
