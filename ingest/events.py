@@ -260,14 +260,23 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         raise IngestError(source, f"recording too short ({n} samples) for a "
                           f"{opts['baseline']} s baseline")
     sub = x[::max(1, n // 1000)]
-    ref = float(np.median(sub))  # the typical level: the cumulative sum of x - ref rounds less
+    # the typical level: the cumulative sum of x - ref rounds less; subtracted (a pass over
+    # the record) only where the sum's rounding at the level would come within 1e-6 of the
+    # noise through the statistic (a noise-free record, a large offset)
+    ref = float(np.median(sub))
+    if 4.0 * np.finfo(np.float64).eps * n * abs(ref) < 1e-6 * sigma_x * deviation_gain(m, b, g):
+        ref = 0.0
     early = 10  # samples of record before the statistic starts (a mean baseline until b)
     dev = detrended_deviation(x, m, b, g, ref=ref, early=early)
     # the statistic's spread, floored by what the reading can resolve (its quantisation noise
     # through the statistic) and by the sums' rounding: a noise-free or constant record has no
     # spread, and "8 sigmas" of nothing is any rounding error
     sigma_s = robust_sigma(dev)
-    floor = max(q_noise * deviation_gain(m, b, g), rounding_sigma(x, ref), 1e-300)
+    floor = max(q_noise * deviation_gain(m, b, g), 1e-300)
+    if not sigma_s > 1e-3 * float(np.max(np.abs(sub - ref))):
+        # rounding can matter only for a spread within ~1e-9 of the record's range: the bound
+        # (a pass over the record) is taken unless the spread is well clear of that
+        floor = max(floor, rounding_sigma(x, ref))
     sigma_s = floor if not np.isfinite(sigma_s) else max(sigma_s, floor)
     win = int(round(opts["window"] * fs))
     hold = max(1, int(round(opts["hold"] * fs)))

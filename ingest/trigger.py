@@ -202,19 +202,20 @@ def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0, width: int = 1) -
     # necessary: steps into and out of the run of opposite sign, their product beyond lim^2
     # (in cache-sized blocks, the differences once per block for every width: whole-record
     # temporaries cost more than the arithmetic)
-    found = {w: [] for w in range(1, width + 1)}
+    # for runs of w >= 2 samples: both steps beyond 2/3 lim (every sample of the run beyond
+    # lim from the chord, which its neighbours' difference cannot tilt by more than 1/(w + 1)
+    # of that), collected as the sparse set of such steps
+    found, big = [], []
     block = 1 << 15
     for s in range(1, n - 1, block):
         e = min(n - 1, s + block)
-        seg = x[s - 1:min(n, e + width)]
+        seg = x[s - 1:e + 1]
         d = seg[1:] - seg[:-1]  # d[j] = x[s + j] - x[s - 1 + j]
-        for w in range(1, width + 1):
-            m = min(e - s, len(d) - w)
-            if m <= 0:
-                continue
-            prod = d[:m] * d[w:w + m]  # into x[i] times out of x[i + w - 1]
-            found[w].append(np.flatnonzero(prod < -lim * lim) + s)
-    cand = np.concatenate(found[1]) if found[1] else np.zeros(0, dtype=np.int64)
+        prod = d[:-1] * d[1:]
+        found.append(np.flatnonzero(prod < -lim * lim) + s)
+        if width >= 2:
+            big.append(np.flatnonzero(np.abs(d[:e - s]) > (2.0 / 3.0) * lim) + s - 1)
+    cand = np.concatenate(found) if found else np.zeros(0, dtype=np.int64)
     cand = cand[(cand >= 2) & (cand < n - 2)]
     single = cand
     if len(single):
@@ -233,8 +234,10 @@ def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0, width: int = 1) -
         return single
     out = [single]
     taken = set(int(i) for i in single)
+    steps = np.concatenate(big) if big else np.zeros(0, dtype=np.int64)  # j: x[j + 1] - x[j]
     for w in range(2, width + 1):
-        cand = np.concatenate(found[w]) if found[w] else np.zeros(0, dtype=np.int64)
+        # into x[i] is step i - 1, out of x[i + w - 1] step i + w - 1
+        cand = np.intersect1d(steps + 1, steps - w + 1, assume_unique=True)
         cand = cand[(cand >= 2) & (cand + w + 1 < n)]
         for r in _glitch_runs(x, cand, w, lim):
             # not touching a glitch already found (a sample of it, or next to one)
