@@ -42,7 +42,7 @@ from ingest.csv_preamble import (
     _start_from_header,
 )
 from ingest.csv_sniff import ERROR_MARKERS, SNIFF_BYTES, _DELIM_NAMES, _is_value, _sniff
-from ingest.csv_table import _Locator, _float_block, _marker_issues, _parse
+from ingest.csv_table import _Locator, _drop_blank_rows, _float_block, _marker_issues, _parse
 from ingest.csv_writer import DIALECTS, write_csv
 from ingest.filehash import Fingerprint
 from ingest.data_checks import check_and_scan
@@ -165,10 +165,11 @@ def read_csv(
     pending = fingerprint.finish()
     digest = pending.resolve() if sha256 == "eager" else pending
     pa.default_memory_pool().release_unused()  # the parse's scratch buffers, kept by the pool
+    table, kept = _drop_blank_rows(path, lay, table)
     n = table.num_rows
     if n == 0:
         raise IngestError(path, "no data rows (header only?)")
-    locate = _Locator(path, lay)
+    locate = _Locator(path, lay, kept)
 
     # ---- time axis
     time_meta: dict[str, Any] = {}
@@ -235,7 +236,7 @@ def read_csv(
     for out, c in zip(out_names, src_cols):
         arr = table.column(c)
         if arr.null_count:
-            issues += _marker_issues(path, lay, c, out, arr, raw_t, locate)
+            issues += _marker_issues(path, lay, c, out, arr, raw_t, locate, kept)
     if relative and table.column(col[tcol]).null_count:
         i = int(np.flatnonzero(np.isnan(raw_t))[0])
         raise IngestError(path, "time is missing or not a number", where=locate(i))

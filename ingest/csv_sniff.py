@@ -57,6 +57,16 @@ class _Layout:
     first_row: list = dataclasses.field(default_factory=list)
 
 
+#: What a blank line may hold: Excel writes a blank row as ";;;" (the parse drops such rows).
+_FILLER = " \t\r\";,|"
+_FILLER_B = _FILLER.encode()
+
+
+def _blank(line: str) -> bool:
+    """A line of nothing but blanks, quotes and delimiters."""
+    return not line.strip(_FILLER)
+
+
 def _is_number(cell: str) -> bool:
     c = cell.strip().strip('"')
     return bool(_NUM_DOT.match(c) or _NUM_COMMA.match(c))
@@ -122,7 +132,7 @@ def _sniff(path, head: bytes, complete: bool, *, encoding, delimiter, decimal) -
         if any("catman" in ln.lower() for ln in lines[:8]):
             lay.format = "catman"
         # a last line with no line end (complete head): perhaps a row cut by a crash
-        unterminated = complete and bool(raw_lines) and bool(raw_lines[-1].strip())
+        unterminated = complete and bool(raw_lines) and bool(raw_lines[-1].strip(_FILLER_B))
         _sniff_table(path, lines, lay, delimiter, decimal, unterminated)
     lay.data_offset = int(offsets[lay.data_line])
     return lay
@@ -131,18 +141,18 @@ def _sniff(path, head: bytes, complete: bool, *, encoding, delimiter, decimal) -
 def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=False) -> None:
     # the delimiter that gives the longest trailing run of data rows with a constant field count
     end = len(lines)
-    while end and not lines[end - 1].strip():
+    while end and _blank(lines[end - 1]):
         end -= 1
     best = single = None
     for d in ([delimiter] if delimiter else _DELIMITERS):
         run, nf = 0, None
         i = end - 1
-        if unterminated and i > 0 and lines[i - 1].strip() and \
+        if unterminated and i > 0 and not _blank(lines[i - 1]) and \
                 len(_cells(lines[i], d)) < len(_cells(lines[i - 1], d)):
             i -= 1  # a row cut short by the end of the file: not the table; the parse names it
         while i >= 0:
             line = lines[i]
-            if not line.strip():
+            if _blank(line):
                 i -= 1
                 continue
             cells = _cells(line, d)
@@ -153,7 +163,7 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=Fal
             if not _is_value(cells[0]):
                 # a bad first cell between data rows is data (the parse names it); else stop
                 above = lines[i - 1] if i > 0 else ""
-                up = _cells(above, d) if above.strip() else []
+                up = _cells(above, d) if not _blank(above) else []
                 if not (run and len(up) == nf and _is_value(up[0])):
                     break
             run += 1
@@ -189,7 +199,7 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=Fal
         raise IngestError(path, "file is empty")
     d, _, nf, start = best
     # the first data row: skip blank lines forward
-    while not lines[start].strip():
+    while _blank(lines[start]):
         start += 1
     # a bad first cell in an inner row was taken as data above; in the first rows keep it too
     lay.delimiter, lay.n_fields, lay.data_line = d, nf, start
@@ -198,7 +208,7 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=Fal
     # the header block: contiguous non-blank rows with the same field count above the data
     block: list[int] = []
     j = start - 1
-    while j >= 0 and lines[j].strip() and len(_cells(lines[j], d)) >= nf and \
+    while j >= 0 and not _blank(lines[j]) and len(_cells(lines[j], d)) >= nf and \
             len(block) < 12:
         block.insert(0, j)
         j -= 1

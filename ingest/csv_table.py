@@ -39,9 +39,21 @@ def _float_block(table: pa.Table, names: list[str], factors: list[float]) -> np.
     return out
 
 
+def _blank_row_skipper(delimiter: str):
+    """pyarrow's ``invalid_row_handler``: a row of the wrong field count that holds nothing
+    but blanks, quotes and delimiters (``"   "``, ``";"``, a lone tab) is a blank line, skipped;
+    any other row of the wrong count stays an error (the diagnostic pass names it)."""
+    blank = " \t\r\"" + delimiter
+
+    def handler(row) -> str:
+        return "skip" if not (row.text or "").strip(blank) else "error"
+    return handler
+
+
 def _parse(path, lay: _Layout, col, types, include, markers, fingerprint=None) -> pa.Table:
     read_opts = pacsv.ReadOptions(column_names=col, encoding=lay.encoding)
-    parse_opts = pacsv.ParseOptions(delimiter=lay.delimiter, ignore_empty_lines=True)
+    parse_opts = pacsv.ParseOptions(delimiter=lay.delimiter, ignore_empty_lines=True,
+                                    invalid_row_handler=_blank_row_skipper(lay.delimiter))
     conv = pacsv.ConvertOptions(column_types=types, null_values=list(markers) + [""],
                                 strings_can_be_null=True, include_columns=include,
                                 decimal_point=lay.decimal,
@@ -68,8 +80,8 @@ def _diagnose(path, lay: _Layout, col, types, markers) -> None:
         reader = _csv.reader(body, delimiter=lay.delimiter)
         for row in reader:
             line = lay.data_line + reader.line_num
-            if not row or all(not c.strip() for c in row) and len(row) <= 1:
-                continue
+            if not row or all(not c.strip() for c in row) and len(row) != lay.n_fields:
+                continue  # a blank line, or one of blanks and delimiters only (skipped)
             if len(row) != lay.n_fields:
                 joined = lay.delimiter.join(row)
                 if "End_of_Header" in joined or "LabVIEW" in joined:
@@ -120,29 +132,68 @@ def _ends_with_newline(path) -> bool:
         return fh.read(1) == b"\n"
 
 
-class _Locator:
-    """Row index of the table -> ``"line N"`` of the file (built lazily: issue path only)."""
+def _body_rows(path, lay: _Layout) -> tuple[np.ndarray, np.ndarray]:
+    """The rows the parser made of the body, as the file's 1-based line numbers, and which of
+    them are blank rows: empty cells only (``;;``, Excel's blank rows), the right field count.
 
-    def __init__(self, path, lay: _Layout):
-        self.path, self.lay, self.lines = path, lay, None
+    Rows are the lines the parser did not skip: not empty, and not blanks and delimiters with
+    the wrong field count (:func:`_blank_row_skipper`). One pass over the body's bytes, run
+    only on the issue path (a line to name, or nulls that may be blank rows).
+    """
+    with open(path, "rb") as fh:
+        fh.seek(lay.data_offset)
+        buf = np.frombuffer(fh.read(), dtype=np.uint8)
+    nl = np.flatnonzero(buf == 10)
+    starts = np.concatenate(([0], nl + 1))
+    ends = np.concatenate((nl, [len(buf)]))
+    if len(buf) and buf[-1] == 10:  # no line after the last line end
+        starts, ends = starts[:-1], ends[:-1]
+    filler = np.isin(buf, np.frombuffer((" \t\r\"" + lay.delimiter).encode(), np.uint8))
+    content = np.concatenate(([0], np.cumsum(~filler)))
+    delims = np.concatenate(([0], np.cumsum(buf == ord(lay.delimiter))))
+    length = ends - starts
+    cr = (length > 0) & (buf[np.clip(ends - 1, 0, max(len(buf) - 1, 0))] == 13) \
+        if len(buf) else np.zeros(len(starts), bool)
+    blank = (content[ends] - content[starts]) == 0
+    fields = delims[ends] - delims[starts] + 1
+    is_row = ((length - cr) > 0) & ~(blank & (fields != lay.n_fields))
+    lines = np.flatnonzero(is_row) + lay.data_line + 1
+    return lines, blank[is_row]
+
+
+class _Locator:
+    """Row index of the table -> ``"line N"`` of the file (built lazily: issue path only).
+
+    ``kept``: the parsed rows the table kept (blank rows dropped), in order."""
+
+    def __init__(self, path, lay: _Layout, kept: np.ndarray | None = None):
+        self.path, self.lay, self.lines, self.kept = path, lay, None, kept
 
     def __call__(self, i: int) -> str:
         if self.lines is None:
-            with open(self.path, "rb") as fh:
-                fh.seek(self.lay.data_offset)
-                buf = np.frombuffer(fh.read(), dtype=np.uint8)
-            nl = np.flatnonzero(buf == 10)
-            starts = np.concatenate(([0], nl + 1))
-            ends = np.concatenate((nl, [len(buf)]))
-            length = ends - starts
-            cr = (length > 0) & (buf[np.minimum(np.maximum(ends - 1, 0), len(buf) - 1)] == 13)
-            nonblank = (length - cr) > 0
-            self.lines = np.flatnonzero(nonblank) + self.lay.data_line + 1
+            self.lines = _body_rows(self.path, self.lay)[0]
+            if self.kept is not None:
+                self.lines = self.lines[self.kept]
         return f"line {int(self.lines[i])}" if i < len(self.lines) else f"data row {i + 1}"
 
 
-def _marker_issues(path, lay, cname, out, arr, time, locate) -> list[DataIssue]:
-    """Which error markers stand where the fast parse found nulls (second, narrow parse)."""
+def _drop_blank_rows(path, lay: _Layout, table: pa.Table) -> tuple[pa.Table, np.ndarray | None]:
+    """Drop the rows of empty cells only (Excel writes ``;;;`` for a blank row): they are blank
+    lines, no sample. Cheap unless every column has a null (a blank row makes one in each).
+
+    Returns the table and the kept row indices (None when nothing was dropped)."""
+    if table.num_rows == 0 or any(c.null_count == 0 for c in table.columns):
+        return table, None
+    lines, blank = _body_rows(path, lay)
+    if len(blank) != table.num_rows or not blank.any():
+        return table, None  # rows not as the parser made them: leave them to the checks
+    kept = np.flatnonzero(~blank)
+    return table.filter(pa.array(~blank)), kept
+
+
+def _marker_issues(path, lay, cname, out, arr, time, locate, kept=None) -> list[DataIssue]:
+    """Which error markers stand where the fast parse found nulls (second, narrow parse;
+    ``kept``: the rows the table kept, see :func:`_drop_blank_rows`)."""
     read_opts = pacsv.ReadOptions(column_names=[f"c{k}" for k in range(lay.n_fields)],
                                   encoding=lay.encoding)
     conv = pacsv.ConvertOptions(column_types={cname: pa.string()}, include_columns=[cname],
@@ -150,9 +201,14 @@ def _marker_issues(path, lay, cname, out, arr, time, locate) -> list[DataIssue]:
     with pa.OSFile(str(path)) as fh:
         fh.seek(lay.data_offset)
         raw = pacsv.read_csv(fh, read_options=read_opts, convert_options=conv,
-                             parse_options=pacsv.ParseOptions(delimiter=lay.delimiter))
+                             parse_options=pacsv.ParseOptions(
+                                 delimiter=lay.delimiter,
+                                 invalid_row_handler=_blank_row_skipper(lay.delimiter)))
     isnull = arr.is_null().to_numpy(zero_copy_only=False)
-    text = raw.column(cname).to_numpy(zero_copy_only=False)[isnull]
+    text = raw.column(cname).to_numpy(zero_copy_only=False)
+    if kept is not None:
+        text = text[kept]
+    text = text[isnull]
     rows = np.flatnonzero(isnull)
     issues = []
     stripped = np.array([s.strip() for s in text], dtype=object)

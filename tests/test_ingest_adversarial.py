@@ -433,3 +433,40 @@ def test_an_infinite_time_is_an_error_not_a_traceback(tmp_path):
     p = _write(tmp_path, "tinf.csv", "time [ms],torque [N·m]\n0,1\n1e308,1\n2e308,2\n")
     with pytest.raises(IngestError, match=r"tinf\.csv: line 4: time is infinite"):
         ingest.read(p)
+
+
+# --------------------------------------------------------------------------------------------
+# CSV: blank rows that are not empty lines (Excel writes ";;" for a blank row)
+# --------------------------------------------------------------------------------------------
+_SEMI = "time [s];torque [N·m];speed drive [rpm]\n" + \
+    "".join(f"{k / 1000};{1.5 * k};{100 + k}\n".replace(".", ",") for k in range(6))
+
+
+@pytest.mark.parametrize("name, text", [
+    ("trailing_rows.csv", _SEMI + ";;\n;;\n"),  # "header text but no numbers (header only?)"
+    ("trailing_unterminated.csv", _SEMI + ";;\n;;"),
+    ("short_blank_rows.csv", _SEMI + ";\n   \n\t\n"),  # "cannot parse the table: ..."
+    ("blank_row_inside.csv", _SEMI.replace("0,003;", ";;\n0,003;")),  # "time is missing"
+    ("blank_before_table.csv", "Abtastrate;1000;\n;;\n" + _SEMI),
+])
+def test_rows_of_delimiters_only_are_blank_lines(tmp_path, name, text):
+    rec = ingest.read(_write(tmp_path, name, text))
+    np.testing.assert_allclose(rec.data.index, np.arange(6) / 1000, rtol=1e-15)
+    np.testing.assert_array_equal(rec.data["torque"], 1.5 * np.arange(6))
+    assert [i for i in rec.meta["issues"] if i["kind"] != "rate_mismatch"] == []
+
+
+def test_lines_named_after_blank_rows_are_the_files_lines(tmp_path):
+    # a blank row before a bad cell / a marker: the line named is still the file's line
+    text = _SEMI.replace("0,002;", ";;\n  \n0,002;").replace("4,5;", "OverRange;")
+    rec = ingest.read(_write(tmp_path, "marker.csv", text))
+    [marker] = [i for i in rec.meta["issues"] if i["kind"] == "error_marker"]
+    assert marker["where"] == "line 7"  # header 1, rows on 2, 3, blanks 4, 5, then 6, 7
+    bad = _SEMI.replace("0,002;", ";;\n0,002;").replace("4,5;", "4,5x;")
+    with pytest.raises(IngestError, match=r"line 6, column 2 \('torque \[N·m\]'\): non-numeric "
+                       r"cell '4,5x'"):
+        ingest.read(_write(tmp_path, "bad.csv", bad))
+    # a row of markers only is a sample (NaN), not a blank row
+    rate = "Abtastrate;1000\nDrehmoment [N·m];x [V]\n1;2\nOverRange;OverRange\n3;4\n"
+    rec = ingest.read(_write(tmp_path, "markers_only.csv", rate))
+    np.testing.assert_array_equal(rec.data["torque"], [1.0, np.nan, 3.0])
