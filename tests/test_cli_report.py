@@ -219,3 +219,28 @@ def test_validate_on_recordings_matches_report(cli_report, capsys):
         assert a["area"]["d"] == pytest.approx(b["area"]["d"], rel=1e-12)
         assert a["order_statistics"] == b["order_statistics"]
         assert a["criteria"]["outcomes"] == b["criteria"]["outcomes"]
+
+
+def test_validate_on_recordings_text_says_what_the_json_says(cli_report, capsys):
+    """The human printout of ``validate`` on recordings: the verdict, each extreme's p-value, each
+    criterion's state (pass / FAIL / unresolved / not evaluated) and, for an unresolved order
+    statistic, the --n-mc that would decide it, all as in the report's results.json. (3 trials
+    and 100 samples: the floor 6/103 = 0.058 lies above 0.05, so a measured extreme beyond every
+    sample is unresolved.)"""
+    rc = main(["validate", *RUNS, "--n-mc", "100", "--seed", "5"])
+    assert rc == 0
+    out = capsys.readouterr().out
+    want = json.loads((cli_report / "results.json").read_text(encoding="utf-8"))
+    assert f"VERDICT: {want['verdict']} (" in out
+    assert f"paper's comparison (rotor band vs torque meter): {want['paper_comparison_verdict']}" \
+        in out
+    like = want["conditions"][0]["like_with_like"]
+    for k in ("maximum", "minimum"):
+        assert f"two-sided p {like['order_statistics'][k]['p_two_sided']:.3g}" in out
+    for o in like["criteria"]["outcomes"]:
+        assert re.search(rf"^    \[{re.escape(o['state'])}\] {o['id']}\b", out, re.M), o["id"]
+    assert want["unresolved"], "the fixture has one (paper_max_of_n): the loop would be empty"
+    for u in want["unresolved"]:
+        if u["n_mc_needed"]:
+            assert (f"unresolved: {u['criterion']} ({u['section']}, M_in = {u['m_in']:g} N·m) at "
+                    f"--n-mc 100; --n-mc {u['n_mc_needed']} or more decides it") in out
