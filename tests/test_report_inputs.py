@@ -1,0 +1,82 @@
+"""Which recordings a report reads when given folders, and where each engagement's torque comes
+from (toolkit/report_inputs.py)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from toolkit.errors import InputError
+from toolkit.report_inputs import default_campaign, engaging_torques, expand_recordings
+from toolkit.resources import bundled
+
+
+def _touch(d: Path, *names: str) -> None:
+    for n in names:
+        (d / n).write_text("t,torque\n", encoding="utf-8")
+
+
+def test_a_folder_without_manifest_reads_each_run_once_mcap_first(tmp_path):
+    """A run written as both CSV and MCAP is the same data twice: one file per stem, the MCAP;
+    files that are not recordings are left out; the order is by name."""
+    _touch(tmp_path, "run-2.csv", "run-1.csv", "run-1.mcap", "notes.md", "run-3.lvm")
+    got = expand_recordings([tmp_path])
+    assert [p.name for p in got] == ["run-1.mcap", "run-2.csv", "run-3.lvm"]
+
+
+def test_a_manifest_file_list_picks_the_first_name_present(tmp_path):
+    _touch(tmp_path, "b.mcap", "a.csv", "a.mcap", "stray.csv")
+    (tmp_path / "manifest.json").write_text(json.dumps({"files": [
+        {"names": ["a.csv", "a.mcap"]}, {"names": ["b.csv", "b.mcap"]}, {"name": "gone.csv"}]}),
+        encoding="utf-8")
+    assert [p.name for p in expand_recordings([tmp_path])] == ["a.csv", "b.mcap"]  # no stray.csv
+
+
+def test_folders_and_files_mix_and_bad_inputs_are_clear(tmp_path):
+    _touch(tmp_path, "x.csv")
+    sub = tmp_path / "campaign"
+    sub.mkdir()
+    _touch(sub, "r1.csv", "r2.csv")
+    assert [p.name for p in expand_recordings([tmp_path / "x.csv", sub])] == ["x.csv", "r1.csv",
+                                                                              "r2.csv"]
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(InputError, match="empty: directory holds no recordings"):
+        expand_recordings([empty])
+    with pytest.raises(FileNotFoundError, match="gone.csv"):
+        expand_recordings([tmp_path / "gone.csv"])
+    (sub / "manifest.json").write_text("{not json", encoding="utf-8")
+    with pytest.raises(InputError, match=r"manifest\.json: not valid JSON"):
+        expand_recordings([sub])
+
+
+def test_no_recordings_means_the_bundled_paper_campaign():
+    assert default_campaign() == Path(bundled("bench", "paper-20"))
+    got = expand_recordings(None)
+    assert len(got) == 20 and all(p.parent == default_campaign() for p in got)
+
+
+def test_engaging_torque_precedence_override_manifest_header_default(tmp_path):
+    """--m-in beats everything; else the manifest entry of the same file nearest in onset time
+    (its set torque m_in_set before m_in); else the recording header; else the parameter set's
+    m_in; the sources are said."""
+    _touch(tmp_path, "a.csv", "b.csv", "c.csv")
+    (tmp_path / "manifest.json").write_text(json.dumps({"engagements": [
+        {"file": "a.csv", "onset_time": 1.0, "m_in_set": 6.0, "m_in": 6.04},
+        {"file": "a.csv", "onset_time": 5.0, "m_in": 9.0}]}), encoding="utf-8")
+    events = pd.DataFrame({"file": [str(tmp_path / n) for n in ("a.csv", "a.csv", "b.csv",
+                                                                 "c.csv")],
+                           "onset_time": [1.1, 4.8, 1.0, 1.0]})
+    recs = {str(tmp_path / "b.csv"): SimpleNamespace(meta={"header": {"engaging_torque": 7.5}}),
+            str(tmp_path / "c.csv"): SimpleNamespace(meta={"header": {}})}
+    got, source = engaging_torques(events, recs, default=4.0)
+    np.testing.assert_array_equal(got, [6.0, 9.0, 7.5, 4.0])
+    assert source == "bench parameter set m_in, manifest.json, recording header"
+    got, source = engaging_torques(events, recs, default=4.0, override=3.0)
+    np.testing.assert_array_equal(got, [3.0] * 4)
+    assert source == "command line (--m-in)"
