@@ -291,3 +291,21 @@ def test_too_few_monte_carlo_samples_leave_the_maximum_unresolved():
     assert d["tests"]["ad"]["p_value_floor"] == pytest.approx(1 / (1 + FAST["n_resamples"]))
     assert d["tests"]["cvm"]["p_value_floor"] is None  # a formula's p-value has none
     assert d["u_pooling"]["area_p_value_floor"] == pytest.approx(1 / (1 + FAST["n_reference"]))
+
+
+def test_to_frame_is_the_dict_one_row_per_scalar():
+    """ValidationResult.to_frame(): one row per scalar of to_dict(), by dotted name (lists of
+    scalars kept whole), NaN as None; a notebook can filter it by name."""
+    y = _model()
+    x = np.quantile(y, (np.arange(20) + 0.5) / 20)
+    r = validate(x, y, seed=1, **FAST)
+    d, frame = r.to_dict(), r.to_frame()
+    assert frame.index.name == "name" and frame.index.is_unique
+    assert frame.loc["order_statistics.maximum.p_two_sided", "value"] == \
+        d["order_statistics"]["maximum"]["p_two_sided"]
+    assert frame.loc["criteria.verdict", "value"] == r.verdict
+    assert frame.loc["band", "value"] == list(r.band)
+
+    def leaves(v):
+        return sum(leaves(w) for w in v.values()) if isinstance(v, dict) else 1
+    assert len(frame) == leaves(d)
