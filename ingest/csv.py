@@ -138,7 +138,9 @@ def read_csv(
             raise IngestError(path, f"the header says {unit!r} but the units row says "
                               f"{units[k]!r}; give the unit with units={{{bare!r}: '...'}}",
                               where=f"column {k + 1} ({bare!r})")
-    keep = [k for k in range(nf) if names[k] != "" or _is_value(lay.first_row[k])]
+    comment = lay.lvm.get("comment_index") if lay.lvm else None  # text, never a channel
+    keep = [k for k in range(nf) if k != comment and
+            (names[k] != "" or _is_value(lay.first_row[k]))]
     for k in keep:
         if names[k] == "":
             names[k] = f"column {k + 1}"

@@ -313,6 +313,10 @@ def _sniff_lvm(path, lines, lay: _Layout, delimiter, decimal) -> None:
                           where=f"line {k}")
     first = _cells(lines[k], sep)
     nf = len(first)
+    # LabVIEW's last column, "Comment", holds text on the rows that have a comment only: the
+    # rows may have one field more or fewer than the first (ingest.csv_table reads them so)
+    if names and names[-1] == "Comment":
+        lay.lvm["comment_index"] = len(names) - 1
     while len(names) > nf and names[-1] in ("", "Comment"):
         names.pop()
     if len(names) < nf:

@@ -58,16 +58,77 @@ def _parse(path, lay: _Layout, col, types, include, markers, fingerprint=None) -
                                 strings_can_be_null=True, include_columns=include,
                                 decimal_point=lay.decimal,
                                 timestamp_parsers=[pacsv.ISO8601])
-    try:
-        with open(path, "rb", buffering=0) as raw:
-            raw.seek(lay.data_offset)
-            src = pa.PythonFile(HashingReader(raw, fingerprint), mode="r") \
-                if fingerprint is not None else pa.PythonFile(raw, mode="r")
-            return pacsv.read_csv(src, read_options=read_opts, parse_options=parse_opts,
-                                  convert_options=conv)
-    except (pa.ArrowInvalid, UnicodeDecodeError) as exc:
-        _diagnose(path, lay, col, types, set(markers))
-        raise IngestError(path, f"cannot parse the table: {exc}") from None
+    comment = lay.lvm.get("comment_index") if lay.lvm else None
+    for attempt in ("fast", "lvm comments") if comment is not None else ("fast",):
+        try:
+            with open(path, "rb", buffering=0) as raw:
+                if attempt != "fast" and fingerprint is not None:
+                    fingerprint.restart()  # the failed parse fed part of the body
+                    fingerprint.update(raw.read(lay.data_offset))
+                raw.seek(lay.data_offset)
+                src = HashingReader(raw, fingerprint) if fingerprint is not None else raw
+                if attempt != "fast":
+                    src = _LvmCommentCut(src, lay.delimiter.encode(), lay.n_fields, comment)
+                return pacsv.read_csv(pa.PythonFile(src, mode="r"), read_options=read_opts,
+                                      parse_options=parse_opts, convert_options=conv)
+        except (pa.ArrowInvalid, UnicodeDecodeError) as exc:
+            error = exc
+    _diagnose(path, lay, col, types, set(markers))
+    raise IngestError(path, f"cannot parse the table: {error}") from None
+
+
+class _LvmCommentCut(io.RawIOBase):
+    """The body of an LVM whose ``Comment`` column holds text on some rows only, as rows of
+    ``n_fields`` fields: a row without the comment field gets an empty one, a comment holding
+    the delimiter is one field. A line-by-line pass in Python, run only when the fast parse
+    failed on such a file (the comment column is not parsed: csv.py leaves it out)."""
+
+    def __init__(self, src, sep: bytes, n_fields: int, comment: int):
+        super().__init__()
+        self._src, self._sep, self._nf, self._comment = src, sep, n_fields, comment
+        self._rest, self._out, self._eof = b"", b"", False
+
+    def readable(self) -> bool:
+        return True
+
+    def _fix(self, line: bytes) -> bytes:
+        f = line.count(self._sep) + 1
+        if f == self._nf or not line.strip(b" \t\r"):
+            return line
+        cr = line.endswith(b"\r")
+        body = line[:-1] if cr else line
+        parts = body.split(self._sep)
+        if self._comment >= self._nf:  # the first row had no comment: drop the comment
+            parts = parts[:self._nf] if len(parts) > self._nf else parts
+        elif self._comment == self._nf - 1:  # the first row had one: keep its place
+            if len(parts) == self._nf - 1:
+                parts.append(b"")
+            elif len(parts) > self._nf:
+                parts = parts[:self._nf - 1] + [b" ".join(parts[self._nf - 1:])]
+        return self._sep.join(parts) + (b"\r" if cr else b"")
+
+    def read(self, size: int = -1) -> bytes:
+        while not self._eof and (size < 0 or len(self._out) < size):
+            block = self._src.read(1 << 20)
+            if not block:
+                self._eof = True
+                if self._rest:
+                    self._out += self._fix(self._rest)
+                    self._rest = b""
+                break
+            lines = (self._rest + block).split(b"\n")
+            self._rest = lines.pop()
+            self._out += b"".join(self._fix(ln) + b"\n" for ln in lines)
+        if size < 0:
+            out, self._out = self._out, b""
+        else:
+            out, self._out = self._out[:size], self._out[size:]
+        return out
+
+    def readinto(self, buffer) -> int:
+        data = self.read(len(buffer))
+        buffer[:len(data)] = data
+        return len(data)
 
 
 def _diagnose(path, lay: _Layout, col, types, markers) -> None:
@@ -82,6 +143,10 @@ def _diagnose(path, lay: _Layout, col, types, markers) -> None:
             line = lay.data_line + reader.line_num
             if not row or all(not c.strip() for c in row) and len(row) != lay.n_fields:
                 continue  # a blank line, or one of blanks and delimiters only (skipped)
+            comment = lay.lvm.get("comment_index") if lay.lvm else None
+            if len(row) != lay.n_fields and comment is not None and \
+                    (len(row) > lay.n_fields or len(row) == comment):
+                row = (row + [""])[:lay.n_fields]  # a comment present or left out (read so)
             if len(row) != lay.n_fields:
                 joined = lay.delimiter.join(row)
                 if "End_of_Header" in joined or "LabVIEW" in joined:

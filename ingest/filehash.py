@@ -46,6 +46,11 @@ class Fingerprint:
         st = os.stat(self.path)
         self.mtime_ns = st.st_mtime_ns
 
+    def restart(self) -> None:
+        """Forget what was fed (a reader that reads the file again from the start)."""
+        self._h = xxhash.xxh3_128()
+        self.size = 0
+
     def update(self, data) -> None:
         """Feed the next bytes of the file (bytes, bytearray or memoryview)."""
         self._h.update(data)

@@ -470,3 +470,60 @@ def test_lines_named_after_blank_rows_are_the_files_lines(tmp_path):
     rate = "Abtastrate;1000\nDrehmoment [N·m];x [V]\n1;2\nOverRange;OverRange\n3;4\n"
     rec = ingest.read(_write(tmp_path, "markers_only.csv", rate))
     np.testing.assert_array_equal(rec.data["torque"], [1.0, np.nan, 3.0])
+
+
+# --------------------------------------------------------------------------------------------
+# LVM: the Comment column holds text on some rows only
+# --------------------------------------------------------------------------------------------
+_LVM = Path(__file__).parent / "data" / "csv" / "labview.lvm"
+
+
+def _lvm_with(tmp_path, name, edit):
+    lines = _LVM.read_text(encoding="utf-8").split("\n")
+    first = next(k for k, ln in enumerate(lines) if ln.startswith("X_Value")) + 1
+    for k, suffix in edit.items():
+        lines[first + k] += suffix
+    p = tmp_path / name
+    p.write_text("\n".join(lines), encoding="utf-8")
+    return p
+
+
+@pytest.mark.parametrize("edit", [
+    {3: "\tclutch engaged"},  # "line 26: 5 fields where the header has 4"
+    {0: "\tstart", 5: "\tsecond"},  # the first row has one: the others had one field too few
+    {2: "\tnote\twith a tab"},
+    dict.fromkeys(range(20), "\t"),  # every row with an empty comment: was a NaN 'Comment'
+])
+def test_lvm_comments_on_some_rows(tmp_path, edit):
+    ref = ingest.read(_LVM)
+    rec = ingest.read(_lvm_with(tmp_path, "comment.lvm", edit), sha256="eager")
+    assert rec.data.equals(ref.data)
+    assert rec.meta["issues"] == ref.meta["issues"]
+    import hashlib
+    assert rec.meta["sha256"] == hashlib.sha256(
+        (tmp_path / "comment.lvm").read_bytes()).hexdigest()
+
+
+def test_lvm_with_comments_still_names_a_bad_cell(tmp_path):
+    p = _lvm_with(tmp_path, "bad.lvm", {3: "\tnote"})
+    text = p.read_text(encoding="utf-8").replace("112,500000", "112,5x", 1)
+    p.write_text(text, encoding="utf-8")
+    with pytest.raises(IngestError, match=r"bad\.lvm: line 29, column 2 \('Torque'\): "
+                       r"non-numeric cell '112,5x'"):
+        ingest.read(p)
+
+
+def test_lvm_comment_beyond_the_sniffed_head(tmp_path):
+    text = _LVM.read_text(encoding="utf-8")
+    head = text[:text.index("X_Value")]
+    rows = [f"{k / 1000:.6f}\t{k * 0.5:.6f}\t{3000 + k:.6f}\t{2900 + k:.6f}".replace(".", ",")
+            for k in range(6000)]
+    rows[5000] += "\tlate comment"  # > 64 KiB into the file
+    head = head.replace("Samples\t25\t25\t25", "Samples\t6000\t6000\t6000")
+    p = tmp_path / "long.lvm"
+    p.write_text(head + "X_Value\tTorque\tSpeed Drive\tSpeed Driven\tComment\n" +
+                 "\n".join(rows) + "\n", encoding="utf-8")
+    assert p.stat().st_size > 64 * 1024
+    rec = ingest.read(p, sha256="eager")
+    np.testing.assert_array_equal(rec.data["torque"], 0.5 * np.arange(6000))
+    assert rec.meta["issues"] == []
