@@ -94,7 +94,7 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
     seg = slice(lo_i, end_i)
     ts, ys, ok = t[seg], x[seg] - pre, np.isfinite(x_raw[seg])
     raw = x_raw[seg]
-    clipped = False
+    clipped = bool(np.isinf(raw).any())  # a DAQ's out-of-range: past the sensor's range
     rng = opts["sensor_range"]
     finite_raw = raw[np.isfinite(raw)]
     if rng is not None and len(finite_raw):

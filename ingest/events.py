@@ -13,7 +13,8 @@ The raw trace is kept for the flags.
 Detection (vectorised numpy over the whole record, the statistics in :mod:`ingest.trigger`;
 loops run over candidate events only):
 
-0. dropouts (NaN runs) are bridged, for the statistic only, by a straight line between the
+0. dropouts (NaN runs, and +-inf samples: a DAQ's out-of-range) are bridged, for the statistic
+   only, by a straight line between the
    medians of the samples either side (:func:`ingest.trigger.bridge_dropouts`); the
    measurement skips them and flags the event ``dropout``;
 1. single-sample glitches are found by a median-of-3 test with curvature and isolation checks,
@@ -208,8 +209,11 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     fs = 1.0 / dt
 
     # 0. NaN runs: bridged for the statistic only (the measurement skips them and flags the
-    #    event)
-    nan_idx = np.flatnonzero(np.isnan(x_raw))
+    #    event). So are +-inf samples (a DAQ's out-of-range, kept by the readers and reported
+    #    as infinite_value): one made the whole statistic NaN and the record's engagements
+    #    vanished without a word; the measurement skips them too and flags the event dropout
+    #    and clipped
+    nan_idx = np.flatnonzero(~np.isfinite(x_raw))
     x = x_raw
     if len(nan_idx):
         if len(nan_idx) == n:

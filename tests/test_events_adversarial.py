@@ -337,3 +337,23 @@ def test_samples_missing_over_the_peak(as_nan, noise):
     assert row["amplitude_peak"] == pytest.approx(20.0, rel=0.02)
     assert row["peak_time"] == pytest.approx(2.018, abs=2e-3)
     assert row["onset_time"] == pytest.approx(2.0, abs=5e-3)
+
+
+@pytest.mark.parametrize("where, sign", [(1.0, 1.0), (2.01, -1.0)])
+def test_an_infinite_sample_is_a_dropout_not_the_end_of_the_record(where, sign):
+    """A +-inf sample (a DAQ's out-of-range, which the readers keep and report): the statistic
+    became NaN everywhere and the engagement vanished (an empty table, no word). Now it is
+    missing data: before the engagement it changes nothing, inside its window the event is
+    flagged dropout and clipped, and its numbers come from the other samples."""
+    trace = _one(2.0, 5.0, noise=0.1)
+    x = trace.recording.data["torque"].to_numpy().copy()
+    x[int(round(where * 1000))] = sign * np.inf
+    df = detect_events(_rec(x))
+    assert len(df) == 1
+    row = df.iloc[0]
+    inside = 2.0 <= where < 2.5
+    assert row["dropout"] == inside and row["clipped"] == inside
+    assert row["onset_time"] == pytest.approx(2.0, abs=5e-3)
+    assert row["amplitude_peak"] == pytest.approx(20.0, rel=0.02)
+    assert np.isfinite(df[["pre_level", "post_level", "amplitude_half_pp", "noise"]].to_numpy(
+        dtype=float)).all()
