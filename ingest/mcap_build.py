@@ -35,8 +35,9 @@ def _build(path, state, sha256, fingerprint, *, channels, start, end, sort, unit
     plan: _Plan = state["plan"]
     cols = [c for c in plan.topics.values() if c.n]
     if not cols:
-        why = "no messages before the damage" if state["truncated"] is not None else \
-            "no messages with numeric samples"
+        why = (f"no messages before the damage at byte {state['truncated']} (the file is "
+               "cut off or damaged before its first message)"
+               if state["truncated"] is not None else "no messages with numeric samples")
         if (start is not None or end is not None) and state.get("decoded", 0) == 0:
             why = f"no samples in the window [{start}, {end})"
         if plan.skipped:

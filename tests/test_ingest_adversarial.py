@@ -527,3 +527,18 @@ def test_lvm_comment_beyond_the_sniffed_head(tmp_path):
     rec = ingest.read(p, sha256="eager")
     np.testing.assert_array_equal(rec.data["torque"], 0.5 * np.arange(6000))
     assert rec.meta["issues"] == []
+
+
+# --------------------------------------------------------------------------------------------
+# MCAP: cut before the first message
+# --------------------------------------------------------------------------------------------
+def test_mcap_cut_before_any_message_says_where(tmp_path, small_mcap):
+    from ingest.mcap import MCAP_MAGIC
+    data = small_mcap.read_bytes()
+    for cut in (len(MCAP_MAGIC), 40):
+        p = tmp_path / f"cut{cut}.mcap"
+        p.write_bytes(data[:cut])
+        # was "no messages before the damage", with no place
+        with pytest.raises(IngestError, match=rf"cut{cut}\.mcap: no messages before the damage "
+                           rf"at byte \d+ \(the file is cut off"):
+            ingest.read(p)
