@@ -14,9 +14,9 @@ Detection (vectorised numpy over the whole record, the statistics in :mod:`inges
 loops run over candidate events only):
 
 0. dropouts (NaN runs, and +-inf samples: a DAQ's out-of-range) are bridged, for the statistic
-   only, by a straight line between the
-   medians of the samples either side (:func:`ingest.trigger.bridge_dropouts`); the
-   measurement skips them and flags the event ``dropout``;
+   only, by a straight line between the medians of the samples either side
+   (:func:`ingest.trigger.bridge_dropouts`); the measurement skips them and flags the event
+   ``dropout``;
 1. single-sample glitches are found by a median-of-3 test with curvature and isolation checks,
    bursts of two or three samples (at most ``glitch_width``, 3 ms) by the same tests against
    the chord of their neighbours, and both bridged by a straight line between the samples
@@ -116,14 +116,45 @@ DEFAULTS = {
 
 # -- the public functions ---------------------------------------------------------------------
 
-def _options(options: dict) -> dict:
+def validate_options(options: dict) -> dict:
+    """``options`` completed with :data:`DEFAULTS` and checked: a TypeError for an unknown
+    name, a ValueError naming the option for an out-of-range value (the checks that do not
+    need the recording; the window's sample count and the cut-off against the rate are
+    checked by :func:`detect_events`)."""
     unknown = set(options) - set(DEFAULTS)
     if unknown:
         raise TypeError(f"unknown detect_events option(s) {sorted(unknown)}; known: "
                         f"{sorted(DEFAULTS)}")
     opts = dict(DEFAULTS)
     opts.update(options)
+    # out-of-range values failed deep inside (window -1: IndexError, 0: LinAlgError) or gave
+    # wrong numbers without a word (sensor_range 0: every sample "clipped", amplitude 0)
+    positive = ("window", "pre_window", "post_window", "smooth", "baseline", "guard", "hold",
+                "rise", "sta", "lta", "split_width", "sync_search", "glitch_threshold")
+    for key in positive:
+        if not _real(opts[key]) or not float(opts[key]) > 0:
+            raise ValueError(f"{key} must be a number > 0, got {opts[key]!r}")
+    for key in ("threshold", "sensor_range", "lowpass"):
+        if opts[key] is not None and (not _real(opts[key]) or not float(opts[key]) > 0):
+            raise ValueError(f"{key} must be a number > 0 (or None), got {opts[key]!r}")
+    for key, lo, hi in (("off_fraction", 0.0, 1.0), ("settle_fraction", 0.0, 1.0)):
+        if not _real(opts[key]) or not lo < float(opts[key]) <= hi:
+            raise ValueError(f"{key} must lie in ({lo:g}, {hi:g}], got {opts[key]!r}")
+    for key in ("glitch_width", "merged_fraction"):
+        if not _real(opts[key]) or not float(opts[key]) >= 0:
+            raise ValueError(f"{key} must be a number >= 0, got {opts[key]!r}")
+    if not _real(opts["split_factor"]) or not float(opts["split_factor"]) > 1:
+        raise ValueError(f"split_factor must be a number > 1, got {opts['split_factor']!r}")
+    if opts["modes"] != "auto" and (not _real(opts["modes"]) or int(opts["modes"]) != opts["modes"]
+                                    or int(opts["modes"]) < 1):
+        raise ValueError(f"modes must be 'auto' or an integer >= 1, got {opts['modes']!r}")
     return opts
+
+
+def _real(value) -> bool:
+    """A finite real number (bool excluded)."""
+    return (isinstance(value, (int, float, np.integer, np.floating))
+            and not isinstance(value, bool) and math.isfinite(float(value)))
 
 
 def _short_record_sigma(dev, sigma_s, floor, white, lo, hi, after, hold, lead):
@@ -194,7 +225,7 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         raise ValueError(f"unknown amplitude definition {definition!r}; choose from {DEFINITIONS}")
     if method not in METHODS:
         raise ValueError(f"unknown detection method {method!r}; choose from {METHODS}")
-    opts = _options(options)
+    opts = validate_options(options)
     if opts["estimator"] not in ("fit", "filtered", "auto"):
         raise ValueError("estimator must be 'fit', 'filtered' or 'auto'")
     if not float(opts["onset_tolerance"]) >= 0.0:
@@ -256,6 +287,9 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
                                  zero_phase=True, function="scipy.signal.sosfiltfilt",
                                  applied_by="ingest.detect_events")
 
+    if int(round(opts["window"] * fs)) < 20:
+        raise ValueError(f"window {opts['window']} s holds fewer than 20 samples at "
+                         f"{fs:g} Hz: too short to measure an engagement in")
     # 3. the statistic: short moving mean minus trailing extrapolated line
     m = max(1, int(round(opts["smooth"] * fs)))
     b = max(10, int(round(opts["baseline"] * fs)))

@@ -183,3 +183,19 @@ def test_csv_output_never_replaces_an_input_file(files, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "run.csv" in err[0] and "input" in err[0]
     assert src.read_bytes() == before
+
+
+@pytest.mark.parametrize("argv, word", [(["--window", "-1"], "window"),
+                                        (["--window", "0"], "window"),
+                                        (["--sensor-range", "0"], "sensor_range"),
+                                        (["--lowpass", "-5"], "lowpass")])
+def test_an_option_out_of_range_is_one_line_before_any_file_is_read(files, capsys, argv, word):
+    """``--window -1`` ended in an IndexError traceback, ``--window 0`` in a LinAlgError, and
+    ``--sensor-range 0`` flagged every sample clipped and measured 0 N·m; now one line
+    naming the option, exit 2, said once however many files."""
+    paths = [str(files["three.csv"][0]), str(files["two.csv"][0])]
+    assert main(["detect", *paths, *argv]) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and word in err[0] and "Traceback" not in captured.err
+    assert captured.out == ""

@@ -357,3 +357,16 @@ def test_an_infinite_sample_is_a_dropout_not_the_end_of_the_record(where, sign):
     assert row["amplitude_peak"] == pytest.approx(20.0, rel=0.02)
     assert np.isfinite(df[["pre_level", "post_level", "amplitude_half_pp", "noise"]].to_numpy(
         dtype=float)).all()
+
+
+@pytest.mark.parametrize("options, word", [({"window": -1.0}, "window"), ({"window": 0.0}, "window"),
+                                           ({"window": 1e-4}, "20 samples"),
+                                           ({"sensor_range": 0.0}, "sensor_range"),
+                                           ({"settle_fraction": 2.0}, "settle_fraction"),
+                                           ({"threshold": 0.0}, "threshold"),
+                                           ({"modes": 0}, "modes")])
+def test_options_out_of_range_are_refused_by_name(options, word):
+    """They failed deep inside (IndexError, LinAlgError) or measured nonsense without a word
+    (sensor_range 0: every sample clipped, amplitude 0 N·m)."""
+    with pytest.raises(ValueError, match=word):
+        detect_events(_one(2.0, 5.0).recording, **options)

@@ -20,7 +20,7 @@ import pandas as pd
 
 from ingest.amplitude import DEFINITIONS
 from ingest.atomic import replace_atomically
-from ingest.events import COLUMN_UNITS, METHODS, detect_events
+from ingest.events import COLUMN_UNITS, METHODS, detect_events, validate_options
 from ingest.formats import read
 from toolkit.cli import BAD_INPUT, _one_line
 from toolkit.cli.output import print_json, print_table, refuse_overwrite
@@ -74,6 +74,10 @@ def run(args: argparse.Namespace) -> int:
                              "--csv OUT")
         refuse_overwrite(args.csv, args.force)  # before any work
     opts = _options(args)
+    try:  # an option out of range is the same error for every file: said once, before reading
+        validate_options(opts)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
     frames, errors, files = [], [], {}
     for name in args.files:
         try:
