@@ -199,3 +199,12 @@ def test_an_option_out_of_range_is_one_line_before_any_file_is_read(files, capsy
     err = captured.err.strip().splitlines()
     assert len(err) == 1 and word in err[0] and "Traceback" not in captured.err
     assert captured.out == ""
+
+
+def test_csv_output_naming_a_folder_says_so_before_the_work(files, tmp_path, capsys):
+    """``--csv FOLDER`` said 'exists; pass --force to overwrite it', and with --force failed
+    only after the whole search; now one line saying it is a folder, at once."""
+    for extra in ([], ["--force"]):
+        assert main(["detect", str(files["two.csv"][0]), "--csv", str(tmp_path), *extra]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "folder" in err[0] and "--force" not in err[0]

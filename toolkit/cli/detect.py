@@ -72,6 +72,8 @@ def run(args: argparse.Namespace) -> int:
         if args.csv.exists() and args.csv.resolve() in inputs:
             raise InputError(f"{args.csv} is one of the input recordings; choose another "
                              "--csv OUT")
+        if args.csv.is_dir():  # (refuse_overwrite would suggest --force, which cannot help)
+            raise InputError(f"{args.csv} is a folder; --csv takes the name of a file")
         refuse_overwrite(args.csv, args.force)  # before any work
     opts = _options(args)
     try:  # an option out of range is the same error for every file: said once, before reading
