@@ -164,3 +164,15 @@ def test_montecarlo_bad_input(capsys, argv, match):
 def test_montecarlo_needs_n(capsys):
     code, _, err = run(capsys, "montecarlo")
     assert code == 2 and "--n" in err
+
+
+@pytest.mark.parametrize("command", ["montecarlo", "report", "validate", "synth"])
+@pytest.mark.parametrize("value, match", [("-1", "-1: a seed is a non-negative integer"),
+                                          ("1.5", "'1.5' is not an integer")])
+def test_a_bad_seed_is_a_usage_error_not_a_traceback(capsys, tmp_path, command, value, match):
+    """--seed -1 reached numpy's SeedSequence and ended in a ValueError traceback (exit 1) in
+    every command that takes a seed; now argparse refuses it before any work (exit 2)."""
+    code, out, err = run(capsys, command, "--seed", value, "--out", str(tmp_path / "o")) \
+        if command != "validate" else run(capsys, command, "--seed", value)
+    assert code == 2 and f"argument --seed: {match}" in err.strip().splitlines()[-1]
+    assert "Traceback" not in err and not (tmp_path / "o").exists()

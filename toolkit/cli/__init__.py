@@ -25,10 +25,14 @@ ORDER = ["report", "validate", "info", "detect", "convert", "simulate", "band", 
          "paper", "calibrate", "shafting", "modes", "synth"]
 
 
+#: Modules of this package that serve the subcommands and are none themselves.
+SHARED = ("output", "arguments")
+
+
 def subcommands() -> list[str]:
     """Names of the subcommand modules of this package, in :data:`ORDER`."""
     found = [m.name for m in pkgutil.iter_modules(__path__)
-             if not m.name.startswith("_") and m.name != "output"]
+             if not m.name.startswith("_") and m.name not in SHARED]
     rank = {name: i for i, name in enumerate(ORDER)}
     return sorted(found, key=lambda n: (rank.get(n, len(ORDER)), n))
 

@@ -14,6 +14,7 @@ import argparse
 from pathlib import Path
 
 from toolkit import engagement
+from toolkit.cli.arguments import seed
 from toolkit.cli.output import format_value, print_json, print_table, refuse_overwrite
 from toolkit.cli.simulate import add_bench_arguments, bench_from_args, check_m_in, write_atomic
 from toolkit.errors import InputError
@@ -27,7 +28,7 @@ def register(subparsers) -> None:
         description=__doc__.split("\n\n", 1)[1])
     add_bench_arguments(p)
     p.add_argument("--n", type=int, required=True, metavar="N", help="number of trials")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    p.add_argument("--seed", type=seed, default=0, metavar="S", help="random seed (default 0)")
     p.add_argument("--m-in", type=float, metavar="N·m",
                    help="engaging machine torque (default: the parameter set's, 6)")
     p.add_argument("--uncertain", nargs="+", default=[], metavar="NAME=DIST:SPREAD",

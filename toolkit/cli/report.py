@@ -17,6 +17,7 @@ import shlex
 import sys
 from pathlib import Path
 
+from toolkit.cli.arguments import seed
 from toolkit.cli.output import print_json
 from toolkit.errors import InputError
 
@@ -33,7 +34,7 @@ def add_campaign_arguments(p: argparse.ArgumentParser) -> None:
                    "(Holm across the p-value criteria)")
     p.add_argument("--n-mc", type=int, default=2000, metavar="N",
                    help="Monte Carlo samples per engaging torque (default 2000)")
-    p.add_argument("--seed", type=int, default=0, metavar="S",
+    p.add_argument("--seed", type=seed, default=0, metavar="S",
                    help="seed of the Monte Carlo and every validation simulation (default 0)")
     p.add_argument("--m-in", type=float, metavar="N·m",
                    help="engaging torque of every event (default: manifest, header, bench file)")

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from toolkit.cli.arguments import seed
 from toolkit.cli.output import print_json, print_table
 from toolkit.errors import InputError
 
@@ -37,7 +38,7 @@ def register(subparsers) -> None:
                    "campaign)")
     p.add_argument("--m-t", type=float, default=12.0, metavar="N·m",
                    help="working-motor torque, N·m (default 12)")
-    p.add_argument("--seed", type=int, default=20260612, help="campaign seed (default 20260612)")
+    p.add_argument("--seed", type=seed, default=20260612, help="campaign seed (default 20260612)")
     p.add_argument("--format", choices=FORMATS, default="csv",
                    help="recording format (default csv; CSV dialects rotate across files)")
     p.add_argument("--engagements-per-file", type=int, default=1, metavar="K",
