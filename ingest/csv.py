@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import pyarrow as pa
+import pyarrow.compute as pc
 
 from ingest.channels import is_time_name, map_channels, split_name_unit
 from ingest.csv_preamble import (
@@ -157,8 +158,10 @@ def read_csv(
     # ---- the one fast parse
     col = [f"c{k}" for k in range(nf)]
     types = {col[k]: pa.float64() for k in keep}
+    iso_comma = iso and "," in lay.first_row[tcol]  # pyarrow's ISO parser takes "." only
     if iso:
-        types[col[tcol]] = pa.timestamp("ns", tz="UTC" if tz_aware else None)
+        types[col[tcol]] = pa.string() if iso_comma else \
+            pa.timestamp("ns", tz="UTC" if tz_aware else None)
     # the fingerprint of exactly the bytes used: the head the sniffer read up to the table,
     # then the body as the parser reads it (meta["sha256"] is checked against it later)
     fingerprint = Fingerprint(path)
@@ -181,6 +184,8 @@ def read_csv(
         tarr = table.column(col[tcol])
         time_meta["column"] = names[tcol]
         if iso:
+            if iso_comma:
+                tarr = _iso_comma_times(path, tarr, tz_aware, locate)
             if tarr.null_count:
                 i = int(np.flatnonzero(tarr.is_null().to_numpy(zero_copy_only=False))[0])
                 raise IngestError(path, "time is missing or not a timestamp", where=locate(i))
@@ -305,6 +310,22 @@ def _find_time_column(path, lay, names, units, keep, time_column) -> int | None:
         if _ISO.match(cell) or kind == "time" or (is_time_name(names[k]) and kind is None):
             return k
     return None
+
+
+def _iso_comma_times(path, text: pa.ChunkedArray, tz_aware: bool, locate) -> pa.ChunkedArray:
+    """ISO 8601 times with a decimal comma in the seconds (parsed as text) -> timestamps, by
+    one vectorised replace and cast; a cell that is not such a time is named."""
+    fixed = pc.replace_substring(text, ",", ".")
+    try:
+        return fixed.cast(pa.timestamp("ns", tz="UTC" if tz_aware else None))
+    except pa.ArrowInvalid:
+        pattern = r"^\s*\d{4}-\d{2}-\d{2}[T ]\d{2}:\d{2}(:\d{2}(\.\d+)?)?" + \
+            (r"(Z|[+-]\d{2}:?\d{2})\s*$" if tz_aware else r"\s*$")
+        ok = pc.match_substring_regex(fixed, pattern).fill_null(True)
+        i = int(np.flatnonzero(~ok.to_numpy(zero_copy_only=False))[0])
+        cell = text[i].as_py()
+        raise IngestError(path, f"{cell!r} is not an ISO 8601 time like the first row's",
+                          where=locate(i)) from None
 
 
 def _local_to_utc(path, ints: np.ndarray, timezone: str) -> np.ndarray:

@@ -16,7 +16,8 @@ from ingest.units import UREG, UnitError, parse_unit
 
 
 #: An ISO 8601 time (a data cell or a preamble value).
-_ISO = re.compile(r"^\d{4}-\d{2}-\d{2}[T ]\d{2}:\d{2}(:\d{2}(\.\d+)?)?(?P<tz>Z|[+-]\d{2}:?\d{2})?$")
+#: ISO 8601 allows a decimal comma in the seconds (``10:21:33,001``, as European exporters write).
+_ISO = re.compile(r"^\d{4}-\d{2}-\d{2}[T ]\d{2}:\d{2}(:\d{2}([.,]\d+)?)?(?P<tz>Z|[+-]\d{2}:?\d{2})?$")
 _KEY_VALUE = re.compile(r"^\s*(?:#+|//|%)?\s*(?P<key>[^:=;\t,]*[^:=;\t,\s])\s*[:=;\t,]\s*(?P<value>.*)$")
 _RATE_KEYS = {"samplerate", "samplingrate", "rate", "fs", "abtastrate", "messrate",
               "samplingfrequency", "samplefrequency", "abtastfrequenz", "nominalrate",
@@ -173,7 +174,7 @@ def _parse_start(text: str, timezone: str | None, time_meta: dict) -> str | None
     s = text.strip()
     try:
         if _ISO.match(s):
-            stamp = pd.Timestamp(s)
+            stamp = pd.Timestamp(s.replace(",", "."))
         elif re.match(r"^\d{4}/\d{2}/\d{2}", s):  # LVM: 2024/05/14 10:21:33.5221
             s = s.replace(",", ".")
             stamp = pd.to_datetime(s, format="%Y/%m/%d %H:%M:%S.%f" if "." in s

@@ -36,6 +36,7 @@ _HAS_COMMA = re.compile(r"\d,\d|^,\d|\d,$")
 _DURATION = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)\s*(sec|secs|s|ms|min|hr|hrs)$")
 _MARKER_SET = frozenset(ERROR_MARKERS)
 _QUANTITY = re.compile(r"^[+-]?(\d+[.,]?\d*|[.,]\d+)([eE][+-]?\d+)?\s*[A-Za-zµ°%]")
+_DATE_TIME = re.compile(r"^(\d{1,4}[./-]\d{1,2}[./-]\d{2,4})[ T]\d{1,2}:\d{2}")
 _TIME_OF_DAY = re.compile(r"^\d{1,2}:\d{2}:\d{2}([.,]\d+)?$")
 
 
@@ -181,6 +182,11 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=Fal
         for k, ln in enumerate(lines):
             for d in _DELIMITERS:
                 first = _cells(ln, d)[0].strip().strip('"') if d in ln else ""
+                if _DATE_TIME.match(first):
+                    raise IngestError(
+                        path, f"time cell {first!r} is a date and time in a form not read "
+                        "(read: ISO 8601 as 2024-05-14T10:21:33.001, with Z or +01:00 if "
+                        "zoned); export it so, or as relative seconds", where=f"line {k + 1}")
                 if _TIME_OF_DAY.match(first):
                     # no date: the axis would be ambiguous at midnight and across DST
                     raise IngestError(

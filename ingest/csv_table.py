@@ -162,7 +162,7 @@ def _diagnose(path, lay: _Layout, col, types, markers) -> None:
                                   f"{lay.n_fields}", where=f"line {line}")
             for k, cell in enumerate(row):
                 t = types.get(col[k])
-                if t is None:
+                if t is None or pa.types.is_string(t):  # text: checked after the parse
                     continue
                 c = cell.strip()
                 if c == "" or c in markers:

@@ -542,3 +542,32 @@ def test_mcap_cut_before_any_message_says_where(tmp_path, small_mcap):
         with pytest.raises(IngestError, match=rf"cut{cut}\.mcap: no messages before the damage "
                            rf"at byte \d+ \(the file is cut off"):
             ingest.read(p)
+
+
+# --------------------------------------------------------------------------------------------
+# CSV: ISO 8601 with a decimal comma, and date-time forms that are not read
+# --------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("zone, start", [("", "2024-05-14T10:21:33+00:00"),
+                                         ("+01:00", "2024-05-14T09:21:33+00:00"),
+                                         ("Z", "2024-05-14T10:21:33+00:00")])
+def test_iso_times_with_a_decimal_comma(tmp_path, zone, start):
+    # ISO 8601 allows "10:21:33,001"; the ',' split the time in two ("line 2, column 2
+    # ('column 2'): non-numeric cell '000;1'")
+    rows = "".join(f"2024-05-14T10:21:33,{k:03d}{zone};{k},5\n" for k in range(4))
+    rec = ingest.read(_write(tmp_path, "iso_comma.csv", "Zeit;Drehmoment [N·m]\n" + rows))
+    np.testing.assert_allclose(rec.data.index, [0.0, 0.001, 0.002, 0.003], atol=1e-12)
+    np.testing.assert_array_equal(rec.data["torque"], [0.5, 1.5, 2.5, 3.5])
+    assert rec.meta["start_time"] == start
+    bad = rows.replace(f"33,002{zone}", f"33,002x{zone}")
+    with pytest.raises(IngestError, match=r"iso_bad\.csv: line 4: '2024-05-14T10:21:33,002x"):
+        ingest.read(_write(tmp_path, "iso_bad.csv", "Zeit;Drehmoment [N·m]\n" + bad))
+
+
+@pytest.mark.parametrize("cell", ["2024/05/14 10:21:33.000", "14.05.2024 10:21:33,000",
+                                  "2024-05-14T10:21:33.000+01"])
+def test_other_date_time_forms_are_named(tmp_path, cell):
+    # "no data rows: the file has header text but no numbers (header only?)"
+    p = _write(tmp_path, "dt.csv", f"Zeit;Drehmoment [N·m]\n{cell};1\n{cell};2\n")
+    with pytest.raises(IngestError, match=r"dt\.csv: line 2: time cell .* is a date and time in "
+                       r"a form not read"):
+        ingest.read(p)
