@@ -199,10 +199,11 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=Fal
                         "timetable writes row times so); write the times as numbers of seconds, "
                         "e.g. tt.Time = seconds(tt.Time) before writetable",
                         where=f"line {k + 1}")
-        if any(ln.strip() for ln in lines):
+        if any(not _blank(ln) for ln in lines):
             raise IngestError(path, "no data rows: the file has header text but no numbers "
                               "(header only?)")
-        raise IngestError(path, "file is empty")
+        raise IngestError(path, "file is empty (blank lines and delimiters only)"
+                          if any(ln.strip() for ln in lines) else "file is empty")
     d, _, nf, start = best
     # the first data row: skip blank lines forward
     while _blank(lines[start]):

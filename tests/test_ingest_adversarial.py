@@ -571,3 +571,10 @@ def test_other_date_time_forms_are_named(tmp_path, cell):
     with pytest.raises(IngestError, match=r"dt\.csv: line 2: time cell .* is a date and time in "
                        r"a form not read"):
         ingest.read(p)
+
+
+def test_a_file_of_delimiters_only_is_empty(tmp_path):
+    # was "the file has header text but no numbers (header only?)": there is no header
+    with pytest.raises(IngestError, match=r"delims\.csv: file is empty \(blank lines and "
+                       r"delimiters only\)"):
+        ingest.read(_write(tmp_path, "delims.csv", ";;;\r\n;;;\r\n\r\n"))
