@@ -11,6 +11,12 @@ The paper never says how it measured "amplitude". Three definitions are offered 
 ``half_pp``
     (max x - min x) / 2 over the window.
 
+The window starts at the pre level: with ``pre`` given it is taken as the window's first
+sample, so ``overshoot`` is at least |post - pre| and ``half_pp`` spans ``pre``. A window that
+starts after it (a model trace whose first sample is already the jump) would otherwise leave
+the step out of both, where a measured event's window, which starts at its last sample
+before the onset, keeps it: one function, one answer for both.
+
 Arrays in, arrays out; the last axis (or ``axis``) is time, so a batch of trials x steps is one
 call.
 """
@@ -40,6 +46,8 @@ def amplitude(x, definition: str = "peak", *, pre=None, post=None, axis: int = -
     definition : {"peak", "overshoot", "half_pp"}
     pre, post : scalar or array broadcastable to ``x`` without its time axis, optional
         Pre- and post-event levels. Default: the first and the last sample of the window.
+        With ``pre`` given the window is taken to start at it (``overshoot`` >= |post - pre|,
+        ``half_pp`` spans ``pre``).
 
     Returns
     -------
@@ -55,15 +63,32 @@ def amplitude(x, definition: str = "peak", *, pre=None, post=None, axis: int = -
         if definition == "peak":
             return np.max(np.abs(x - _level(x, pre, 0)), axis=-1)
         if definition == "overshoot":
-            return np.max(np.abs(x - _level(x, post, -1)), axis=-1)
-        return 0.5 * (np.max(x, axis=-1) - np.min(x, axis=-1))
+            return _overshoot(np.max(np.abs(x - _level(x, post, -1)), axis=-1), x, pre, post)
+        return _half_pp(np.max(x, axis=-1), np.min(x, axis=-1), pre)
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows give NaN
         if definition == "peak":
             return np.nanmax(np.abs(x - _level(x, pre, 0)), axis=-1)
         if definition == "overshoot":
-            return np.nanmax(np.abs(x - _level(x, post, -1)), axis=-1)
-        return 0.5 * (np.nanmax(x, axis=-1) - np.nanmin(x, axis=-1))
+            return _overshoot(np.nanmax(np.abs(x - _level(x, post, -1)), axis=-1), x, pre, post)
+        return _half_pp(np.nanmax(x, axis=-1), np.nanmin(x, axis=-1), pre)
+
+
+def _overshoot(over, x, pre, post):
+    """``over`` widened to |post - pre| when ``pre`` is given (the window starts there)."""
+    if pre is None:
+        return over
+    p = np.asarray(pre, dtype=np.float64)
+    q = _level(x, post, -1)[..., 0]
+    return np.maximum(over, np.abs(q - p))  # an all-NaN window stays NaN
+
+
+def _half_pp(hi, lo, pre):
+    """Half of ``hi - lo``, the range widened to ``pre`` when given (the window starts there)."""
+    if pre is not None:
+        p = np.asarray(pre, dtype=np.float64)
+        hi, lo = np.maximum(hi, p), np.minimum(lo, p)  # an all-NaN window stays NaN
+    return 0.5 * (hi - lo)
 
 
 def peak_index(x, definition: str = "peak", *, pre=None, post=None, axis: int = -1) -> np.ndarray:

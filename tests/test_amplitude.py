@@ -108,3 +108,45 @@ def test_bad_definition_and_empty_window():
         peak_index([1.0, 2.0], "max")
     with pytest.raises(ValueError, match="empty window"):
         amplitude(np.zeros(0), "peak")
+
+
+def _starts_at_the_step(jump=0.3, level=10.0, s=15.35, f=25.0, dt=1e-4, span=0.5):
+    """A model trace that starts exactly at the step: x(0) = jump * L (no sample at the pre
+    level 0), x(t) = L (1 - (1 - jump) exp(-s t) cos(w t)); it stays above 0."""
+    t = np.arange(0.0, span, dt)
+    return level * (1.0 - (1.0 - jump) * np.exp(-s * t) * np.cos(2 * math.pi * f * t))
+
+
+def test_a_trace_that_starts_at_the_step_gets_the_measured_windows_amplitudes():
+    """The same event through the one function, once as a model trace starting exactly at the
+    step (first sample = the jump) and once as a measured window (which starts at its last
+    sample before the onset, at the pre level): the three amplitudes agree. half_pp left the
+    step out of the model trace (min = the jump, not the pre level): 3.69 N·m where the
+    measured window gives 5.19 (29 % less)."""
+    x = _starts_at_the_step()
+    measured = np.concatenate(([0.0], x))  # the measured window: the pre sample first
+    for d in ("peak", "overshoot", "half_pp"):
+        a_model = amplitude(x, d, pre=0.0, post=10.0)
+        a_measured = amplitude(measured, d, pre=0.0, post=10.0)
+        assert a_model == pytest.approx(a_measured, rel=1e-12)
+    # half_pp spans the pre level: (max x - 0) / 2, which the peak equals twice
+    assert amplitude(x, "half_pp", pre=0.0) == pytest.approx(0.5 * x.max(), rel=1e-12)
+    # without pre the window is what it is (the first sample is the only level known)
+    assert amplitude(x, "half_pp") == pytest.approx(0.5 * (x.max() - x.min()), rel=1e-12)
+
+
+def test_a_trace_that_never_settles():
+    """An undamped 25 Hz oscillation about a level of 10 N·m from rest (1 - cos): peak 2L and
+    half_pp L whatever the window; overshoot by its default post (the last sample) depends
+    on where the window ends, by an explicit post it does not."""
+    t = np.arange(0.0, 0.5, 1e-4)
+    x = 10.0 * (1.0 - np.cos(2 * math.pi * 25.0 * t))
+    for end in (len(t), len(t) - 99):  # to 0.4999 s, and to 0.49 s (a quarter period less)
+        w = x[:end]
+        assert amplitude(w, "peak", pre=0.0) == pytest.approx(20.0, rel=1e-4)
+        assert amplitude(w, "half_pp", pre=0.0) == pytest.approx(10.0, rel=1e-4)
+        assert amplitude(w, "overshoot", post=10.0) == pytest.approx(10.0, rel=1e-4)
+    # the default post: the last sample, ~0 at 0.4999 s (a whole number of periods) and 10 at
+    # 0.49 s (a quarter period less), so overshoot reads 20 and 10: pass post for such a trace
+    assert amplitude(x, "overshoot") == pytest.approx(20.0, rel=1e-4)
+    assert amplitude(x[:len(t) - 99], "overshoot") == pytest.approx(10.0, rel=1e-6)
