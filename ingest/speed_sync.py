@@ -16,11 +16,18 @@ from ingest.trigger import robust_sigma
 
 
 def speed_channels(recording: Recording):
-    """(speed_drive, speed_driven) as arrays, or None without them (read once per record)."""
+    """(speed_drive, speed_driven) as arrays, or None without them (read once per record).
+
+    A channel with no number in it (all NaN: a sensor not connected) is no channel: with it
+    every event was flagged ``no_sync``, as if the speeds had been seen not to catch up.
+    """
     data = recording.data
     if "speed_drive" not in data.columns or "speed_driven" not in data.columns:
         return None
-    return data["speed_drive"].to_numpy(), data["speed_driven"].to_numpy()
+    pair = data["speed_drive"].to_numpy(), data["speed_driven"].to_numpy()
+    if any(not np.isfinite(v).any() for v in pair):
+        return None
+    return pair
 
 
 def sync_time(recording: Recording, onset: float, peak_time: float, search: float,

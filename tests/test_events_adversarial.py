@@ -370,3 +370,35 @@ def test_options_out_of_range_are_refused_by_name(options, word):
     (sensor_range 0: every sample clipped, amplitude 0 N·m)."""
     with pytest.raises(ValueError, match=word):
         detect_events(_one(2.0, 5.0).recording, **options)
+
+
+# -- speed channels -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("dead", ["speed_drive", "speed_driven"])
+def test_an_all_nan_speed_channel_is_no_channel(dead):
+    """A speed sensor not connected (its channel all NaN) flagged every event no_sync, 'no
+    catching-up seen', as if the speeds had been read; now as without speed channels: no
+    sync time, no flag. The torque's numbers are the same either way."""
+    trace = _one(2.0, 5.0, noise=0.1)
+    data = trace.recording.data.copy()
+    data[dead] = np.nan
+    df = detect_events(Recording(data, {"source": "dead-speed.csv"}))
+    ref = detect_events(_rec(trace.recording.data["torque"].to_numpy()))
+    assert len(df) == 1 and not df["no_sync"].iloc[0] and np.isnan(df["sync_time"].iloc[0])
+    assert df["amplitude_peak"].iloc[0] == ref["amplitude_peak"].iloc[0]
+    # with both channels live the catching-up is found
+    live = detect_events(trace.recording)
+    assert live["sync_time"].iloc[0] == pytest.approx(trace.truth["sync_time"].iloc[0], abs=2e-3)
+
+
+def test_speeds_that_never_cross_are_flagged_no_sync():
+    """The driving side always slower (or always faster) than the driven one, e.g. speeds in
+    the wrong channels: no catching-up before the onset, flagged, the torque unaffected."""
+    trace = _one(2.0, 5.0, noise=0.1)
+    data = trace.recording.data.copy()
+    for drive in (0.5 * data["speed_drive"], data["speed_driven"] + 5.0):
+        d = data.copy()
+        d["speed_drive"] = drive
+        df = detect_events(Recording(d, {"source": "crossed.csv"}))
+        assert len(df) == 1 and df["no_sync"].iloc[0] and np.isnan(df["sync_time"].iloc[0])
+        assert df["amplitude_peak"].iloc[0] == pytest.approx(20.0, rel=0.02)
