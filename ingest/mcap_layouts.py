@@ -194,7 +194,7 @@ def _json_layout(path, topic, d, units, rate) -> _Layout | None:
             kw["t0_get"] = operator.itemgetter(t0_key)
         if dt_key:
             kw["dt_get"] = operator.itemgetter(dt_key)
-        else:
+        elif rate:  # a time array needs neither (1.0 / None was a TypeError traceback)
             kw["dt"] = 1.0 / rate
         fields = named(arrays)
         get = lambda m, keys=tuple(arrays): [m[k] for k in keys]  # noqa: E731
@@ -321,7 +321,7 @@ def _protobuf_layout(path, topic, decoded, units, rate) -> _Layout | None:
                               "array, nor t0/dt, nor a rate; give rate= (Hz)")
         if dt:
             kw["dt_get"] = operator.attrgetter(dt)
-        else:
+        elif rate:
             kw["dt"] = 1.0 / rate
         getters = [operator.attrgetter(p) for p in arrays]
         return _Layout("arrays", named(arrays), lambda m, g=tuple(getters): [x(m) for x in g],

@@ -578,3 +578,28 @@ def test_a_file_of_delimiters_only_is_empty(tmp_path):
     with pytest.raises(IngestError, match=r"delims\.csv: file is empty \(blank lines and "
                        r"delimiters only\)"):
         ingest.read(_write(tmp_path, "delims.csv", ";;;\r\n;;;\r\n\r\n"))
+
+
+# --------------------------------------------------------------------------------------------
+# MCAP JSON: arrays of samples with their own time array
+# --------------------------------------------------------------------------------------------
+def test_json_arrays_with_a_time_array_need_no_rate(tmp_path):
+    # {"t": [...], "torque": [...]} without dt or rate= was a TypeError traceback (1.0 / None)
+    import json
+
+    from mcap.writer import Writer
+
+    path = tmp_path / "arrays.mcap"
+    with open(path, "wb") as fh:
+        w = Writer(fh)
+        w.start()
+        cid = w.register_channel("/bench", "json", 0, metadata={"unit.torque": "N*m"})
+        for k in range(0, 40, 10):
+            w.add_message(cid, log_time=10**9 + k * 10**6, publish_time=0, data=json.dumps(
+                {"t": [j / 1000 for j in range(k, k + 10)],
+                 "torque": [float(j) for j in range(k, k + 10)]}).encode())
+        w.finish()
+    rec = ingest.read(path, progress=False)
+    np.testing.assert_allclose(rec.data.index, np.arange(40) / 1000, rtol=1e-12, atol=1e-15)
+    np.testing.assert_array_equal(rec.data["torque"], np.arange(40.0))
+    assert rec.meta["time_source"] == "payload 't'"
