@@ -107,7 +107,27 @@ def is_time_name(name: str) -> bool:
     if low in _TIME_WORDS:
         return True
     toks = _tokens(name)
+    if len(toks) == 2 and toks[0] == "t" and toks[1] in _TIME_UNIT_WORDS:  # "t_ms", "t_s"
+        return True
     return bool(toks) and toks[0] in {"time", "zeit", "timestamp", "datetime", "zeitstempel"}
+
+
+#: Unit words a time column's name may end in ("time_ms", "t_us", "timestamp_ns").
+_TIME_UNIT_WORDS = {"s", "sec", "secs", "ms", "us", "µs", "ns"}
+
+
+def time_unit_in_name(name: str) -> str | None:
+    """The time unit a name states after its first word (``time_ms`` -> ``"ms"``, ``t_s`` ->
+    ``"s"``), or None.
+
+    >>> time_unit_in_name("timestamp_ns"), time_unit_in_name("time")
+    ('ns', None)
+    """
+    toks = re.split(r"[^a-zµ]+", name.lower())
+    for t in toks[1:]:
+        if t in _TIME_UNIT_WORDS:
+            return "s" if t in ("sec", "secs") else t
+    return None
 
 
 def _is_torque_name(name: str, kind: str | None) -> bool:
@@ -388,4 +408,5 @@ def _find_source(wanted: str, names: list[str]) -> str | None:
     return None
 
 
-__all__ = ["CANONICAL_KINDS", "ChannelMap", "map_channels", "split_name_unit", "is_time_name"]
+__all__ = ["CANONICAL_KINDS", "ChannelMap", "map_channels", "split_name_unit", "is_time_name",
+           "time_unit_in_name"]

@@ -25,7 +25,6 @@ The pieces, one idea each: :mod:`ingest.csv_sniff` (step 1), :mod:`ingest.csv_pr
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +33,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from ingest.channels import is_time_name, map_channels, split_name_unit
+from ingest.channels import is_time_name, map_channels, split_name_unit, time_unit_in_name
 from ingest.csv_preamble import (
     _ISO,
     _parse_start,
@@ -355,10 +354,9 @@ def _time_unit(path, name, unit, time_unit, raw, nominal):
         return unit, None
     if time_unit:
         return time_unit, None
-    toks = re.split(r"[^a-zµ]+", name.lower())
-    for t in ("ms", "us", "µs", "s", "sec"):
-        if t in toks[1:]:
-            return ("s" if t == "sec" else t), None
+    stated = time_unit_in_name(name)  # "time_ms", "t_s", "timestamp_ns"
+    if stated:
+        return stated, None
     finite = raw[np.isfinite(raw)][:10000]
     if nominal and len(finite) > 2:
         step = float(np.median(np.diff(finite)))

@@ -203,7 +203,8 @@ class _Topic:
         if kind == "sec_nanos":
             t = self.table[:n, 0].astype(np.int64) * _NS + self.table[:n, 1].astype(np.int64)
             return t, True
-        return self.table[:n, 0], False
+        scale = self.layout.time_scale
+        return (self.table[:n, 0] if scale == 1.0 else self.table[:n, 0] * scale), False
 
     def values(self) -> np.ndarray:
         return self.table[: self.n, self.layout.ntime:]

@@ -21,8 +21,9 @@ from mcap.records import Channel, Schema
 from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
 from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 
-from ingest.channels import is_time_name, split_name_unit
+from ingest.channels import is_time_name, split_name_unit, time_unit_in_name
 from ingest.recording import IngestError
+from ingest.units import UnitError, si_factor
 
 
 #: The 8 bytes every MCAP file starts (and ends) with.
@@ -87,8 +88,9 @@ class _Layout:
     """
 
     def __init__(self, mode, fields, get, time_kind, time_source, *, ntime=0, time_get=None,
-                 t0_get=None, dt=None, dt_get=None, rate=None, keys=None):
+                 t0_get=None, dt=None, dt_get=None, rate=None, keys=None, time_scale=1.0):
         self.mode, self.fields, self.get, self.keys = mode, fields, get, keys
+        self.time_scale = time_scale  # s per unit of a "seconds" payload time (ms: 1e-3)
         self.dtypes: list[str] | None = None
         self.si_by_convention = False  # ROS 2: SI units by REP 103 where none is declared
         if mode == "arrays" and time_kind == "seconds":
@@ -155,14 +157,33 @@ def _channel_rate(channel: Channel) -> float | None:
     return None
 
 
+def _time_scale(path, topic, key: str, units: dict) -> float:
+    """Seconds per unit of a JSON time field: its declared unit, the unit in its name
+    (``t [ms]``), or a unit word after its first word (``time_ms``); else 1 (seconds)."""
+    name, unit = split_name_unit(key)
+    unit = units.get(key, units.get(name, unit)) or time_unit_in_name(name)
+    if unit is None:
+        return 1.0
+    try:
+        return si_factor(unit, "time")
+    except UnitError:
+        raise IngestError(path, f"topic {topic!r}: time field {key!r} has unit {unit!r}, not a "
+                          "unit of time") from None
+
+
 def _json_layout(path, topic, d, units, rate) -> _Layout | None:
     if not isinstance(d, dict):
         return None
     time_key = None
     for k, v in d.items():
-        if is_time_name(k) and (_is_number(v) or _is_number_list(v) or _is_stamp_dict(v)):
+        if is_time_name(split_name_unit(k)[0]) and (_is_number(v) or _is_number_list(v) or
+                                                    _is_stamp_dict(v)):
             time_key = k
             break
+    # a time field in ms / us / ns ("time_ms", "t [ms]", "timestamp_ns", or a declared unit)
+    # is scaled to s; it was read as seconds (an axis 1000 times too long)
+    scale = 1.0 if time_key is None or _is_stamp_dict(d[time_key]) else \
+        _time_scale(path, topic, time_key, units)
     header_stamp = isinstance(d.get("header"), dict) and _is_stamp_dict(d["header"].get("stamp"))
     arrays = [k for k, v in d.items() if k != time_key and _is_number_list(v)]
     scalars = [k for k, v in d.items() if k != time_key and _is_number(v)]
@@ -190,6 +211,9 @@ def _json_layout(path, topic, d, units, rate) -> _Layout | None:
         else:
             raise IngestError(path, f"topic {topic!r} carries arrays of samples but neither a time "
                               "array ('t'), nor 't0'/'dt', nor a rate; give rate= (Hz)")
+        if scale != 1.0 and "time_get" not in kw:
+            raise IngestError(path, f"topic {topic!r}: time field {time_key!r} is not in seconds "
+                              "and the samples are spaced by dt; write the time in s")
         if kind == "seconds" and "time_get" not in kw:
             kw["t0_get"] = operator.itemgetter(t0_key)
         if dt_key:
@@ -198,7 +222,7 @@ def _json_layout(path, topic, d, units, rate) -> _Layout | None:
             kw["dt"] = 1.0 / rate
         fields = named(arrays)
         get = lambda m, keys=tuple(arrays): [m[k] for k in keys]  # noqa: E731
-        return _Layout("arrays", fields, get, kind, src, **kw)
+        return _Layout("arrays", fields, get, kind, src, time_scale=scale, **kw)
     if not scalars:
         return None
     fields = named(scalars)
@@ -214,7 +238,8 @@ def _json_layout(path, topic, d, units, rate) -> _Layout | None:
         else:
             keys, kind, src, ntime = [], "log", "log time", 0
     keys += [(k,) for k in scalars]
-    return _Layout("scalar", fields, _dict_getter(keys), kind, src, ntime=ntime, keys=keys)
+    return _Layout("scalar", fields, _dict_getter(keys), kind, src, ntime=ntime, keys=keys,
+                   time_scale=scale if kind == "seconds" else 1.0)
 
 
 def _is_stamp_dict(v: Any) -> bool:
@@ -301,6 +326,8 @@ def _protobuf_layout(path, topic, decoded, units, rate) -> _Layout | None:
                     scalars.append(name)
 
     walk(decoded.DESCRIPTOR, "")
+    tname = time_arr or time_s
+    scale = _time_scale(path, topic, tname.split(".")[-1], units) if tname else 1.0
 
     def named(paths):
         return [(split_name_unit(p)[0], units.get(p, split_name_unit(p)[1])) for p in paths]
@@ -312,6 +339,9 @@ def _protobuf_layout(path, topic, decoded, units, rate) -> _Layout | None:
         if time_arr:
             kw["time_get"], kind, src = operator.attrgetter(time_arr), "seconds", f"payload {time_arr!r}"
         elif (t0 or time_s) and (dt or rate):
+            if scale != 1.0 and not t0:
+                raise IngestError(path, f"topic {topic!r}: time field {time_s!r} is not in "
+                                  "seconds and the samples are spaced by dt; write it in s")
             kw["t0_get"] = operator.attrgetter(t0 or time_s)
             kind, src = "seconds", f"payload {(t0 or time_s)!r} + dt"
         elif dt or rate:
@@ -325,7 +355,7 @@ def _protobuf_layout(path, topic, decoded, units, rate) -> _Layout | None:
             kw["dt"] = 1.0 / rate
         getters = [operator.attrgetter(p) for p in arrays]
         return _Layout("arrays", named(arrays), lambda m, g=tuple(getters): [x(m) for x in g],
-                       kind, src, **kw)
+                       kind, src, time_scale=scale if time_arr else 1.0, **kw)
     if not scalars:
         return None
     if stamp:
@@ -333,7 +363,8 @@ def _protobuf_layout(path, topic, decoded, units, rate) -> _Layout | None:
         return _Layout("scalar", named(scalars), get, "sec_nanos", f"payload {stamp!r}", ntime=2)
     if time_s:
         get = operator.attrgetter(time_s, *scalars)
-        return _Layout("scalar", named(scalars), get, "seconds", f"payload {time_s!r}", ntime=1)
+        return _Layout("scalar", named(scalars), get, "seconds", f"payload {time_s!r}", ntime=1,
+                       time_scale=scale)
     return _Layout("scalar", named(scalars), operator.attrgetter(*scalars), "log", "log time")
 
 

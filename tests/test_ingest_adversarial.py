@@ -603,3 +603,103 @@ def test_json_arrays_with_a_time_array_need_no_rate(tmp_path):
     np.testing.assert_allclose(rec.data.index, np.arange(40) / 1000, rtol=1e-12, atol=1e-15)
     np.testing.assert_array_equal(rec.data["torque"], np.arange(40.0))
     assert rec.meta["time_source"] == "payload 't'"
+
+
+# --------------------------------------------------------------------------------------------
+# Time fields and columns that state their unit in the name (time_ms, t [ms], timestamp_ns)
+# --------------------------------------------------------------------------------------------
+_T0_NS = 1_700_000_000_000_000_000
+
+
+def _json_mcap(path, key, times, *, arrays=False, metadata=None):
+    import json
+
+    from mcap.writer import Writer
+
+    with open(path, "wb") as fh:
+        w = Writer(fh)
+        w.start()
+        cid = w.register_channel("/bench", "json", 0,
+                                 metadata={"unit.torque": "N*m", **(metadata or {})})
+        if arrays:
+            for k in range(0, len(times), 10):
+                w.add_message(cid, log_time=_T0_NS + k * 1_000_000, publish_time=0,
+                              data=json.dumps({key: times[k:k + 10],
+                                               "torque": list(map(float, range(k, k + 10)))
+                                               }).encode())
+        else:
+            for k, t in enumerate(times):
+                w.add_message(cid, log_time=_T0_NS + k * 1_000_000, publish_time=0,
+                              data=json.dumps({key: t, "torque": float(k)}).encode())
+        w.finish()
+    return path
+
+
+@pytest.mark.parametrize("key, scale", [("time_ms", 1.0), ("t [ms]", 1.0), ("t_ms", 1.0),
+                                        ("time_us", 1e3), ("time", 1e-3)])
+@pytest.mark.parametrize("arrays", [False, True])
+def test_json_time_fields_in_ms_and_us(tmp_path, key, scale, arrays):
+    # "time_ms" was read as seconds (an axis 1000 times too long, 1 Hz); "t [ms]" and "t_ms"
+    # were not taken for time at all
+    times = [k * scale for k in range(40)]
+    path = _json_mcap(tmp_path / "t.mcap", key, times, arrays=arrays)
+    rec = ingest.read(path, progress=False)
+    np.testing.assert_allclose(rec.data.index, np.arange(40) / 1000, rtol=1e-12, atol=1e-15)
+    assert list(rec.data.columns) == ["torque"]
+    assert rec.meta["time_source"] == f"payload {key!r}"
+    assert rec.meta["measured_rate"] == pytest.approx(1000.0, rel=1e-9)
+
+
+def test_json_time_field_unit_declared_in_the_channel_metadata(tmp_path):
+    path = _json_mcap(tmp_path / "t.mcap", "t", [float(k) for k in range(40)],
+                      metadata={"unit.t": "ms"})
+    rec = ingest.read(path, progress=False)
+    np.testing.assert_allclose(rec.data.index, np.arange(40) / 1000, rtol=1e-12, atol=1e-15)
+
+
+def test_json_unix_time_in_ns(tmp_path):
+    # "timestamp_ns": an OutOfBoundsDatetime traceback (ns read as s, then as Unix time)
+    path = _json_mcap(tmp_path / "ns.mcap", "timestamp_ns",
+                      [_T0_NS + k * 1_000_000 for k in range(40)])
+    rec = ingest.read(path, progress=False)
+    np.testing.assert_allclose(rec.data.index, np.arange(40) / 1000, atol=1e-6)  # float64 ns
+    assert rec.meta["start_time"] == "2023-11-14T22:13:20+00:00"
+
+
+def test_protobuf_time_field_in_ms(tmp_path):
+    from google.protobuf import descriptor_pb2, descriptor_pool
+    from google.protobuf.message_factory import GetMessageClass
+    from mcap.writer import Writer
+    from mcap_protobuf.schema import register_schema
+
+    pool = descriptor_pool.DescriptorPool()
+    fd = descriptor_pb2.FileDescriptorProto(name="t_ms.proto", package="adv", syntax="proto3")
+    m = fd.message_type.add(name="Sample")
+    F = descriptor_pb2.FieldDescriptorProto
+    m.field.add(name="time_ms", number=1, type=F.TYPE_DOUBLE, label=F.LABEL_OPTIONAL)
+    m.field.add(name="torque", number=2, type=F.TYPE_DOUBLE, label=F.LABEL_OPTIONAL)
+    pool.Add(fd)
+    cls = GetMessageClass(pool.FindMessageTypeByName("adv.Sample"))
+    path = tmp_path / "pb.mcap"
+    with open(path, "wb") as fh:
+        w = Writer(fh)
+        w.start()
+        cid = w.register_channel("/pb", "protobuf", register_schema(w, cls),
+                                 metadata={"unit.torque": "N·m"})
+        for k in range(40):
+            w.add_message(cid, _T0_NS + k * 1_000_000,
+                          cls(time_ms=float(k), torque=float(k)).SerializeToString(), 0)
+        w.finish()
+    rec = ingest.read(path, progress=False)
+    np.testing.assert_allclose(rec.data.index, np.arange(40) / 1000, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("name, step", [("t_ms", 1), ("t_s", 0.001), ("time_ns", 1_000_000),
+                                        ("time_us", 1000)])
+def test_csv_time_columns_named_with_their_unit(tmp_path, name, step):
+    # "t_ms" / "t_s" were no time column ("no time column and no sample rate"); "time_ns" was
+    # taken as seconds (unit_assumed), 1e6 s per sample
+    rows = "".join(f"{k * step!r},{k}\n" for k in range(5))
+    rec = ingest.read(_write(tmp_path, "t.csv", f"{name},torque [N·m]\n" + rows))
+    np.testing.assert_allclose(rec.data.index, np.arange(5) / 1000, rtol=1e-12, atol=1e-15)
+    assert "unit_assumed" not in rec.meta["time"]
