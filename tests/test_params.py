@@ -135,3 +135,49 @@ def test_to_toml_round_trip(good):
 def test_si_conversion_labels():
     assert si_conversion("kN*m/rad") == (pytest.approx(1000.0), "kg·m²/rad/s²")
     assert si_conversion("1") == (1.0, "1")
+
+
+def test_a_caller_that_states_the_dimension_gets_an_error_for_another(good):
+    """si(key, unit) checks the parameter's dimension: the right one in any unit of it passes
+    (kg*cm^2 for kg*m^2, g/cm for kg/m, rpm for rad/s), another is an InputError naming file,
+    key, the unit written and the dimension needed. The radian is dimensionless in pint, so an
+    angle passes as '1' (stated in the docstring, not hidden)."""
+    ps = load_params(good)
+    assert ps.si("driving.inertia.rotor", "kg*m^2") == ps.si("driving.inertia.rotor")
+    assert ps.si("clutch.c", "kg/m") == pytest.approx(0.25, rel=1e-12)
+    assert ps.si("clutch.speed", "rad/s") == pytest.approx(1500 * 2 * math.pi / 60, rel=1e-12)
+    assert ps.si("clutch.angle", "1") == ps.si("clutch.angle", "rad")
+    with pytest.raises(InputError, match=r"good\.toml: parameter 'driving\.inertia\.rotor' is in "
+                                         r"'kg\*cm\^2' \(\[mass\] \* \[length\] \*\* 2\); it needs "
+                                         r"a unit of \[length\] such as 'm'"):
+        ps.si("driving.inertia.rotor", "m")
+    with pytest.raises(InputError, match="'clutch.speed' is in 'rpm'"):
+        ps.get("clutch.speed", "N*m")
+
+
+def test_a_bench_file_with_a_length_in_kg_is_an_error_not_sixty_metres(tmp_path):
+    """D_t = 60 kg used to load as D_t = 60 (SI of kg) and end in a message about self-locking;
+    the model's loaders now check every clutch, condition and shaft-line parameter's dimension."""
+    import shutil
+
+    from toolkit.engagement import load_bench_params
+    from toolkit.resources import bundled
+
+    for name in ("bench.toml", "bench-driving.toml", "bench-driven.toml"):
+        shutil.copy(bundled("params", name), tmp_path / name)
+    bench = tmp_path / "bench.toml"
+    text = bench.read_text(encoding="utf-8")
+    assert 'D_t = { value = 60.0, unit = "mm"' in text
+    bench.write_text(text.replace('D_t = { value = 60.0, unit = "mm"',
+                                  'D_t = { value = 60.0, unit = "kg"'), encoding="utf-8")
+    with pytest.raises(InputError, match=r"bench\.toml: parameter 'clutch\.D_t' is in 'kg'"):
+        load_bench_params(bench)
+    bench.write_text(text, encoding="utf-8")
+    driven = tmp_path / "bench-driven.toml"
+    dtext = driven.read_text(encoding="utf-8")
+    k_line = next(ln for ln in dtext.splitlines() if ln.startswith("k = "))
+    unit = k_line.split('unit = "', 1)[1].split('"', 1)[0]
+    driven.write_text(dtext.replace(k_line, k_line.replace(f'unit = "{unit}"', 'unit = "kg*m^2"'),
+                                    1), encoding="utf-8")
+    with pytest.raises(InputError, match=r"bench-driven\.toml: parameter '.*\.k' is in 'kg\*m\^2'"):
+        load_bench_params(bench)

@@ -79,6 +79,11 @@ COMPARISONS = {">=": operator.ge, ">": operator.gt, "<=": operator.le, "<": oper
 SECTIONS = ("like_with_like", "paper")
 VERDICTS = ("ACCEPT", "REJECT", "INCONCLUSIVE")
 MULTIPLICITY = ("none", "holm", "bonferroni")
+#: The dimension of each ``[uncertainty]`` input the validation reads (a value of another
+#: dimension is an error, not a number in the wrong unit).
+UNCERTAINTY_UNITS = {"meter_rating": "N*m", "meter_accuracy": "1", "frequency_min": "Hz",
+                     "frequency_max": "Hz", "damping_ratio": "1", "u_num_rel": "1",
+                     "u_input_rel": "1", "coverage_k": "1"}
 
 
 @dataclass(frozen=True)
@@ -113,10 +118,11 @@ class Criteria:
         return tuple(c for c in self.criteria if c.section == section)
 
     def uncertainty(self, key: str, default: float | None = None) -> float:
-        """SI value of ``uncertainty.<key>`` (``default`` when the file does not give it)."""
+        """SI value of ``uncertainty.<key>`` (``default`` when the file does not give it), of the
+        dimension :data:`UNCERTAINTY_UNITS` gives for the keys the validation reads."""
         full = f"uncertainty.{key}"
         if full in self.params:
-            return float(self.params.si(full))
+            return float(self.params.si(full, UNCERTAINTY_UNITS.get(key)))
         if default is None:
             raise InputError(f"{self.path}: missing parameter {full!r}")
         return default
@@ -126,9 +132,9 @@ class Criteria:
         implied) and ``power.scale`` (fraction; tried as +value and -value)."""
         out: list[tuple[str, float]] = []
         if "power.shift" in self.params:
-            out.append(("shift", float(self.params.si("power.shift"))))
+            out.append(("shift", float(self.params.si("power.shift", "N*m"))))
         if "power.scale" in self.params:
-            v = float(self.params.si("power.scale"))
+            v = float(self.params.si("power.scale", "1"))
             out += [("scale", v), ("scale", -v)]
         return out
 

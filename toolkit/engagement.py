@@ -46,6 +46,11 @@ from toolkit.shafting import Damping, ShaftLine, load_shaft_line
 #: Clutch parameters read from ``[clutch]`` of the bench file (SI after loading).
 CLUTCH_KEYS = ("D_t", "beta", "alpha1", "f_h", "D_p", "alpha2", "f_p", "D_g", "alpha3", "f_g",
                "m_s", "J_s", "L_p", "L_R", "L", "c", "b", "z_p")
+#: The SI unit of each clutch parameter (toolkit.clutch_params.ClutchParams): a file's value must
+#: be of that dimension (a diameter in kg is an error, not 60 m).
+CLUTCH_UNITS = {"D_t": "m", "beta": "rad", "alpha1": "rad", "f_h": "1", "D_p": "m",
+                "alpha2": "rad", "f_p": "1", "D_g": "m", "alpha3": "rad", "f_g": "1", "m_s": "kg",
+                "J_s": "kg*m^2", "L_p": "m", "L_R": "m", "L": "m", "c": "kg/m", "b": "1", "z_p": "1"}
 J_IN_READINGS = ("chain", "member")
 LOAD_SIGNS = ("paper", "physical")
 
@@ -179,16 +184,16 @@ def load_bench_params(path: str | Path | ParameterSet | None = None) -> BenchPar
     driving, driven = line("driving"), line("driven")
     if ps.has_group("shafting.damping"):
         d = Damping(model=ps.option("shafting.damping.model", "modal"),
-                    zeta=ps.si("shafting.damping.zeta"),
+                    zeta=ps.si("shafting.damping.zeta", "1"),
                     source=ps.get("shafting.damping.zeta").source)
         driving, driven = driving.with_damping(d), driven.with_damping(d)
     j_in = ps.option("model.j_in", "chain")
     opts = {k: ps.option(f"model.{k}") for k in ("referral", "spline_torque", "load_law",
                                                  "lockup") if f"model.{k}" in ps.options}
     if "model.lockup_duration" in ps.parameters:
-        opts["lockup_duration"] = ps.si("model.lockup_duration")
-    values = {k: ps.si(f"clutch.{k}") for k in CLUTCH_KEYS}
-    clutch = clutch_from_lines(values, driving, driven, omega_0=ps.si("conditions.n0"),
+        opts["lockup_duration"] = ps.si("model.lockup_duration", "s")
+    values = {k: ps.si(f"clutch.{k}", CLUTCH_UNITS[k]) for k in CLUTCH_KEYS}
+    clutch = clutch_from_lines(values, driving, driven, omega_0=ps.si("conditions.n0", "rad/s"),
                                j_in=j_in, **opts)
     clutch.check()
     load_sign = ps.option("model.load_sign", "paper")
@@ -198,8 +203,8 @@ def load_bench_params(path: str | Path | ParameterSet | None = None) -> BenchPar
     if definition not in DEFINITIONS:
         raise InputError(f"{ps.path}: model.amplitude {definition!r}: choose one of {DEFINITIONS}")
     return BenchParams(params=ps, clutch=clutch, driving=driving, driven=driven,
-                       m_in=ps.si("conditions.m_in"), m_t=ps.si("conditions.m_t"),
-                       tail=ps.si("conditions.tail") if "conditions.tail" in ps.parameters
+                       m_in=ps.si("conditions.m_in", "N*m"), m_t=ps.si("conditions.m_t", "N*m"),
+                       tail=ps.si("conditions.tail", "s") if "conditions.tail" in ps.parameters
                        else 0.5, definition=definition, load_sign=load_sign, j_in=j_in,
                        compare=ps.option_group("compare"))
 

@@ -249,19 +249,32 @@ class ParameterSet:
     def _where(self) -> str:
         return str(self.path) if self.path is not None else "<parameters>"
 
-    def get(self, key: str) -> Parameter:
-        """The :class:`Parameter` at dotted ``key``; InputError naming file and key if absent."""
+    def get(self, key: str, unit: str | None = None) -> Parameter:
+        """The :class:`Parameter` at dotted ``key``; InputError naming file and key if absent.
+
+        ``unit``, when given, is a unit of the dimension the caller needs (``"m"``,
+        ``"kg*m^2"``, ``"1"``): a parameter written in a unit of another dimension (``kg`` for
+        a diameter) is an InputError, not a number in the wrong unit. Pint counts the radian as
+        dimensionless, so an angle and a pure number, or rad/s and 1/s, cannot be told apart.
+        """
         try:
-            return self.parameters[key]
+            p = self.parameters[key]
         except KeyError:
             if key in self.options:
                 raise InputError(f"{self._where()}: {key!r} is an option "
                                  f"({self.options[key]!r}), not a parameter with a unit") from None
             raise InputError(f"{self._where()}: no parameter {key!r}") from None
+        if unit is not None:
+            have, want = parse_unit(p.unit).dimensionality, parse_unit(unit).dimensionality
+            if have != want:
+                raise InputError(f"{self._where()}: parameter {key!r} is in {p.unit!r} "
+                                 f"({have}); it needs a unit of {want} such as {unit!r}")
+        return p
 
-    def si(self, key: str) -> Any:
-        """Value of parameter ``key`` in SI units (float, or ndarray for a list value)."""
-        return self.get(key).value_si
+    def si(self, key: str, unit: str | None = None) -> Any:
+        """Value of parameter ``key`` in SI units (float, or ndarray for a list value); ``unit``
+        checks its dimension (:meth:`get`)."""
+        return self.get(key, unit).value_si
 
     def option(self, key: str, default: Any = ...) -> Any:
         """Plain option at ``key``; ``default`` if given and absent, else InputError."""

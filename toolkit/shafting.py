@@ -425,7 +425,7 @@ def _shaft_line_from_params(ps: ParameterSet, side: str | None, damping: Damping
     pre = _side_prefix(ps, side)
     disks = []
     for n in _names_under(ps, pre + "disks"):
-        p = ps.get(f"{pre}disks.{n}.J")
+        p = ps.get(f"{pre}disks.{n}.J", "kg*m^2")
         disks.append(Disk(n, p.value_si, 1.0, -1, p.source))
     sections = []
     for n in _names_under(ps, pre + "sections"):
@@ -435,9 +435,9 @@ def _shaft_line_from_params(ps: ParameterSet, side: str | None, damping: Damping
         except InputError:
             raise InputError(f"{where}: section {base!r} needs from = \"<disk>\" and "
                              "to = \"<disk>\"") from None
-        kp = ps.get(base + ".k")
-        c = ps.si(base + ".c") if base + ".c" in ps.parameters else 0.0
-        eta = ps.si(base + ".eta") if base + ".eta" in ps.parameters else None
+        kp = ps.get(base + ".k", "N*m/rad")
+        c = ps.si(base + ".c", "N*m*s/rad") if base + ".c" in ps.parameters else 0.0
+        eta = ps.si(base + ".eta", "1") if base + ".eta" in ps.parameters else None
         sections.append(Section(n, a, b, kp.value_si, c, eta, 1.0, kp.source))
     meshes = []
     for n in _names_under(ps, pre + "meshes"):
@@ -446,12 +446,12 @@ def _shaft_line_from_params(ps: ParameterSet, side: str | None, damping: Damping
             a, b = ps.option(base + ".a"), ps.option(base + ".b")
         except InputError:
             raise InputError(f"{where}: mesh {base!r} needs a = \"<disk>\" and b = \"<disk>\"") from None
-        rp = ps.get(base + ".ratio")
+        rp = ps.get(base + ".ratio", "1")
         meshes.append(Mesh(n, a, b, rp.value_si, rp.source))
     if damping is None:
         model = ps.option(pre + "damping.model", "none")
-        zeta = ps.si(pre + "damping.zeta") if pre + "damping.zeta" in ps.parameters else None
-        f_ref = (2 * math.pi * ps.si(pre + "damping.f_ref")
+        zeta = ps.si(pre + "damping.zeta", "1") if pre + "damping.zeta" in ps.parameters else None
+        f_ref = (2 * math.pi * ps.si(pre + "damping.f_ref", "Hz")
                  if pre + "damping.f_ref" in ps.parameters else None)
         src = ps.get(pre + "damping.zeta").source if zeta is not None else ""
         damping = Damping(model=model, zeta=zeta, omega_ref=f_ref,

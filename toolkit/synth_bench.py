@@ -220,7 +220,7 @@ def trial_bench(ps, line_ps: dict, truth: BenchTruth, z: np.ndarray):
             if ps.has_group("shafting.damping"):  # the bench file's override, as load_bench_params
                 line = line.with_damping(Damping(
                     model=ps.option("shafting.damping.model", "modal"),
-                    zeta=ps.si("shafting.damping.zeta"),
+                    zeta=ps.si("shafting.damping.zeta", "1"),
                     source=ps.get("shafting.damping.zeta").source))
             lines[side], rebuilt = line, True
     for side, mult in damping.items():
