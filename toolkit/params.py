@@ -20,7 +20,9 @@ A parameter is an inline table with a value, a unit and a provenance::
   dimensionless, so ``kN·m/rad`` becomes N·m/rad with factor 1000, ``kg·cm²`` becomes kg·m² with
   factor 1e-4, ``rpm`` becomes rad/s, ``deg`` becomes rad). Write rotational speeds as ``rpm``,
   ``rev/s`` or ``rad/s``, never ``Hz`` (pint converts ``Hz`` to 1/s with factor 1, which is right
-  for a frequency and wrong by 2π for a speed).
+  for a frequency and wrong by 2π for a speed). The conversion is kind-free; the reader of a
+  value states the dimension it needs (``ps.si("clutch.D_t", "m")``) and a value of another
+  dimension is an :class:`~toolkit.errors.InputError`, not a number in the wrong unit.
 - ``provenance``: one of ``paper`` (requires ``ref``: table, row, equation or section),
   ``assumed`` (requires ``reason``) or ``calibrated`` (requires ``target``: what it was fitted to).
   An optional ``note`` is kept.
