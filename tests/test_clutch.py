@@ -225,3 +225,17 @@ def test_bad_options_and_parameters_are_errors(cp):
         replace(cp, f_g=5.0).check()
     with pytest.raises(InputError, match="omega_r"):
         cl.solve_meshing(cp, -1.0, M_IN, M_T)
+
+
+@pytest.mark.parametrize("name, deg", [("beta", 95.0), ("beta", 0.0), ("beta", -30.0),
+                                       ("alpha1", -5.0), ("alpha2", 90.0), ("alpha3", 120.0)])
+def test_an_angle_outside_its_quadrant_is_a_geometry_error(cp, name, deg):
+    """A helix angle of 95 deg (or a pressure angle of 120 deg) flips the sign of tan / cos in
+    Eq. (3)-(11): it used to be reported as friction self-locking; now it is named as the angle
+    it is. In range, the bench set passes; a batch with one bad trial names that trial's angle."""
+    cp.check()
+    with pytest.raises(InputError, match=rf"{name} = {deg:g} deg: an angle in [\[(]0, 90\) deg"):
+        replace(cp, **{name: np.radians(deg)}).check()
+    batch = replace(cp, **{name: np.radians([10.0, deg, 20.0])})
+    with pytest.raises(InputError, match=rf"{name} = {deg:g} deg"):
+        batch.check()

@@ -185,6 +185,16 @@ class ClutchParams:
                 raise InputError(f"clutch parameter {name} must be >= 0")
         if np.any(np.asarray(self.L_R) >= np.asarray(self.L)):
             raise InputError("dashpot onset L_R must lie before full travel L")
+        # Eq. (3)-(11) take the tangent and cosine of these: outside (0, 90) deg they change sign
+        # and the self-locking test below would name friction for a geometry error
+        for name in ("beta", "alpha1", "alpha2", "alpha3"):
+            a = np.asarray(getattr(self, name), dtype=float)
+            low_ok = a > 0 if name == "beta" else a >= 0
+            if not np.all(low_ok & (a < np.pi / 2)):
+                bad = float(a.reshape(-1)[np.flatnonzero(~(low_ok & (a < np.pi / 2)))[0]])
+                raise InputError(f"clutch parameter {name} = {np.degrees(bad):.6g} deg: an angle "
+                                 f"{'in (0, 90)' if name == 'beta' else 'in [0, 90)'} deg is "
+                                 "needed")
         for a3, name in ((self.A3_pawl, "ratchet-pawl"), (self.A3_gear, "main-gear")):
             if np.any(self.A2 + self.A1 * a3 <= 0):
                 raise InputError(f"A2 + A1*A3 <= 0 with {name} friction: the helix cannot "
