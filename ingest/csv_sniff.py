@@ -246,7 +246,7 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=Fal
     lay.decimal = decimal or _sniff_decimal(path, lines, start, d)
     if lay.format == "catman" and "channel_rows" in lay.header:
         for row in lay.header["channel_rows"]:
-            qs = [_quantity(c, "") for c in row if c]
+            qs = [_quantity(c, "", lay.decimal) for c in row if c]
             hz = {round(float(q.to("Hz").magnitude), 9) for q in qs
                   if q is not None and q.check("[frequency]")}
             if len(hz) == 1 and len(qs) == len([c for c in row if c]):

@@ -703,3 +703,13 @@ def test_csv_time_columns_named_with_their_unit(tmp_path, name, step):
     rec = ingest.read(_write(tmp_path, "t.csv", f"{name},torque [N·m]\n" + rows))
     np.testing.assert_allclose(rec.data.index, np.arange(5) / 1000, rtol=1e-12, atol=1e-15)
     assert "unit_assumed" not in rec.meta["time"]
+
+
+def test_catman_rate_row_with_digit_grouping(tmp_path):
+    # "1.000 Hz" in a decimal-comma catman export is 1000 Hz (it was 1 Hz: a stated rate 1000
+    # times too low, and a rate_mismatch issue against the file's own time column)
+    src = Path(__file__).parent / "data" / "csv" / "catman_ascii.txt"
+    text = src.read_bytes().decode("latin-1").replace(
+        "1000 Hz\t1000 Hz\t1000 Hz\t1000 Hz", "1.000 Hz\t1.000 Hz\t1.000 Hz\t1.000 Hz")
+    rec = ingest.read(_write(tmp_path, "catman_grouped.txt", text, encoding="latin-1"))
+    assert rec.meta["nominal_rate"] == 1000.0 and rec.meta["issues"] == []
