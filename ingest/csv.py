@@ -45,6 +45,7 @@ from ingest.csv_sniff import ERROR_MARKERS, SNIFF_BYTES, _DELIM_NAMES, _is_value
 from ingest.csv_table import _Locator, _drop_blank_rows, _float_block, _marker_issues, _parse
 from ingest.csv_writer import DIALECTS, write_csv
 from ingest.filehash import Fingerprint
+from ingest.mcap_layouts import EPOCH_THRESHOLD_S
 from ingest.data_checks import check_and_scan
 from ingest.recording import DataIssue, IngestError, Recording, processing_step
 from ingest.units import kind_of, same_unit, si_factor
@@ -234,6 +235,17 @@ def read_csv(
         raw = full[:, 0]
         tunit, assumed = _time_unit(path, names[tcol], units[tcol], time_unit, raw, nominal)
         factor = si_factor(tunit, "time")
+        if len(raw) and np.isfinite(raw[0]) and raw[0] * factor >= EPOCH_THRESHOLD_S:
+            # Unix time (1e9 s or more: after 2001-09-09), as the MCAP reader takes it: the
+            # axis from 0 (shifted in the file's unit, exact for integer ms / us / ns), the
+            # first sample the start time
+            origin = float(raw[0])
+            per_ns = factor * 1e9
+            ns = int(origin) * int(round(per_ns)) if origin.is_integer() and \
+                per_ns >= 1 and float(per_ns).is_integer() else int(round(origin * per_ns))
+            start_time = pd.Timestamp(ns, unit="ns", tz="UTC").isoformat()
+            time_meta.update(form="unix", start="the first sample's Unix time")
+            raw = raw - origin
         raw_t = raw * factor if factor != 1.0 else raw
         time_meta["unit"] = tunit
         if assumed:

@@ -713,3 +713,23 @@ def test_catman_rate_row_with_digit_grouping(tmp_path):
         "1000 Hz\t1000 Hz\t1000 Hz\t1000 Hz", "1.000 Hz\t1.000 Hz\t1.000 Hz\t1.000 Hz")
     rec = ingest.read(_write(tmp_path, "catman_grouped.txt", text, encoding="latin-1"))
     assert rec.meta["nominal_rate"] == 1000.0 and rec.meta["issues"] == []
+
+
+# --------------------------------------------------------------------------------------------
+# CSV: a Unix-time column (a logger writing time.time())
+# --------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("head, t0, step, atol", [
+    ("timestamp [ms]", 1715682093000, 1, 0.0),  # integer ms: exact
+    ("time_us", 1715682093000000, 1000, 0.0),
+    ("timestamp [s]", 1715682093.0, 0.001, 3e-7),  # float64 s at 1.7e9: ulp 2.4e-7 s
+])
+def test_unix_time_column_gives_the_start_time(tmp_path, head, t0, step, atol):
+    # the axis was kept at 1.7e9 s and the start time lost (None), though the MCAP reader
+    # takes such times as Unix time
+    rows = "".join(f"{t0 + k * step!r},{k}\n" for k in range(5))
+    rec = ingest.read(_write(tmp_path, "unix.csv", f"{head},torque [N·m]\n" + rows))
+    assert rec.meta["start_time"] == "2024-05-14T10:21:33+00:00"
+    assert rec.meta["time"]["form"] == "unix"
+    np.testing.assert_allclose(rec.data.index, np.arange(5) / 1000, rtol=0, atol=atol)
+    back = ingest.read(ingest.write_csv(rec, tmp_path / "back.csv", dialect="header"))
+    assert back.meta["start_time"] == rec.meta["start_time"] and back.data.equals(rec.data)
