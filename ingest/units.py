@@ -42,6 +42,7 @@ _ALIASES = {
     "nm": "N*m",
     "knm": "kN*m",
     "nmm": "N*mm",
+    "ncm": "N*cm",  # pint would read "Ncm" as nothing it knows
     "ftlb": "ft*lbf",
     "ftlbf": "ft*lbf",
     "lbft": "lbf*ft",

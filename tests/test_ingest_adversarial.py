@@ -111,6 +111,7 @@ _LBF_IN = 0.45359237 * 9.80665 * 0.0254
     ("lbf-ft", "torque", _LBF_FT), ("ft-lbf", "torque", _LBF_FT), ("lb-ft", "torque", _LBF_FT),
     ("ft-lb", "torque", _LBF_FT), ("N-m", "torque", 1.0), ("kN-m", "torque", 1e3),
     ("daNm", "torque", 10.0), ("in-lbf", "torque", _LBF_IN), ("lbf-in", "torque", _LBF_IN),
+    ("Ncm", "torque", 0.01), ("N-cm", "torque", 0.01),
     ("N-m/rad", "torsional_stiffness", 1.0),
     ("rev/min", "angular_speed", 2 * math.pi / 60), ("revs/min", "angular_speed",
                                                      2 * math.pi / 60),
