@@ -208,3 +208,31 @@ def test_csv_output_naming_a_folder_says_so_before_the_work(files, tmp_path, cap
         assert main(["detect", str(files["two.csv"][0]), "--csv", str(tmp_path), *extra]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "folder" in err[0] and "--force" not in err[0]
+
+
+def test_reading_options_read_a_file_whose_header_gives_no_unit(files, capsys, tmp_path):
+    """A torque column headed 'MD1 Torque' with no unit anywhere cannot be read alone (the reader
+    never guesses a unit); on the command line --unit (or --assume-si) and --channel say what
+    ingest.read's units= / assume_si= / channels= say, and the table is that of the file with
+    its units written out."""
+    src = files["three.csv"][0]
+    lines = src.read_text(encoding="utf-8").splitlines()
+    names = [c.split(" [")[0] for c in lines[0].split(",")]
+    assert names[:2] == ["time", "torque"], lines[0]
+    bare = tmp_path / "bare.csv"
+    head = ",".join([lines[0].split(",")[0], "MD1 Torque", *lines[0].split(",")[2:]])
+    bare.write_text("\n".join([head, *lines[1:]]) +
+                    "\n", encoding="utf-8")
+    assert main(["detect", str(bare)]) == 2
+    assert "MD1 Torque" in capsys.readouterr().err
+    code, want, _ = _json(capsys, ["detect", str(src), "--json"])
+    for extra in (["--unit", "MD1 Torque=N*m"], ["--assume-si"],
+                  ["--channel", "torque=MD1 Torque", "--unit", "MD1 Torque=N·m"]):
+        code, got, err = _json(capsys, ["detect", str(bare), "--json", *extra])
+        assert code == 0, err
+        assert len(got["events"]) == 3
+        for a, b in zip(got["events"], want["events"]):
+            assert a["amplitude"] == pytest.approx(b["amplitude"], rel=1e-12)
+            assert a["onset_time"] == pytest.approx(b["onset_time"], abs=1e-12)
+    code = main(["detect", str(bare), "--unit", "MD1 Torque"])
+    assert code == 2 and "--unit 'MD1 Torque': expected NAME=VALUE" in capsys.readouterr().err

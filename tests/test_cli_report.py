@@ -244,3 +244,35 @@ def test_validate_on_recordings_text_says_what_the_json_says(cli_report, capsys)
         if u["n_mc_needed"]:
             assert (f"unresolved: {u['criterion']} ({u['section']}, M_in = {u['m_in']:g} N·m) at "
                     f"--n-mc 100; --n-mc {u['n_mc_needed']} or more decides it") in out
+
+
+def test_validate_reads_recordings_with_the_reading_options(tmp_path, capsys):
+    """The campaign commands take ingest.read's options: runs whose torque header lost its unit
+    are refused alone (exit 2, naming the column) and, with --unit, give the numbers of the
+    original runs; the options are recorded in the results' provenance."""
+    import ingest
+
+    (tmp_path / "with").mkdir()
+    (tmp_path / "bare").mkdir()
+    units, bare = [], []
+    for run in RUNS:  # each run as a plain CSV with units in the header, and without the torque's
+        out = tmp_path / "with" / Path(run).name
+        ingest.write_csv(ingest.read(run), out)
+        lines = out.read_text(encoding="utf-8").splitlines()
+        cells = lines[0].split(",")
+        assert cells[1] == "torque [N·m]", cells
+        (tmp_path / "bare" / out.name).write_text(
+            "\n".join([",".join([cells[0], "Torque", *cells[2:]]), *lines[1:]]) + "\n",
+            encoding="utf-8")
+        units.append(str(out))
+        bare.append(str(tmp_path / "bare" / out.name))
+    assert main(["validate", *bare, "--n-mc", "20"]) == 2
+    _one_error_line(capsys.readouterr().err, "Torque", "no unit")
+    assert main(["validate", *units, "--n-mc", "20", "--json"]) == 0
+    want = json.loads(capsys.readouterr().out)
+    assert main(["validate", *bare, "--n-mc", "20", "--json", "--unit", "Torque=N*m"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["provenance"]["read_options"] == {"units": {"Torque": "N*m"}}
+    assert want["provenance"]["read_options"] == {}
+    a, b = got["conditions"][0]["like_with_like"], want["conditions"][0]["like_with_like"]
+    assert a["measured"] == b["measured"] and a["criteria"] == b["criteria"]

@@ -165,6 +165,24 @@ def test_shafting_load_in_other_units(tmp_path, capsys, driven):
                                newmark(driven, -torque, 1e-4).peak[0], rtol=1e-9)
 
 
+def test_shafting_load_without_units_takes_the_reading_options(tmp_path, capsys, driven):
+    """A load file headed 'time,torque' (no units) is refused alone; --unit states them on the
+    command line (kN*m here, converted), --assume-si takes SI: the same peaks as the API."""
+    t, torque = read_load(HALF_SINE)
+    path = tmp_path / "bare.csv"
+    path.write_text("time,torque\n" + "".join(f"{a:.4f},{b / 1e3:.9f}\n"
+                                              for a, b in zip(t, torque)), encoding="utf-8")
+    run_bad(capsys, ["shafting", "--params", str(DRIVEN), "--load", str(path)], "bare.csv",
+            "no unit")
+    want = newmark(driven, -torque, 1e-4).peak[0]
+    out = run_json(capsys, ["shafting", "--params", str(DRIVEN), "--load", str(path),
+                            "--unit", "torque=kN*m", "--unit", "time=s"])
+    np.testing.assert_allclose([r["peak"] for r in out["sections"]], want, rtol=1e-9)
+    out = run_json(capsys, ["shafting", "--params", str(DRIVEN), "--load", str(path),
+                            "--assume-si"])
+    np.testing.assert_allclose([r["peak"] for r in out["sections"]], want / 1e3, rtol=1e-9)
+
+
 @pytest.mark.parametrize("name, text, fragment", [
     ("nonuniform.csv", "time [s],torque [N*m]\n0,1\n0.001,2\n0.0015,3\n", "not uniform"),
     ("hole.csv", "time [s],torque [N*m]\n0,1\n0.001,\n0.002,3\n", "missing values"),

@@ -171,7 +171,8 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
                  command: str | None = None, figures: bool = True, progress: bool | None = None,
                  validate_options: dict | None = None,
                  exclude_flags: Sequence[str] = EXCLUDE_FLAGS,
-                 uncertain: Mapping[str, Any] | None = None) -> Report:
+                 uncertain: Mapping[str, Any] | None = None,
+                 read_options: Mapping[str, Any] | None = None) -> Report:
     """Run the chain on a campaign and collect every result.
 
     Parameters
@@ -209,6 +210,9 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
         Default none: the paper states no parameter uncertainty, so the predicted distribution
         is that of φ_r alone. A bench with run-to-run spread of its parameters is judged fairly
         only with its spreads stated here; they are recorded in the results.
+    read_options : mapping, optional
+        Keyword arguments of :func:`ingest.read` for every recording (``channels``, ``units``,
+        ``assume_si``, ``sort``, ``topics``); recorded in the results' provenance.
     """
     import ingest
     from ingest.events import detect_campaign
@@ -238,7 +242,7 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
 
     recs = {}
     for p in paths:
-        rec = read(p)
+        rec = read(p, **(read_options or {}))
         recs[str(p)] = rec
     lap("read")
     events = detect_campaign(list(recs.values()), definition=definition)
@@ -375,6 +379,7 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
     pfiles.append({"path": shown_path(rp), "sha256": file_sha256(rp)})
     results["provenance"] = {
         "inputs": inputs, "parameter_files": pfiles, "seed": int(seed), "n_mc": int(n_mc),
+        "read_options": dict(read_options or {}),
         "versions": _versions(), "git": _git(ROOT),
         "command": command if command is not None else " ".join(shlex.quote(a) for a in sys.argv),
         "created_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),

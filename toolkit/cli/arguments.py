@@ -1,9 +1,11 @@
-"""Argument types the subcommands share: a bad value is argparse's one usage error (exit 2),
-never a traceback from deep inside the run."""
+"""Arguments the subcommands share: argument types (a bad value is argparse's one usage error,
+exit 2, never a traceback from deep inside the run) and the options of reading a recording."""
 
 from __future__ import annotations
 
 import argparse
+
+from toolkit.errors import InputError
 
 
 def seed(text: str) -> int:
@@ -15,3 +17,78 @@ def seed(text: str) -> int:
     if value < 0:
         raise argparse.ArgumentTypeError(f"{value}: a seed is a non-negative integer")
     return value
+
+
+def one(value: str) -> list[str]:
+    """One argument as a list (for ``action="extend"``: taken verbatim, commas and all)."""
+    return [value]
+
+
+def comma_list(value: str) -> list[str]:
+    """``"a, b"`` -> ``["a", "b"]`` (for ``action="extend"``)."""
+    return [v.strip() for v in value.split(",") if v.strip()]
+
+
+def pairs(items: list[str] | None, option: str, example: str) -> dict[str, str | None] | None:
+    """``["torque=MD1 Torque", "speed_driven="]`` -> ``{"torque": "MD1 Torque", "speed_driven":
+    None}`` (None: an empty right side); an item without ``=`` is an InputError naming
+    ``option``."""
+    if not items:
+        return None
+    out: dict[str, str | None] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise InputError(f"{option} {item!r}: expected NAME=VALUE, e.g. {example}")
+        out[key.strip()] = value.strip() or None
+    return out
+
+
+def add_reading_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of :func:`ingest.read` a user of the command line needs to read a file the
+    reader cannot map alone: the channel mapping, units the file does not state, the SI
+    assumption, sorting a backwards time axis. (The MCAP topics are :func:`add_topic_options`.)"""
+    p.add_argument("--channel", dest="channels", action="extend", type=one,
+                   metavar="CANONICAL=SOURCE", default=None,
+                   help="explicit channel mapping, repeatable, e.g. --channel 'torque=MD1 "
+                        "Torque' --channel speed_driven=n_out (SOURCE empty: do not map it)")
+    p.add_argument("--channels", dest="channels", action="extend", type=comma_list,
+                   metavar="C=S,C=S", help="the same, several comma-separated in one argument")
+    p.add_argument("--unit", dest="units", action="extend", type=one, metavar="SOURCE=UNIT",
+                   default=None,
+                   help="the unit of a column the file gives none (or a wrong one) for, "
+                        "repeatable, e.g. --unit 'Torque=N*m' --unit n_out=rpm")
+    p.add_argument("--assume-si", action="store_true",
+                   help="take channels that carry no unit as SI (N·m, rad/s) instead of failing")
+    p.add_argument("--sort", action="store_true",
+                   help="reorder samples whose time goes backwards instead of failing")
+
+
+def add_topic_options(p: argparse.ArgumentParser) -> None:
+    """``--topic TOPIC`` (repeatable, taken verbatim) and ``--topics A,B`` (one comma-separated
+    argument), both into ``args.topics``. Each takes exactly one argument, so a FILE written
+    after them is never read as a topic (``nargs="+"`` did that)."""
+    p.add_argument("--topic", dest="topics", action="extend", type=one, metavar="TOPIC",
+                   help="an MCAP topic to read (repeat for several)")
+    p.add_argument("--topics", dest="topics", action="extend", type=comma_list,
+                   metavar="A,B", help="MCAP topics to read, comma-separated")
+
+
+def reading_options(args: argparse.Namespace) -> dict:
+    """The keyword arguments of :func:`ingest.read` that the options of
+    :func:`add_reading_arguments` (and :func:`add_topic_options`, where added) ask for; only
+    those given, so that a text file is never handed an MCAP-only option."""
+    out: dict = {}
+    channels = pairs(getattr(args, "channels", None), "--channel", "torque='MD1 Torque'")
+    if channels:
+        out["channels"] = channels
+    units = pairs(getattr(args, "units", None), "--unit", "'Torque=N*m'")
+    if units:
+        out["units"] = units
+    if getattr(args, "assume_si", False):
+        out["assume_si"] = True
+    if getattr(args, "sort", False):
+        out["sort"] = True
+    if getattr(args, "topics", None):
+        out["topics"] = args.topics
+    return out

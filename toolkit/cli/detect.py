@@ -23,6 +23,7 @@ from ingest.atomic import replace_atomically
 from ingest.events import COLUMN_UNITS, METHODS, detect_events, validate_options
 from ingest.formats import read
 from toolkit.cli import BAD_INPUT, _one_line
+from toolkit.cli.arguments import add_reading_arguments, add_topic_options, reading_options
 from toolkit.cli.output import print_json, print_table, refuse_overwrite
 from toolkit.errors import InputError
 
@@ -53,6 +54,8 @@ def register(subparsers) -> None:
     out.add_argument("--json", action="store_true", help="machine-readable JSON")
     out.add_argument("--csv", type=Path, metavar="OUT", help="write the table to a CSV file")
     p.add_argument("--force", action="store_true", help="overwrite an existing --csv OUT")
+    add_reading_arguments(p)
+    add_topic_options(p)
     p.set_defaults(func=run)
 
 
@@ -80,10 +83,11 @@ def run(args: argparse.Namespace) -> int:
         validate_options(opts)
     except ValueError as exc:
         raise InputError(str(exc)) from None
+    reading = reading_options(args)
     frames, errors, files = [], [], {}
     for name in args.files:
         try:
-            rec = read(name)
+            rec = read(name, **reading)
             df = detect_events(rec, definition=args.definition, method=args.method, **opts)
         except (*BAD_INPUT, ValueError) as exc:
             # unreadable, or read but not searchable (too short, no numbers, an option the

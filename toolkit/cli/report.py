@@ -17,7 +17,8 @@ import shlex
 import sys
 from pathlib import Path
 
-from toolkit.cli.arguments import seed
+from toolkit.cli.arguments import (add_reading_arguments, add_topic_options, reading_options,
+                                    seed)
 from toolkit.cli.output import print_json
 from toolkit.errors import InputError
 
@@ -49,6 +50,8 @@ def add_campaign_arguments(p: argparse.ArgumentParser) -> None:
                    help="a parameter spread drawn per Monte Carlo trial beside φ_r, as for "
                         "`clutchbench montecarlo` (e.g. c=lognormal:0.1, zeta=lognormal:0.2); "
                         "repeat the option for each parameter (default: none, as in the paper)")
+    add_reading_arguments(p)
+    add_topic_options(p)
     p.add_argument("--keep-flagged", action="store_true",
                    help="keep events flagged clipped, dropout, truncated or merged_suspect in "
                         "the validation (default: left out and listed as excluded)")
@@ -65,6 +68,7 @@ def build(args: argparse.Namespace, *, figures: bool):
                         paper_section=args.paper_section, definition=args.definition,
                         figures=figures, exclude_flags=() if args.keep_flagged else EXCLUDE_FLAGS,
                         uncertain=parse_uncertain(args.uncertain),
+                        read_options=reading_options(args),
                         command=" ".join(shlex.quote(a) for a in ["clutchbench", *sys.argv[1:]]))
 
 

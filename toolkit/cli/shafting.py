@@ -14,6 +14,7 @@ import argparse
 import numpy as np
 
 import ingest
+from toolkit.cli.arguments import add_reading_arguments, reading_options
 from toolkit.cli.output import print_json, print_table
 from toolkit.errors import InputError
 from toolkit.newmark import newmark
@@ -69,12 +70,14 @@ def register(subparsers) -> None:
     p.add_argument("--jump", type=float, action="append", metavar="TIME",
                    help="time (s) of a load discontinuity, e.g. the dashpot onset (repeatable)")
     p.add_argument("--json", action="store_true", help="machine-readable JSON")
+    add_reading_arguments(p)
     p.set_defaults(func=run)
 
 
-def read_load(path) -> tuple[np.ndarray, np.ndarray]:
-    """Time (s) and torque (N·m) from a load CSV; the time step must be uniform."""
-    rec = ingest.read_csv(path)
+def read_load(path, **options) -> tuple[np.ndarray, np.ndarray]:
+    """Time (s) and torque (N·m) from a load CSV (``options`` as :func:`ingest.read_csv`
+    takes them); the time step must be uniform."""
+    rec = ingest.read_csv(path, **options)
     t, torque = np.asarray(rec.time, dtype=float), np.asarray(rec.torque, dtype=float)
     if t.size < 2:
         raise InputError(f"{path}: a load needs at least two samples")
@@ -90,7 +93,7 @@ def read_load(path) -> tuple[np.ndarray, np.ndarray]:
 
 def run(args: argparse.Namespace) -> int:
     path, line = line_from_args(args)
-    t, torque = read_load(args.load)
+    t, torque = read_load(args.load, **reading_options(args))
     dt = float(t[1] - t[0])
     sign = args.sign if args.sign is not None else (1.0 if args.side == "driving" else -1.0)
     jumps = None if not args.jump else np.asarray(args.jump, dtype=float) - t[0]
