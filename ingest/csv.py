@@ -235,7 +235,7 @@ def read_csv(
         raw = full[:, 0]
         tunit, assumed = _time_unit(path, names[tcol], units[tcol], time_unit, raw, nominal)
         factor = si_factor(tunit, "time")
-        if len(raw) and np.isfinite(raw[0]) and raw[0] * factor >= EPOCH_THRESHOLD_S:
+        if len(raw) and EPOCH_THRESHOLD_S <= raw[0] * factor < _UNIX_MAX_S:
             # Unix time (1e9 s or more: after 2001-09-09), as the MCAP reader takes it: the
             # axis from 0 (shifted in the file's unit, exact for integer ms / us / ns), the
             # first sample the start time
@@ -321,6 +321,10 @@ def _find_time_column(path, lay, names, units, keep, time_column) -> int | None:
         if _ISO.match(cell) or kind == "time" or (is_time_name(names[k]) and kind is None):
             return k
     return None
+
+
+#: Unix times beyond this (2262-04-11, the end of datetime64[ns]) are left relative.
+_UNIX_MAX_S = 9.2e9
 
 
 def _iso_comma_times(path, text: pa.ChunkedArray, tz_aware: bool, locate) -> pa.ChunkedArray:

@@ -734,3 +734,12 @@ def test_unix_time_column_gives_the_start_time(tmp_path, head, t0, step, atol):
     np.testing.assert_allclose(rec.data.index, np.arange(5) / 1000, rtol=0, atol=atol)
     back = ingest.read(ingest.write_csv(rec, tmp_path / "back.csv", dialect="header"))
     assert back.meta["start_time"] == rec.meta["start_time"] and back.data.equals(rec.data)
+
+
+def test_a_time_beyond_datetime64_stays_relative(tmp_path):
+    # 1e17 s is no Unix time pandas can hold: an OutOfBoundsDatetime traceback once Unix
+    # times were recognised
+    rec = ingest.read(_write(tmp_path, "far.csv", "time [s],torque [N·m]\n1e17,1\n"
+                             "1.0000000000000001e17,2\n1.0000000000000003e17,3\n"))
+    assert rec.meta["start_time"] is None and rec.meta["time"]["form"] == "relative"
+    assert rec.data.index[0] == 1e17
