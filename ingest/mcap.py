@@ -52,7 +52,7 @@ from ingest.recording import IngestError, Recording
 from ingest.mcap_blocks import read_block_rows
 from ingest.mcap_build import _build, _stored_meta, _window
 from ingest.mcap_chunks import MESSAGE_READERS, _indexed_messages, _stream_messages
-from ingest.mcap_collect import _Plan, _axis, _collect
+from ingest.mcap_collect import TimeOutOfRange, _Plan, _axis, _collect
 from ingest.mcap_layouts import (
     BLOCK_ENCODING,
     BLOCK_SCHEMA,
@@ -311,7 +311,10 @@ def _log_window(first, state, path, start, end, units, rate, axis, summary, coun
     if col is None:
         raise IngestError(path, f"topic {channel.topic!r} has no numeric samples")
     raw, is_ns = col.raw_time()
-    t_axis, origin, start_time = _axis(raw, is_ns, raw[0])
+    try:
+        t_axis, origin, start_time = _axis(raw, is_ns, raw[0])
+    except TimeOutOfRange as exc:
+        raise IngestError(path, str(exc)) from None
     meta = _stored_meta(state["metadata"])
     if start_time is None and meta:
         start_time = meta.get("start_time")

@@ -14,7 +14,7 @@ import pandas as pd
 
 from ingest.channels import map_channels
 from ingest.data_checks import AxisFacts, check_and_scan
-from ingest.mcap_collect import _Plan, _axis, _iso
+from ingest.mcap_collect import TimeOutOfRange, _Plan, _axis, _iso
 from ingest.mcap_layouts import EPOCH_THRESHOLD_S, META_RECORD, _NS, _label
 from ingest.recording import DataIssue, IngestError, Recording, processing_step
 
@@ -49,7 +49,10 @@ def _build(path, state, sha256, fingerprint, *, channels, start, end, sort, unit
     # one time axis for every topic (clutchbench blocks keep their time exactly as written)
     raws = [c.raw_time() for c in cols]
     origin = None if own else state.get("origin", raws[0][0][0] if len(raws[0][0]) else None)
-    axes = [_axis(r, is_ns, origin) for r, is_ns in raws]
+    try:
+        axes = [_axis(r, is_ns, origin) for r, is_ns in raws]
+    except TimeOutOfRange as exc:
+        raise IngestError(path, str(exc)) from None
     time, _, start_time = axes[0]
     for c, (t, _, _) in zip(cols[1:], axes[1:]):
         if len(t) != len(time) or not np.array_equal(t, time):

@@ -266,9 +266,24 @@ class _BlockRun:
         return k, stride
 
 
+class TimeOutOfRange(ValueError):
+    """A payload time in seconds past what Unix time can be (2262): a time in ms / us / ns."""
+
+
+#: Payload seconds at or beyond this (2262-04-11, the end of datetime64[ns]) are no Unix time.
+_UNIX_MAX_S = 9.2e9
+
+
 def _axis(raw: np.ndarray, is_ns: bool, origin: Any) -> tuple[np.ndarray, Any, str | None]:
     """Time axis in s from raw time; ``origin`` (first raw value of the file) decides whether
-    the time is absolute (shifted to 0, start time returned) or relative (kept)."""
+    the time is absolute (shifted to 0, start time returned) or relative (kept).
+
+    Raises :class:`TimeOutOfRange` for payload seconds past 2262 (``{"t": 1.7e12}``: Unix ms
+    read as s), which was an OutOfBoundsDatetime traceback."""
+    if not is_ns and origin is not None and origin >= _UNIX_MAX_S:
+        raise TimeOutOfRange(f"payload time {origin:.6g} s is past the year 2262 as Unix time: "
+                             "is it in ms, us or ns? Say so with units={'<time field>': 'ms'} "
+                             "or a field name like time_ms")
     if is_ns:
         if origin is not None and origin >= EPOCH_THRESHOLD_S * _NS:
             return (raw - origin) / 1e9, origin, _iso(int(origin))

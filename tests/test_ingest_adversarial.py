@@ -743,3 +743,17 @@ def test_a_time_beyond_datetime64_stays_relative(tmp_path):
                              "1.0000000000000001e17,2\n1.0000000000000003e17,3\n"))
     assert rec.meta["start_time"] is None and rec.meta["time"]["form"] == "relative"
     assert rec.data.index[0] == 1e17
+
+
+def test_json_unix_ms_read_as_seconds_is_a_clear_error(tmp_path):
+    # {"t": 1.7e12} (Unix ms in a field named t): an OutOfBoundsDatetime traceback
+    times = [1_700_000_000_000.0 + k for k in range(40)]
+    path = _json_mcap(tmp_path / "ms.mcap", "t", times)
+    for kw in ({}, {"start": 0.0, "end": 0.01}):
+        with pytest.raises(IngestError, match=r"ms\.mcap: payload time 1\.7e\+12 s is past the "
+                           r"year 2262 as Unix time: is it in ms"):
+            ingest.read(path, progress=False, **kw)
+    rec = ingest.read(path, progress=False, units={"t": "ms"})  # the fix the message gives
+    # scaled to float64 s before the shift: 1.7e9 s carries a 2.4e-7 s ulp
+    np.testing.assert_allclose(rec.data.index, np.arange(40) / 1000, atol=3e-7)
+    assert rec.meta["start_time"] == "2023-11-14T22:13:20+00:00"
