@@ -365,10 +365,13 @@ def map_channels(
     for n, u in cols:
         if n in taken:
             continue
-        out = n
+        # a source named with its unit ("speed drive [rpm]", where two columns share the bare
+        # name) is output without it: the values are in SI, and the name must not say rpm
+        base = split_name_unit(n)[0] if u is not None and split_name_unit(n)[1] else n
+        out = base
         k = 2
         while out in used_out:
-            out = f"{n}_{k}"
+            out = f"{base}_{k}"
             k += 1
         used_out.add(out)
         kind = kinds[n]

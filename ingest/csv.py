@@ -130,6 +130,7 @@ def read_csv(
     # unit in the header text ("Torque [N·m]") where no units row gave one; where both give
     # one they must agree (a file saying kN·m and N·m for one column is not to be guessed at)
     given = options.get("units") or {}
+    headers = list(names)
     for k, name in enumerate(names):
         bare, unit = split_name_unit(name)
         names[k] = bare
@@ -145,6 +146,14 @@ def read_csv(
     for k in keep:
         if names[k] == "":
             names[k] = f"column {k + 1}"
+    # "Speed [rpm]" and "Speed [rad/s]": one name, two columns; their headers tell them apart
+    bare_count: dict[str, int] = {}
+    for k in keep:
+        bare_count[names[k]] = bare_count.get(names[k], 0) + 1
+    for k in keep:
+        if bare_count[names[k]] > 1 and headers[k].strip() != names[k] and \
+                sum(headers[j].strip() == headers[k].strip() for j in keep) == 1:
+            names[k] = headers[k].strip()
 
     header_rate = _rate_from_header(lay.header, path, lay.decimal) or \
         _rate_from_header(lay.lvm.get("segment", {}), path, lay.decimal)

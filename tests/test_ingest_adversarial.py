@@ -757,3 +757,25 @@ def test_json_unix_ms_read_as_seconds_is_a_clear_error(tmp_path):
     # scaled to float64 s before the shift: 1.7e9 s carries a 2.4e-7 s ulp
     np.testing.assert_allclose(rec.data.index, np.arange(40) / 1000, atol=3e-7)
     assert rec.meta["start_time"] == "2023-11-14T22:13:20+00:00"
+
+
+# --------------------------------------------------------------------------------------------
+# CSV: two columns whose names differ only in the unit
+# --------------------------------------------------------------------------------------------
+def test_columns_that_differ_only_in_their_unit(tmp_path):
+    # "column name 'Torque' appears twice": a file with Torque [N·m] and Torque [kN·m] (two
+    # ranges of one meter) could not be read at all, not even with channels=
+    p = _write(tmp_path, "two.csv", "time [s],Torque [N·m],Torque [kN·m],n_in [rpm],"
+               "n_in [rad/s]\n0,1,0.001,60,6.25\n0.001,2,0.002,60,6.25\n")
+    with pytest.raises(IngestError, match=r"two\.csv: ambiguous torque channel: 'Torque \[N·m\]' "
+                       r"\[N·m\], 'Torque \[kN·m\]' \[kN·m\]"):
+        ingest.read(p)
+    rec = ingest.read(p, channels={"torque": "Torque [kN·m]", "speed_drive": "n_in [rad/s]"})
+    assert list(rec.data.columns) == ["torque", "speed_drive", "Torque", "n_in"]
+    np.testing.assert_allclose(rec.data["torque"], [1.0, 2.0], rtol=1e-15)
+    np.testing.assert_allclose(rec.data["n_in"], 2 * math.pi, rtol=1e-15)  # 60 rpm, in rad/s
+    assert rec.meta["channels"]["n_in"]["source"] == "n_in [rpm]"
+    assert rec.meta["channels"]["Torque"]["source"] == "Torque [N·m]"
+    # the same header twice stays an error
+    with pytest.raises(IngestError, match=r"column name 'temp' appears twice"):
+        ingest.read(_write(tmp_path, "dup.csv", "time [s],torque [N·m],temp,temp\n0,1,1,2\n"))
