@@ -273,7 +273,8 @@ def map_channels(
             parse_unit(u)
         except UnitError:
             raise IngestError(path, f"unknown unit {u!r}; give the unit with "
-                              f"units={{{n!r}: '...'}}", where=f"column {n!r}") from None
+                              f"units={{{n!r}: '...'}} (command line: --unit '{n}=...')",
+                              where=f"column {n!r}") from None
         kinds[n] = kind_of(u)
 
     explicit = dict(explicit or {})
@@ -348,7 +349,8 @@ def map_channels(
             if not assume_si:
                 raise IngestError(
                     path, f"taken as {canon} but has no unit; give it with "
-                    f"units={{{src!r}: {CANONICAL_UNITS[canon]!r}}} or pass assume_si=True",
+                    f"units={{{src!r}: {CANONICAL_UNITS[canon]!r}}} or pass assume_si=True "
+                    f"(command line: --unit '{src}={CANONICAL_UNITS[canon]}' or --assume-si)",
                     where=f"column {src!r}")
             factor = 1.0
             assumed.add(canon)

@@ -138,7 +138,8 @@ def read_csv(
             units[k] = unit
         elif unit is not None and bare not in given and same_unit(unit, units[k]) is False:
             raise IngestError(path, f"the header says {unit!r} but the units row says "
-                              f"{units[k]!r}; give the unit with units={{{bare!r}: '...'}}",
+                              f"{units[k]!r}; give the unit with units={{{bare!r}: '...'}} "
+                              f"(command line: --unit '{bare}=...')",
                               where=f"column {k + 1} ({bare!r})")
     comment = lay.lvm.get("comment_index") if lay.lvm else None  # text, never a channel
     keep = [k for k in range(nf) if k != comment and

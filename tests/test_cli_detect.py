@@ -235,4 +235,4 @@ def test_reading_options_read_a_file_whose_header_gives_no_unit(files, capsys, t
             assert a["amplitude"] == pytest.approx(b["amplitude"], rel=1e-12)
             assert a["onset_time"] == pytest.approx(b["onset_time"], abs=1e-12)
     code = main(["detect", str(bare), "--unit", "MD1 Torque"])
-    assert code == 2 and "--unit 'MD1 Torque': expected NAME=VALUE" in capsys.readouterr().err
+    assert code == 2 and "--unit 'MD1 Torque': expected SOURCE=UNIT" in capsys.readouterr().err

@@ -288,3 +288,23 @@ def test_outputs_get_the_mode_open_would_give(capsys, tmp_path, suffix):
     assert out.stat().st_mode & 0o777 == 0o644
     assert direct.stat().st_mode & 0o777 == 0o644
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([out.name, "direct.mcap"])
+
+
+def test_info_and_convert_take_the_units_a_file_does_not_give(tmp_path, capsys):
+    """A torque column with no unit anywhere is refused (exit 2, the column named); --unit states
+    it (kN*m: converted to N·m), --assume-si takes it as N·m; convert writes what was read."""
+    src = tmp_path / "bare.csv"
+    src.write_text("time [s],Torque\n0,1.5\n0.001,2.5\n0.002,3.5\n0.003,4.5\n", encoding="utf-8")
+    code, _, err = run(capsys, "info", str(src), "--json")
+    assert code == 2 and "'Torque'" in err and "no unit" in err
+    code, out, err = run(capsys, "info", str(src), "--json", "--unit", "Torque=kN*m")
+    assert code == 0, err
+    summary = json.loads(out)[0]
+    assert summary["channels"]["torque"]["unit"] == "kN*m"
+    assert summary["channels"]["torque"]["factor"] == 1000.0
+    code, out, err = run(capsys, "convert", str(src), str(tmp_path / "x.mcap"), "--assume-si")
+    assert code == 0, err
+    rec = ingest.read(tmp_path / "x.mcap", progress=False)
+    np.testing.assert_array_equal(rec.data["torque"].to_numpy(), [1.5, 2.5, 3.5, 4.5])
+    code, _, err = run(capsys, "convert", str(src), str(tmp_path / "y.mcap"), "--unit", "Torque")
+    assert code == 2 and "expected SOURCE=UNIT" in err and not (tmp_path / "y.mcap").exists()

@@ -19,6 +19,27 @@ def seed(text: str) -> int:
     return value
 
 
+class _Intermixed(argparse.ArgumentParser):
+    """A subcommand parser that lets positionals follow options (``info a.mcap --topic /t
+    b.mcap``): argparse's intermixed parsing, used for this parser's own arguments."""
+
+    _inner = False
+
+    def parse_known_args(self, args=None, namespace=None):
+        if self._inner:  # parse_known_intermixed_args calls back into this method
+            return super().parse_known_args(args, namespace)
+        self._inner = True
+        try:
+            return self.parse_known_intermixed_args(args, namespace)
+        finally:
+            self._inner = False
+
+
+def intermix(p: argparse.ArgumentParser) -> None:
+    """Make subcommand parser ``p`` accept positionals after its options."""
+    p.__class__ = _Intermixed
+
+
 def one(value: str) -> list[str]:
     """One argument as a list (for ``action="extend"``: taken verbatim, commas and all)."""
     return [value]
@@ -29,17 +50,18 @@ def comma_list(value: str) -> list[str]:
     return [v.strip() for v in value.split(",") if v.strip()]
 
 
-def pairs(items: list[str] | None, option: str, example: str) -> dict[str, str | None] | None:
+def pairs(items: list[str] | None, option: str, form: str,
+          example: str) -> dict[str, str | None] | None:
     """``["torque=MD1 Torque", "speed_driven="]`` -> ``{"torque": "MD1 Torque", "speed_driven":
     None}`` (None: an empty right side); an item without ``=`` is an InputError naming
-    ``option``."""
+    ``option`` and the ``form`` it takes."""
     if not items:
         return None
     out: dict[str, str | None] = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
-            raise InputError(f"{option} {item!r}: expected NAME=VALUE, e.g. {example}")
+            raise InputError(f"{option} {item!r}: expected {form}, e.g. {example}")
         out[key.strip()] = value.strip() or None
     return out
 
@@ -79,10 +101,11 @@ def reading_options(args: argparse.Namespace) -> dict:
     :func:`add_reading_arguments` (and :func:`add_topic_options`, where added) ask for; only
     those given, so that a text file is never handed an MCAP-only option."""
     out: dict = {}
-    channels = pairs(getattr(args, "channels", None), "--channel", "torque='MD1 Torque'")
+    channels = pairs(getattr(args, "channels", None), "--channel", "CANONICAL=SOURCE",
+                     "torque='MD1 Torque'")
     if channels:
         out["channels"] = channels
-    units = pairs(getattr(args, "units", None), "--unit", "'Torque=N*m'")
+    units = pairs(getattr(args, "units", None), "--unit", "SOURCE=UNIT", "'Torque=N*m'")
     if units:
         out["units"] = units
     if getattr(args, "assume_si", False):

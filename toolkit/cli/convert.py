@@ -18,7 +18,7 @@ from ingest.csv import write_csv
 from ingest.formats import read
 from ingest.mcap import write_mcap
 from ingest.mcap_file import DEFAULT_ZSTD_LEVEL
-from toolkit.cli.info import _comma_list, _one, add_topic_options, intermix
+from toolkit.cli.arguments import add_reading_arguments, add_topic_options, intermix, reading_options
 from toolkit.cli.output import refuse_overwrite
 from toolkit.errors import InputError
 
@@ -31,14 +31,7 @@ def register(subparsers) -> None:
     p.add_argument("input", metavar="IN", help="recording to read (CSV, LVM, catman, MCAP)")
     p.add_argument("output", metavar="OUT", help="file to write: .mcap or .csv")
     p.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
-    p.add_argument("--channel", dest="channels", action="extend", type=_one,
-                   metavar="CANONICAL=SOURCE", default=None,
-                   help="explicit channel mapping, repeatable, e.g. --channel 'torque=MD1 "
-                        "Torque' --channel speed_driven=n_out (SOURCE empty: do not map it)")
-    p.add_argument("--channels", dest="channels", action="extend", type=_comma_list,
-                   metavar="C=S,C=S", help="the same, several comma-separated in one argument")
-    p.add_argument("--sort", action="store_true",
-                   help="reorder samples whose time goes backwards instead of failing")
+    add_reading_arguments(p)
     add_topic_options(p)
     intermix(p)
     p.add_argument("--start", type=float, help="window start, s on the recording's axis (MCAP)")
@@ -52,20 +45,6 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def parse_channels(items: list[str] | None) -> dict[str, str | None] | None:
-    """``["torque=MD1 Torque", "speed_driven="]`` -> ``{"torque": "MD1 Torque", ...: None}``."""
-    if not items:
-        return None
-    out: dict[str, str | None] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise InputError(f"--channels {item!r}: expected CANONICAL=SOURCE, e.g. "
-                             "torque='MD1 Torque'")
-        out[key.strip()] = value.strip() or None
-    return out
-
-
 def run(args: argparse.Namespace) -> int:
     src, out = Path(args.input), Path(args.output)
     kind = WRITERS.get(out.suffix.lower())
@@ -75,8 +54,7 @@ def run(args: argparse.Namespace) -> int:
     if out.exists() and src.exists() and out.resolve() == src.resolve():
         raise InputError(f"{out}: output is the input file")
     refuse_overwrite(out, args.force)
-    rec = read(src, channels=parse_channels(args.channels), sort=args.sort or None,
-               topics=args.topics, start=args.start, end=args.end)
+    rec = read(src, **reading_options(args), start=args.start, end=args.end)
     if kind == "mcap":
         if not -100 <= args.zstd_level <= 22:
             raise InputError(f"--zstd-level {args.zstd_level}: zstd levels run from negative "

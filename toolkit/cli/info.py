@@ -13,6 +13,7 @@ import sys
 
 from ingest.formats import read
 from toolkit.cli import BAD_INPUT, _one_line
+from toolkit.cli.arguments import add_reading_arguments, add_topic_options, intermix, reading_options
 from toolkit.cli.output import format_value, print_json, print_table
 
 
@@ -22,57 +23,18 @@ def register(subparsers) -> None:
         description=__doc__.split("\n\n")[0].split(": ", 1)[1])
     p.add_argument("files", nargs="+", metavar="FILE", help="CSV / LVM / catman / MCAP files")
     p.add_argument("--json", action="store_true", help="machine-readable JSON (a list)")
-    p.add_argument("--sort", action="store_true",
-                   help="reorder samples whose time goes backwards instead of failing")
+    add_reading_arguments(p)
     add_topic_options(p)
     intermix(p)
     p.set_defaults(func=run)
 
 
-class _Intermixed(argparse.ArgumentParser):
-    """A subcommand parser that lets positionals follow options (``info a.mcap --topic /t
-    b.mcap``): argparse's intermixed parsing, used for this parser's own arguments."""
-
-    _inner = False
-
-    def parse_known_args(self, args=None, namespace=None):
-        if self._inner:  # parse_known_intermixed_args calls back into this method
-            return super().parse_known_args(args, namespace)
-        self._inner = True
-        try:
-            return self.parse_known_intermixed_args(args, namespace)
-        finally:
-            self._inner = False
-
-
-def intermix(p: argparse.ArgumentParser) -> None:
-    """Make subcommand parser ``p`` accept positionals after its options."""
-    p.__class__ = _Intermixed
-
-
-def _one(value: str) -> list[str]:
-    return [value]
-
-
-def _comma_list(value: str) -> list[str]:
-    return [v.strip() for v in value.split(",") if v.strip()]
-
-
-def add_topic_options(p: argparse.ArgumentParser) -> None:
-    """``--topic TOPIC`` (repeatable, taken verbatim) and ``--topics A,B`` (one comma-separated
-    argument), both into ``args.topics``. Each takes exactly one argument, so a FILE written
-    after them is never read as a topic (``nargs="+"`` did that)."""
-    p.add_argument("--topic", dest="topics", action="extend", type=_one, metavar="TOPIC",
-                   help="an MCAP topic to read (repeat for several)")
-    p.add_argument("--topics", dest="topics", action="extend", type=_comma_list,
-                   metavar="A,B", help="MCAP topics to read, comma-separated")
-
-
 def run(args: argparse.Namespace) -> int:
     summaries, failed = [], 0
+    reading = reading_options(args)
     for name in args.files:
         try:
-            rec = read(name, sort=args.sort or None, topics=args.topics)
+            rec = read(name, **reading)
         except BAD_INPUT as exc:
             failed += 1
             line = _one_line(exc)
