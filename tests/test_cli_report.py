@@ -276,3 +276,20 @@ def test_validate_reads_recordings_with_the_reading_options(tmp_path, capsys):
     assert want["provenance"]["read_options"] == {}
     a, b = got["conditions"][0]["like_with_like"], want["conditions"][0]["like_with_like"]
     assert a["measured"] == b["measured"] and a["criteria"] == b["criteria"]
+
+
+def test_report_prints_each_unresolved_criterion(tmp_path, capsys):
+    """``report`` says beside its verdict which criteria passed only at their Monte Carlo floor
+    and the --n-mc that decides them, the lines of results.json['unresolved'] (3 trials against
+    20 samples: the floor 6/23 = 0.26 lies far above 0.05)."""
+    out = tmp_path / "rep"
+    assert main(["report", *RUNS, "--n-mc", "20", "--seed", "5", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    r = json.loads((out / "results.json").read_text(encoding="utf-8"))
+    assert r["unresolved"], "3 trials at m = 20: an extreme beyond all samples is likely"
+    lines = [ln for ln in text.splitlines() if ln.startswith("unresolved: ")]
+    assert len(lines) == len(r["unresolved"])
+    for ln, u in zip(lines, r["unresolved"]):
+        assert ln.startswith(f"unresolved: {u['criterion']} ({u['section']}, ")
+        assert ln.endswith(f"--n-mc {u['n_mc_needed']} or more decides it" if u["n_mc_needed"]
+                           else "a larger reference simulation would decide it")

@@ -72,6 +72,16 @@ def build(args: argparse.Namespace, *, figures: bool):
                         command=" ".join(shlex.quote(a) for a in ["clutchbench", *sys.argv[1:]]))
 
 
+def print_unresolved(results: dict) -> None:
+    """One line per required criterion that passed at its Monte Carlo floor (the verdict is then
+    INCONCLUSIVE), with the --n-mc that decides an order statistic's."""
+    for u in results.get("unresolved", []):
+        need = (f"; --n-mc {u['n_mc_needed']} or more decides it" if u["n_mc_needed"] else
+                "; a larger reference simulation would decide it")
+        print(f"unresolved: {u['criterion']} ({u['section']}, M_in = {u['m_in']:g} N·m) at "
+              f"--n-mc {u['n_mc']}{need}")
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "report", help="validate a campaign against the model and write an HTML/JSON/Markdown report",
@@ -106,6 +116,7 @@ def run(args: argparse.Namespace) -> int:
             print("SIMULATED DATA: the trials are simulated, not measurements")
         print(f"verdict: {r['verdict']} ({r['verdict_basis']})")
         print(f"paper's comparison (rotor band vs torque meter): {r['paper_comparison_verdict']}")
+        print_unresolved(r)
         for c in (r["paper"]["maximum"], r["paper"]["minimum"]):
             state = "reproduces" if c["reproduces"] else "does NOT reproduce"
             print(f"paper {c['key']}: printed {c['printed']}%, recomputed "

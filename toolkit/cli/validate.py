@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from toolkit.cli.output import print_json
-from toolkit.cli.report import add_campaign_arguments, build
+from toolkit.cli.report import add_campaign_arguments, build, print_unresolved
 from toolkit.errors import InputError
 
 
@@ -126,8 +126,5 @@ def run(args: argparse.Namespace) -> int:
             why = (f": at its Monte Carlo floor {o['floor']:.3g}; a floor below "
                    f"{o['floor_needed']:.3g} decides" if o["unresolved"] else "")
             print(f"    [{o['state']}] {o['id']}{'' if o['required'] else ' (advisory)'}{why}")
-    for u in r.get("unresolved", []):
-        if u["n_mc_needed"]:
-            print(f"unresolved: {u['criterion']} ({u['section']}, M_in = {u['m_in']:g} N·m) at "
-                  f"--n-mc {u['n_mc']}; --n-mc {u['n_mc_needed']} or more decides it")
+    print_unresolved(r)
     return 0
