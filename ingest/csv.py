@@ -206,6 +206,8 @@ def read_csv(
                 ints = _local_to_utc(path, ints, timezone)
             t0 = int(ints.min())
             raw_t = (ints - t0).astype(np.float64) / 1e9
+            if not tz_aware and not timezone and not sort:
+                _check_wall_clock_hour(path, raw_t, locate)
             stamp = pd.Timestamp(t0, unit="ns").tz_localize("UTC")
             if not tz_aware:
                 time_meta["timezone"] = timezone or "not stated; taken as UTC"
@@ -351,6 +353,22 @@ def _iso_comma_times(path, text: pa.ChunkedArray, tz_aware: bool, locate) -> pa.
         cell = text[i].as_py()
         raise IngestError(path, f"{cell!r} is not an ISO 8601 time like the first row's",
                           where=locate(i)) from None
+
+
+def _check_wall_clock_hour(path, t: np.ndarray, locate) -> None:
+    """Naive stamps that step back by about an hour are a wall clock across the end of
+    daylight-saving time, not a time axis to sort: say so, and how to place them
+    (``timezone=``), rather than the shared check's "pass sort=True", which would interleave
+    the two hours."""
+    if len(t) < 2:
+        return
+    step = np.diff(t)
+    i = int(np.argmin(step))
+    if step[i] < 0 and abs(step[i] + 3600.0) <= 60.0:
+        raise IngestError(path, f"time steps back by {-step[i]:.6g} s: naive local times across "
+                          "the end of daylight-saving time? Give the logger's zone with "
+                          "timezone='Europe/Berlin' (its IANA name; command line: --timezone)",
+                          where=locate(i + 1))
 
 
 def _local_to_utc(path, ints: np.ndarray, timezone: str) -> np.ndarray:

@@ -779,3 +779,22 @@ def test_columns_that_differ_only_in_their_unit(tmp_path):
     # the same header twice stays an error
     with pytest.raises(IngestError, match=r"column name 'temp' appears twice"):
         ingest.read(_write(tmp_path, "dup.csv", "time [s],torque [N·m],temp,temp\n0,1,1,2\n"))
+
+
+def test_naive_times_across_dst_end_without_a_zone_say_which_option_places_them(tmp_path):
+    """Without timezone= the repeated hour is a step back of 3600 s: the error says it looks
+    like the end of daylight-saving time and names timezone= (not the shared check's
+    'pass sort=True', which would interleave the two hours); with the zone it reads, and a
+    file that goes back by other amounts keeps the shared message."""
+    stamps = ["2024-10-27 02:59:59.998", "2024-10-27 02:59:59.999", "2024-10-27 02:00:00.000",
+              "2024-10-27 02:00:00.001"]
+    p = _iso_file(tmp_path, "fall.csv", stamps)
+    with pytest.raises(IngestError, match=r"fall\.csv.*steps back by 3600 s: naive local times "
+                                          r"across the end of daylight-saving time\? .*timezone="):
+        ingest.read(p)
+    assert len(ingest.read(p, timezone="Europe/Berlin").data) == 4
+    q = _iso_file(tmp_path, "back.csv", ["2024-10-27 02:00:00.010", "2024-10-27 02:00:00.000",
+                                         "2024-10-27 02:00:00.020"])
+    with pytest.raises(IngestError, match="pass sort=True"):
+        ingest.read(q)
+    assert len(ingest.read(q, sort=True).data) == 3

@@ -69,7 +69,7 @@ def pairs(items: list[str] | None, option: str, form: str,
 def add_reading_arguments(p: argparse.ArgumentParser) -> None:
     """The options of :func:`ingest.read` a user of the command line needs to read a file the
     reader cannot map alone: the channel mapping, units the file does not state, the SI
-    assumption, sorting a backwards time axis. (The MCAP topics are :func:`add_topic_options`.)"""
+    assumption, sorting a backwards time axis, the zone of naive local timestamps. (The MCAP topics are :func:`add_topic_options`.)"""
     p.add_argument("--channel", dest="channels", action="extend", type=one,
                    metavar="CANONICAL=SOURCE", default=None,
                    help="explicit channel mapping, repeatable, e.g. --channel 'torque=MD1 "
@@ -84,6 +84,8 @@ def add_reading_arguments(p: argparse.ArgumentParser) -> None:
                    help="take channels that carry no unit as SI (N·m, rad/s) instead of failing")
     p.add_argument("--sort", action="store_true",
                    help="reorder samples whose time goes backwards instead of failing")
+    p.add_argument("--timezone", metavar="ZONE",
+                   help="IANA zone (e.g. Europe/Berlin) of a CSV's naive local timestamps")
 
 
 def add_topic_options(p: argparse.ArgumentParser) -> None:
@@ -112,6 +114,8 @@ def reading_options(args: argparse.Namespace) -> dict:
         out["assume_si"] = True
     if getattr(args, "sort", False):
         out["sort"] = True
+    if getattr(args, "timezone", None):
+        out["timezone"] = args.timezone
     if getattr(args, "topics", None):
         out["topics"] = args.topics
     return out
