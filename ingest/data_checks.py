@@ -241,6 +241,23 @@ def median(x: np.ndarray, *, nan_free: bool = False) -> float:
     return float(np.median(x))
 
 
+#: Robust sigmas of the steps beyond the median step before a step counts as a gap.
+JITTER_SIGMAS = 6.0
+
+
+def gap_step(step: np.ndarray, dt: float) -> tuple[float, float]:
+    """The least step that counts as a gap, and the robust sigma of the steps (1.4826 MAD, s).
+
+    1.5 sample steps ``dt`` where the steps agree (a regular clock: one missing sample shows);
+    on a jittery clock (time stamps taken on arrival) the median step plus
+    :data:`JITTER_SIGMAS` robust sigmas, when that is more, so that the scatter of the stamps is
+    never read as missing samples. A missing sample inside the scatter cannot be told from it.
+    """
+    med = median(step)
+    sigma = 1.4826 * median(np.abs(step - med))
+    return max(1.5 * dt, med + JITTER_SIGMAS * sigma), float(sigma)
+
+
 def scan_data_issues(
     time: np.ndarray,
     values: np.ndarray,
@@ -273,7 +290,15 @@ def scan_data_issues(
     # one reduction first: the usual clock has no gap and no NaN, and skipping the masks (a
     # bool array per test) saves most of this function's time on an hour of log
     step_max = known.step_max if known is not None else step.max()
-    gaps = np.flatnonzero(step > 1.5 * dt_nom) if step_max > 1.5 * dt_nom else ()
+    gaps = ()
+    if step_max > 1.5 * dt_nom:  # only then the steps' scatter is worth a pass
+        limit, sigma = gap_step(step, dt_nom)
+        if limit > 1.5 * dt_nom:
+            issues.append(DataIssue("time_jitter", f"time steps scatter by {sigma:.3g} s "
+                                    f"({100 * sigma / dt_nom:.3g} % of a step, robust sigma): "
+                                    f"a gap is counted only beyond {limit:.6g} s, and a missing "
+                                    "sample within the scatter cannot be told from it"))
+        gaps = np.flatnonzero(step > limit)
     for i in gaps[:max_listed]:
         missing = int(round(step[i] / dt_nom)) - 1
         issues.append(DataIssue("gap", f"{missing} sample(s) missing",

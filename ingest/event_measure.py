@@ -42,7 +42,8 @@ def _lowpass_sos(cutoff: float, fs: float) -> np.ndarray:
 
 
 def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
-             definition, dt, sigma_x, x_unfiltered, speeds=False, noise_floor=0.0):
+             definition, dt, sigma_x, x_unfiltered, speeds=False, noise_floor=0.0,
+             gap_limit=None):
     """Measure candidate ``k`` of a record: one row of :func:`ingest.detect_events`' table
     (the columns of :data:`COLUMN_UNITS`, the flags of :data:`FLAGS`).
 
@@ -55,8 +56,9 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
     ``amplitude`` column, ``dt`` the sample step (s), ``sigma_x`` the record's white-noise
     sigma (N·m), ``speeds`` as :func:`ingest.speed_sync.sync_time` takes them,
     ``noise_floor`` (N·m) the least noise the reading can show (its quantisation noise,
-    :func:`ingest.trigger.resolution` / sqrt(12); 0 for a continuous reading). Loops over
-    events, not samples.
+    :func:`ingest.trigger.resolution` / sqrt(12); 0 for a continuous reading), ``gap_limit``
+    (s) the step beyond which the window has a dropout (default 1.5 ``dt``;
+    :func:`ingest.data_checks.gap_step` on a jittery clock). Loops over events, not samples.
     """
     n = len(x)
     fs = 1.0 / dt
@@ -113,7 +115,7 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
             if np.convolve(flat, np.ones(3), "valid").max() >= 3:
                 clipped = True
                 ok &= ~flat
-    gaps = np.diff(ts) > 1.5 * dt
+    gaps = np.diff(ts) > (1.5 * dt if gap_limit is None else gap_limit)
     dropout = bool((~np.isfinite(raw)).any() or gaps.any())
     glitch_removed = bool(np.any((glitches >= lo_i) & (glitches < end_i)))
 

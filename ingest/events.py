@@ -62,6 +62,7 @@ import pandas as pd
 from scipy import signal
 
 from ingest.amplitude import DEFINITIONS
+from ingest.data_checks import gap_step
 from ingest.event_measure import COLUMN_UNITS, COLUMNS, FLAGS, measure_event
 from ingest.recording import IngestError, Recording
 from ingest.speed_sync import speed_channels
@@ -236,8 +237,12 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     source = recording.meta.get("source")
     if n < 10:
         raise IngestError(source, f"too few samples ({n}) to look for engagements")
-    dt = float(np.median(np.diff(t[: min(n, 100_001)])))
+    head_steps = np.diff(t[: min(n, 100_001)])
+    dt = float(np.median(head_steps))
     fs = 1.0 / dt
+    # the step beyond which a window has a dropout: 1.5 steps, more on a jittery clock, whose
+    # scatter is not missing samples (ingest.data_checks.gap_step, as the readers count gaps)
+    gap_limit = gap_step(head_steps, dt)[0] if head_steps.max() > 1.5 * dt else 1.5 * dt
 
     # 0. NaN runs: bridged for the statistic only (the measurement skips them and flags the
     #    event). So are +-inf samples (a DAQ's out-of-range, kept by the readers and reported
@@ -356,7 +361,8 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     channels = speed_channels(recording)
     rows = [
         measure_event(k, s, f_on, starts, t, x, x_raw, glitches, recording, opts,
-                 definition, dt, sigma_x, x_unfiltered, channels, noise_floor=q_noise)
+                 definition, dt, sigma_x, x_unfiltered, channels, noise_floor=q_noise,
+                 gap_limit=gap_limit)
         for k, (s, f_on) in enumerate(zip(starts, first_on))
     ]
     # an engagement needs a catching-up of its own: a transient whose synchronisation is the

@@ -41,7 +41,8 @@ META_KEYS = (
 
 #: The kinds of data issue a reader may report.
 ISSUE_KINDS = (
-    "gap",  # time step larger than 1.5 nominal steps: samples missing
+    "gap",  # time step larger than 1.5 nominal steps (more on a jittery clock): samples missing
+    "time_jitter",  # the steps scatter so much that a gap is counted only beyond the scatter
     "duplicate_row",  # identical time and values: dropped
     "duplicate_time",  # same time, different values
     "backwards_time",  # time decreasing

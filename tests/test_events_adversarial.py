@@ -402,3 +402,40 @@ def test_speeds_that_never_cross_are_flagged_no_sync():
         df = detect_events(Recording(d, {"source": "crossed.csv"}))
         assert len(df) == 1 and df["no_sync"].iloc[0] and np.isnan(df["sync_time"].iloc[0])
         assert df["amplitude_peak"].iloc[0] == pytest.approx(20.0, rel=0.02)
+
+
+def test_a_jittery_clock_is_not_read_as_missing_samples():
+    """Time stamps taken on arrival scatter: with +-0.4 steps of jitter many steps exceed 1.5
+    steps, which read as one missing sample each (a gap issue per step, every event flagged
+    dropout and left out of a report). The threshold is now the median step plus 6 robust
+    sigmas of the steps where that is more: no false gap, no dropout flag, the scatter reported
+    as time_jitter; a real 20-sample hole is still a gap and still flags its event."""
+    from ingest.data_checks import gap_step, scan_data_issues
+
+    rng = np.random.default_rng(5)
+    fs, n = 1000.0, 20_000
+    t = np.arange(n) / fs + rng.uniform(-0.4, 0.4, n) / fs
+    t.sort()
+    x = 0.05 * rng.standard_normal(n)
+    onset = 6.0
+    after = t >= onset
+    x[after] += 20.0 + 10.0 * np.exp(-(t[after] - onset) / 0.05) * np.sin(
+        2 * np.pi * 25.0 * (t[after] - onset))
+    limit, sigma = gap_step(np.diff(t), 1 / fs)
+    assert 0.25 / fs < sigma < 0.45 / fs and limit > 1.5 / fs
+    issues = scan_data_issues(t, x, ["torque"], nominal_rate=fs)
+    assert [i.kind for i in issues] == ["time_jitter"]
+    rec = Recording(pd.DataFrame({"torque": x}, index=pd.Index(t, name="time")),
+                           {"source": "jitter.csv"})
+    ev = detect_events(rec)
+    assert len(ev) == 1 and not ev["dropout"].iloc[0]
+    assert abs(ev["onset_time"].iloc[0] - onset) < 5e-3
+    # a real hole of 20 samples in the event's window: a gap, and the event flagged
+    keep = np.ones(n, dtype=bool)
+    keep[(t > onset + 0.1) & (t < onset + 0.12)] = False
+    issues = scan_data_issues(t[keep], x[keep], ["torque"], nominal_rate=fs)
+    assert [i.kind for i in issues] == ["time_jitter", "gap"]
+    holed = Recording(pd.DataFrame({"torque": x[keep]},
+                                          index=pd.Index(t[keep], name="time")),
+                             {"source": "jitter.csv"})
+    assert detect_events(holed)["dropout"].iloc[0]
