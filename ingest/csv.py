@@ -189,6 +189,7 @@ def read_csv(
     # ---- time axis
     time_meta: dict[str, Any] = {}
     start_time = None
+    wall_clock = False
     timezone = options.get("timezone")
     if tcol is not None:
         tarr = table.column(col[tcol])
@@ -206,8 +207,7 @@ def read_csv(
                 ints = _local_to_utc(path, ints, timezone)
             t0 = int(ints.min())
             raw_t = (ints - t0).astype(np.float64) / 1e9
-            if not tz_aware and not timezone and not sort:
-                _check_wall_clock_hour(path, raw_t, locate)
+            wall_clock = not tz_aware and not timezone  # naive stamps, taken as UTC
             stamp = pd.Timestamp(t0, unit="ns").tz_localize("UTC")
             if not tz_aware:
                 time_meta["timezone"] = timezone or "not stated; taken as UTC"
@@ -276,8 +276,13 @@ def read_csv(
     # near the parse's own instead of table + arrays + temporaries.
     table = tarr = arr = None
     pa.default_memory_pool().release_unused()
-    time, values, t_issues, rate_measured = check_and_scan(
-        raw_t, values, out_names, path=path, locate=locate, sort=sort, nominal_rate=nominal)
+    try:
+        time, values, t_issues, rate_measured = check_and_scan(
+            raw_t, values, out_names, path=path, locate=locate, sort=sort, nominal_rate=nominal)
+    except IngestError:
+        if wall_clock:  # a step back by an hour has a better explanation than "sort"
+            _check_wall_clock_hour(path, raw_t, locate)
+        raise
     issues += t_issues
     seg = lay.lvm.get("segment", {}) if lay.lvm else {}
     if "Samples" in seg:
@@ -359,7 +364,7 @@ def _check_wall_clock_hour(path, t: np.ndarray, locate) -> None:
     """Naive stamps that step back by about an hour are a wall clock across the end of
     daylight-saving time, not a time axis to sort: say so, and how to place them
     (``timezone=``), rather than the shared check's "pass sort=True", which would interleave
-    the two hours."""
+    the two hours. Called only when that check has failed (no pass over a good axis)."""
     if len(t) < 2:
         return
     step = np.diff(t)
