@@ -152,7 +152,10 @@ def test_modal_damping_ratio_on_every_elastic_mode(driven):
     Mi = np.diag(1 / driven.J)
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-Mi @ driven.K, -Mi @ driven.C]])
     s = np.linalg.eigvals(A)
-    s = s[s.imag > 1e-6]
+    # the rigid mode is a double zero eigenvalue (a Jordan block): rounding splits it by
+    # ~sqrt(eps) x the scale, 2.5e-6j with one BLAS build, so it is told by its size, not by
+    # the sign of its imaginary part
+    s = s[(s.imag > 0) & (np.abs(s) > 1e-3 * m.omega[1])]
     np.testing.assert_allclose(-s.real / np.abs(s), 0.064, rtol=1e-8)
     np.testing.assert_allclose(np.sort(np.abs(s)), m.omega[1:], rtol=1e-8)
 
