@@ -174,7 +174,9 @@ def check_and_scan(time, values, channel_names, *, path, locate, sort=False,
     if step is None and len(time) >= 2:
         step = np.diff(time)
     # known.step_min > 0: the steps hold no NaN, the median need not look for one
-    rate = measured_rate(time, step, nan_free=known is not None)
+    rate = measured_rate(time, step, nan_free=known is not None,
+                         step_min=None if known is None else known.step_min,
+                         step_max=None if known is None else known.step_max)
     # one sum per column tells the finite ones (a NaN or an infinity makes it non-finite)
     with np.errstate(invalid="ignore", over="ignore"):  # inf + -inf: NaN, no warning
         finite = known.nan_free if known is not None else tuple(
@@ -208,15 +210,36 @@ def _infinite_issues(time, values, channel_names, finite) -> list[DataIssue]:
 
 
 def measured_rate(time: np.ndarray, step: np.ndarray | None = None, *,
-                  nan_free: bool = False) -> float | None:
-    """1 / median time step, Hz (robust to gaps and jitter).
+                  nan_free: bool = False, step_min: float | None = None,
+                  step_max: float | None = None) -> float | None:
+    """1 / the mean time step between samples not separated by a gap, Hz.
+
+    On a regular clock (every step within 1.5 x the least, so no step can be a gap) that is
+    ``(n - 1) / (t[-1] - t[0])``; otherwise the steps beyond the gap limit of the median step
+    (:func:`gap_step`) are left out of the mean. Not the median step itself: a time stamp
+    resolves its float64's last bit, so the steps of float Unix seconds (0.24 us at 1.7e9 s)
+    take two values either side of 1 ms and their median read 1000.07 Hz for 1 kHz; the mean
+    over the span is exact to the stamps' resolution over the whole record.
 
     ``step`` is ``np.diff(time)`` when the caller has it already; ``nan_free``: the caller
-    knows it holds no NaN (:func:`median`).
+    knows it holds no NaN (:func:`median`); ``step_min`` / ``step_max``: its least and
+    greatest element, when known.
     """
-    if len(time) < 2:
+    n = len(time)
+    if n < 2:
         return None
-    return float(1.0 / median(np.diff(time) if step is None else step, nan_free=nan_free))
+    if step is None:
+        step = np.diff(time)
+    lo = float(step.min()) if step_min is None else step_min
+    hi = float(step.max()) if step_max is None else step_max
+    if 0 < lo and hi <= 1.5 * lo:
+        return float((n - 1) / (float(time[-1]) - float(time[0])))
+    med = median(step, nan_free=nan_free)
+    limit, _ = gap_step(step, med)
+    regular = step[step <= limit]
+    if not len(regular):  # only NaN steps: no rate to measure
+        return float(1.0 / med)
+    return float(len(regular) / np.add.reduce(regular))
 
 
 def median(x: np.ndarray, *, nan_free: bool = False) -> float:
@@ -281,7 +304,7 @@ def scan_data_issues(
         return issues
     if step is None:
         step = np.diff(time)
-    rate = measured if measured is not None else float(1.0 / median(step))
+    rate = measured if measured is not None else measured_rate(time, step)
     dt_nom = 1.0 / nominal_rate if nominal_rate else 1.0 / rate
     if nominal_rate and abs(rate - nominal_rate) > 0.01 * nominal_rate:
         issues.append(DataIssue("rate_mismatch",

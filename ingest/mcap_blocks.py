@@ -212,7 +212,8 @@ class _AxisScan:
             np.subtract(self.time[a + 1:b], self.time[a:b - 1], out=step)
             self.mins[k] = step.min()
             self.maxs[k] = step.max()
-        self.sums[k] = np.add.reduce(self.table[a:b, 1:], axis=0)
+        with np.errstate(invalid="ignore", over="ignore"):  # inf + -inf: NaN, reported later
+            self.sums[k] = np.add.reduce(self.table[a:b, 1:], axis=0)
 
     def facts(self, rows_at: list[int]) -> tuple:
         """``(step, step_min, step_max, nan_free per value column)`` once every chunk is in

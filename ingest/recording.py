@@ -31,7 +31,7 @@ META_KEYS = (
     "format",  # "csv", "lvm", "catman", "mcap", ...
     "sha256",  # of the file's bytes (computed on first access: see RecordingMeta)
     "nominal_rate",  # Hz, from the file's metadata (None if it states none)
-    "measured_rate",  # Hz, 1 / median time step
+    "measured_rate",  # Hz, 1 / mean time step leaving gaps out (data_checks.measured_rate)
     "start_time",  # absolute start, ISO 8601 UTC string, when the file gives one
     "channels",  # canonical or kept name -> {"source": name, "unit": source unit, "si_unit": ...}
     "issues",  # list of DataIssue.to_dict()

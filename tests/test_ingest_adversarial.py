@@ -397,6 +397,7 @@ def test_comma_file_preamble_rates(tmp_path, line, rate):
 # --------------------------------------------------------------------------------------------
 # Infinite values: beyond float64, out of range in a binary stream
 # --------------------------------------------------------------------------------------------
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # reported as an issue, not as a warning
 def test_values_beyond_float64_are_reported(tmp_path):
     # the text marker "inf" was NaN and reported, but 1e309 (inf at the parse) and 1e307 kN·m
     # (inf in N·m) were inf with no word: one such sample makes a peak infinite
@@ -413,6 +414,7 @@ def test_values_beyond_float64_are_reported(tmp_path):
     assert back.data.equals(rec.data) and back.meta["issues"] == rec.meta["issues"]
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")
 @pytest.mark.parametrize("window", [{}, {"start": 0.0, "end": 10.0}])
 def test_infinite_samples_in_mcap_blocks_are_reported_and_kept(tmp_path, window):
     rec = _recording(n=500)
@@ -798,3 +800,37 @@ def test_naive_times_across_dst_end_without_a_zone_say_which_option_places_them(
     with pytest.raises(IngestError, match="pass sort=True"):
         ingest.read(q)
     assert len(ingest.read(q, sort=True).data) == 3
+
+
+@pytest.mark.parametrize("fmt", ["csv", "mcap"])
+def test_float_unix_seconds_measure_the_rate_the_clock_has(tmp_path, fmt):
+    """Time as float Unix seconds (1.7e9 s: float64 resolves 0.24 us there). The 1 ms steps
+    come out as 0.99993 or 1.00017 ms, and 1 / their median read 1000.07 Hz for a 1 kHz log;
+    1 / the mean step over the span is exact to the stamps' resolution over the record."""
+    t = 1.7e9 + np.arange(20_000) / 1000.0
+    steps = np.unique(np.diff(t))
+    assert len(steps) > 1 and abs(1 / np.median(np.diff(t)) - 1000) > 0.05  # the old reading
+    torque = np.random.default_rng(3).normal(5.0, 0.2, len(t))
+    path = tmp_path / "unix.csv"
+    pd.DataFrame({"time": t, "torque [N*m]": torque}).to_csv(path, index=False,
+                                                              float_format="%.6f")
+    rec = ingest.read(path, progress=False)
+    if fmt == "mcap":
+        rec = ingest.read(ingest.write_mcap(rec, tmp_path / "unix.mcap"), progress=False)
+    assert rec.meta["measured_rate"] == pytest.approx(1000.0, rel=1e-7)
+    assert not [i for i in rec.meta["issues"] if i["kind"] in ("gap", "time_jitter")]
+
+
+def test_measured_rate_leaves_gaps_out_of_the_mean():
+    """A 1 kHz clock with a 0.5 s hole, and a jittered one (+-0.3 steps) with a 20-sample hole:
+    the rate is that of the samples either side, the holes left out."""
+    from ingest.data_checks import measured_rate
+
+    t = np.concatenate([np.arange(10_000), 10_500 + np.arange(10_000)]) / 1000.0
+    assert measured_rate(t) == pytest.approx(1000.0, rel=1e-12)
+    rng = np.random.default_rng(4)
+    steps = 1e-3 * (1 + rng.uniform(-0.3, 0.3, 30_000))
+    steps[12_345] = 0.021
+    t = np.concatenate([[0.0], np.cumsum(steps)])
+    expected = 1.0 / np.mean(np.delete(steps, 12_345))
+    assert measured_rate(t) == pytest.approx(expected, rel=1e-12)

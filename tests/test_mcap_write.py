@@ -263,9 +263,8 @@ def test_index_read_measured_rate_is_the_general_readers(tmp_path, clock):
     measured rate of the general reader to the bit: on a regular clock (i / 1000: steps that
     differ in the last bits from binade to binade), one started at an offset, one late in the
     hour (t ~ 3000 s), a jittered one, one jittered in a single chunk only, and an even count
-    of steps whose two middle ranks differ (the median is then their mean)."""
-    from ingest.data_checks import median
-
+    of steps whose two middle ranks differ (a clock that halves its rate half way: its
+    median step is the mean of the two middle ones)."""
     n = 40_000
     rng = np.random.default_rng(9)
     if clock == "jitter":
@@ -289,8 +288,13 @@ def test_index_read_measured_rate_is_the_general_readers(tmp_path, clock):
     fast = read_mcap(p, progress=False)
     general = read_mcap(p, progress=False, reader="iter_messages")
     assert fast.meta["mcap"]["rows_by_index"]
+    step = np.diff(t)
+    if step.max() <= 1.5 * step.min():  # regular: the span over the steps
+        expected = (len(t) - 1) / (t[-1] - t[0])
+    else:  # the mean of the steps within the gap limit: no clock here has a gap
+        expected = 1.0 / float(np.mean(step))
     assert fast.meta["measured_rate"] == general.meta["measured_rate"] == \
-        1.0 / median(np.diff(t)) == 1.0 / float(np.median(np.diff(t)))
+        pytest.approx(expected, rel=1e-12)
     assert_same_recording(fast, general)
 
 
