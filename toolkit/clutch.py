@@ -54,6 +54,11 @@ from toolkit.errors import InputError
 
 
 # -- the fast solver: position as the independent variable ---------------------------------------
+#: Largest lam*h of an RK4 step after the dashpot's decay (lam: its decay rate per metre of
+#: travel). RK4's stability interval on the negative real axis ends at -2.785; at 1 a residual
+#: of the decay is damped by |R(-1)| = 0.375 per step.
+_RK4_STIFF_STEP = 1.0
+
 def _rk4(f, s0, h, nsteps, v0):
     """Classical RK4 for ``d state / d v = f(v, state)`` (state: tuple of (n,) arrays).
 
@@ -181,7 +186,12 @@ def solve_meshing(cp: ClutchParams, omega_r, m_in, m_t, *, t_end=None, tail: flo
             # fine uniform steps over the first 40 e-folds of the decay, then coarse steps
             x_fine = np.minimum(dx, 40.0 / np.maximum(lam, 1e-300))
             nf = int(np.clip(np.ceil(np.max(lam * x_fine) / decay_step), n_smooth, n_decay))
-            pieces = [(xa, x_fine, nf), (xa + x_fine, dx - x_fine, n_smooth // 2)]
+            # past the decay the relative speed sits on its quasi-static level, but explicit
+            # RK4 stays stable there only for lam*h < 2.79: a stiffer dashpot needs more steps
+            # (else the coarse steps blow up to NaN; c ten times the bench's did)
+            nc = max(n_smooth // 2,
+                     int(np.ceil(np.max(lam * (dx - x_fine)) / _RK4_STIFF_STEP)))
+            pieces = [(xa, x_fine, nf), (xa + x_fine, dx - x_fine, nc)]
         else:
             pieces = [(xa, dx, n_smooth)]
         for j, (x0, width, ns) in enumerate(pieces):
