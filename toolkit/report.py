@@ -266,6 +266,11 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
 
     levels = sorted(set(np.round(torques, 9).tolist()))
     counts = {lv: int(np.count_nonzero(np.isclose(torques, lv))) for lv in levels}
+    if max(counts.values()) < 3:  # each torque is validated on its own trials
+        per = ", ".join(f"{counts[lv]} at {lv:g} N·m" for lv in levels)
+        raise InputError(f"{len(events)} usable engagements in {len(paths)} recording(s), but no "
+                         f"engaging torque has 3 or more ({per}, from {torque_source}); "
+                         "validation needs at least 3 at one torque")
     main_m_in = max(levels, key=lambda lv: (counts[lv], -abs(lv - bp.m_in)))
     model: dict[float, dict] = {}
     for lv in levels:
