@@ -7,6 +7,13 @@ Files spell units many ways (``N·m``, ``Nm``, ``kN.m``, ``lbf·ft``, ``rpm``, `
 One trap pint cannot know about: a *rotational speed* written in ``Hz`` means revolutions per
 second (2π rad/s), while pint treats the radian as dimensionless and would convert Hz to rad/s
 with a factor of 1. Speeds are therefore converted with ``Hz`` read as ``rev/s``.
+
+The same dimensionless radian makes a torsional stiffness (``N·m/rad``, ``N·m/deg``) convert to
+a torque, and a torque to a stiffness, so a stiffness column read as the torque. The power of
+the angle a unit is written with (:func:`angle_power`, from pint's root units, which keep the
+radian) tells them apart: a torque has none, a stiffness or a damping coefficient one per
+radian (:data:`ANGLE_POWERS`). Speeds and angles are left as pint reads them (``1/s`` and
+``Hz`` are speeds, a bare number an angle).
 """
 
 from __future__ import annotations
@@ -36,6 +43,10 @@ SI_UNITS = {
     "density": "kg/m**3",
     "dimensionless": "",
 }
+
+#: The power of the angle a unit of each kind must be written with, where it tells kinds apart
+#: that pint's dimensionless radian would merge (a torque and a torsional stiffness).
+ANGLE_POWERS = {"torque": 0, "torsional_stiffness": -1, "torsional_damping": -1}
 
 _SUPERSCRIPTS = str.maketrans({"²": "**2", "³": "**3", "⁻": "**-", "¹": "1", "⁴": "**4"})
 _ALIASES = {
@@ -110,15 +121,23 @@ def _speed_unit(text: str) -> pint.Unit:
     return parse_unit(norm)
 
 
+def angle_power(unit: pint.Unit) -> float:
+    """The power of the angle in ``unit``: 0 for ``N·m``, -1 for ``N·m/rad`` or ``N·m/deg``, 1
+    for ``rpm``."""
+    _, root = UREG.get_root_units(unit)
+    return float(dict((1.0 * root).unit_items()).get("radian", 0))
+
+
 def kind_of(text: str) -> str | None:
-    """The physical kind of a unit (``'torque'``, ``'angular_speed'``, ``'time'``, ...) or None."""
+    """The physical kind of a unit (``'torque'``, ``'angular_speed'``, ``'time'``, ...) or None.
+    ``N·m/rad`` is not a torque (:func:`angle_power`)."""
     try:
         unit = parse_unit(text)
     except UnitError:
         return None
     dims = unit.dimensionality
     if dims == UREG.N.dimensionality * UREG.m.dimensionality:
-        return "torque"
+        return "torque" if angle_power(unit) == 0 else None
     if dims == UREG.s.dimensionality:
         return "time"
     if dims == (1 / UREG.s).dimensionality:
@@ -139,6 +158,10 @@ def si_factor(text: str, kind: str) -> float:
         raise UnitError(f"unknown physical kind {kind!r}")
     unit = _speed_unit(text) if kind == "angular_speed" else parse_unit(text)
     target = UREG.parse_units(SI_UNITS[kind]) if SI_UNITS[kind] else UREG.dimensionless
+    if kind in ANGLE_POWERS and angle_power(unit) != ANGLE_POWERS[kind]:
+        raise UnitError(f"unit {text!r} is not a unit of {kind.replace('_', ' ')} (expected "
+                        f"something convertible to {SI_UNITS[kind]}; per radian or degree "
+                        "is a stiffness or damping, not a torque)")
     try:
         return float((1.0 * unit).to(target).magnitude)
     except pint.DimensionalityError as exc:
@@ -168,5 +191,5 @@ def to_si(value, text: str, kind: str):
     return value * si_factor(text, kind)
 
 
-__all__ = ["UREG", "SI_UNITS", "UnitError", "parse_unit", "kind_of", "si_factor", "same_unit",
-           "to_si"]
+__all__ = ["UREG", "SI_UNITS", "ANGLE_POWERS", "UnitError", "parse_unit", "angle_power", "kind_of",
+           "si_factor", "same_unit", "to_si"]

@@ -834,3 +834,22 @@ def test_measured_rate_leaves_gaps_out_of_the_mean():
     t = np.concatenate([[0.0], np.cumsum(steps)])
     expected = 1.0 / np.mean(np.delete(steps, 12_345))
     assert measured_rate(t) == pytest.approx(expected, rel=1e-12)
+
+
+def test_a_stiffness_column_is_not_taken_as_the_torque(tmp_path):
+    """'Kt [N·m/rad]' beside a speed: pint converts N·m/rad to N·m (the radian is
+    dimensionless), and the stiffness was read as the torque without a word; beside a torque it
+    was kept labelled N·m."""
+    alone = tmp_path / "k.csv"
+    alone.write_text("time [s];Kt [N·m/rad];Speed [rpm]\n0;5000;1\n0.001;5000;1\n0.002;5000;1\n",
+                     encoding="utf-8")
+    with pytest.raises(IngestError, match="no torque channel"):
+        ingest.read(alone)
+    with pytest.raises(IngestError, match="not a unit of torque"):
+        ingest.read(alone, channels={"torque": "Kt"})
+    beside = tmp_path / "kt.csv"
+    beside.write_text("time [s];Torque [N·m];Kt [N·m/rad]\n0;1;5000\n0.001;2;5000\n0.002;3;5000\n",
+                      encoding="utf-8")
+    rec = ingest.read(beside)
+    assert rec.data["torque"].tolist() == [1.0, 2.0, 3.0]
+    assert rec.meta["channels"]["Kt"]["si_unit"] != "N·m"

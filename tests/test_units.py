@@ -54,3 +54,29 @@ def test_wrong_kind_is_an_error():
                                         ("not a unit", None)])
 def test_kind_of(text, kind):
     assert kind_of(text) == kind
+
+
+@pytest.mark.parametrize("text", ["N·m/rad", "Nm/rad", "kN·m·rad⁻¹", "N*m/deg", "N·m·s/rad"])
+def test_per_radian_is_not_a_torque(text):
+    """pint's radian is dimensionless, so N·m/rad converted to N·m with a factor of 1 and a
+    stiffness column could be read as the torque."""
+    assert kind_of(text) is None
+    with pytest.raises(UnitError, match="stiffness or damping, not a torque"):
+        si_factor(text, "torque")
+
+
+@pytest.mark.parametrize("text, kind, factor", [
+    ("N·m/rad", "torsional_stiffness", 1.0),
+    ("kN·m/rad", "torsional_stiffness", 1e3),
+    ("N·m/deg", "torsional_stiffness", 180 / math.pi),
+    ("N·m·s/rad", "torsional_damping", 1.0),
+])
+def test_stiffness_units_convert_with_their_angle(text, kind, factor):
+    assert si_factor(text, kind) == pytest.approx(factor, rel=1e-12)
+
+
+@pytest.mark.parametrize("text, kind", [("N·m", "torsional_stiffness"),
+                                        ("N·m·s", "torsional_damping")])
+def test_a_torque_unit_is_not_a_stiffness(text, kind):
+    with pytest.raises(UnitError, match="not a unit of torsional"):
+        si_factor(text, kind)
