@@ -5,12 +5,20 @@ what the old code did."""
 
 from __future__ import annotations
 
+import re
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from toolkit import clutch as cl
+from toolkit.cli import main
+from toolkit.engagement import load_bench_params
+from toolkit.errors import InputError
+from toolkit.modal import Damping
+from toolkit.params import loads_params
+from toolkit.resources import bundled
+from toolkit.shafting import load_shaft_line
 
 M_IN, M_T = 6.0, 12.0
 
@@ -30,3 +38,79 @@ def test_a_stiff_dashpot_matches_the_reference_solver(bp, factor):
         a, b = fast.evaluate(tt), ref.evaluate(tt)
         assert np.max(np.abs(a["T_s"] - b["T_s"])) <= 1e-5 * ref.peak
         assert np.max(np.abs(a["x_s"] - b["x_s"])) <= 1e-9  # m
+
+
+# -- damping that is negative ------------------------------------------------------------------
+def _sdof_text(damping: str, section_extra: str = "") -> str:
+    """One disk on a grounded spring (k = 8 kN·m/rad, J = 2 kg·m²) with the given damping."""
+    prov = 'provenance = "assumed", reason = "test"'
+    return f"""
+[line]
+input = "disk"
+[line.disks.disk]
+J = {{ value = 2.0, unit = "kg*m^2", {prov} }}
+[line.sections.spring]
+from = "disk"
+to = "ground"
+k = {{ value = 8.0, unit = "kN*m/rad", {prov} }}
+{section_extra}
+[line.damping]
+{damping}
+"""
+
+
+@pytest.mark.parametrize("damping, extra, fragment", [
+    ('model = "modal"\nzeta = { value = -0.05, unit = "1", provenance = "assumed", '
+     'reason = "test" }', "", "zeta = -0.05: it must be >= 0"),
+    ('model = "loss_factor"', 'eta = { value = -0.1, unit = "1", provenance = "assumed", '
+     'reason = "test" }', "eta < 0 for section(s) ['spring']"),
+    ('model = "loss_factor"\nf_ref = { value = -10, unit = "Hz", provenance = "assumed", '
+     'reason = "test" }', 'eta = { value = 0.1, unit = "1", provenance = "assumed", '
+     'reason = "test" }', "reference frequency"),
+])
+def test_negative_damping_in_a_file_is_an_error_naming_it(damping, extra, fragment):
+    """A negative damping ratio, loss factor or reference frequency was taken as given: the
+    line's response then grew without bound (zeta = -0.05 on a single DOF under a unit step:
+    a twist 5x the static one after 0.5 s and rising) and every amplitude was a number."""
+    ps = loads_params(_sdof_text(damping, extra), path="neg.toml")
+    with pytest.raises(InputError, match=r"^neg\.toml: .*" + re.escape(fragment)):
+        load_shaft_line(ps, "line")
+
+
+def test_rayleigh_ratios_that_need_negative_damping_are_an_error(driven):
+    """Rayleigh with zeta 0.01 at mode 1 and 0.5 at mode 2 needs alpha < 0: modes below mode 1's
+    frequency and the rigid-body mass term get negative damping. It was built silently."""
+    with pytest.raises(InputError, match="alpha = -"):
+        driven.with_damping(Damping("rayleigh", zeta=[0.01, 0.5]))
+    with pytest.raises(InputError, match="3 ratios"):
+        driven.with_damping(Damping("rayleigh", zeta=[0.01, 0.02, 0.03]))
+    ok = driven.with_damping(Damping("rayleigh", zeta=[0.05, 0.06]))
+    z = ok.modes().damping_ratio
+    assert z[1] == pytest.approx(0.05, rel=1e-9) and z[2] == pytest.approx(0.06, rel=1e-9)
+
+
+def test_cli_negative_zeta_exits_2_naming_the_option(capsys):
+    assert main(["modes", "--side", "driven", "--damping", "modal", "--zeta", "-0.1"]) == 2
+    out, err = capsys.readouterr()
+    assert err.strip().splitlines() == [
+        "clutchbench modes: error: --damping modal --zeta -0.1: damping ratio zeta = -0.1: it "
+        "must be >= 0 (a negative ratio feeds energy into the line)"]
+
+
+def test_bench_damping_override_errors_name_the_bench_file(tmp_path):
+    """A bad [shafting.damping] override of a bench file (unknown model, negative zeta) was an
+    error that did not say which file or table it came from."""
+    for name in ("bench-driving.toml", "bench-driven.toml"):
+        (tmp_path / name).write_text(bundled("params", name).read_text(encoding="utf-8"),
+                                     encoding="utf-8")
+    text = bundled("params", "bench.toml").read_text(encoding="utf-8")
+    for model, zeta, fragment in (("modal", -0.1, "zeta = -0.1"),
+                                  ("viscous", 0.1, "'viscous' is not one of")):
+        override = (f'[shafting.damping]\nmodel = "{model}"\nzeta = {{ value = {zeta}, unit = "1", '
+                    'provenance = "assumed", reason = "test" }\n\n')
+        path = tmp_path / "bench.toml"
+        path.write_text(text.replace("[shafting]\n", override + "[shafting]\n", 1),
+                        encoding="utf-8")
+        with pytest.raises(InputError, match=re.escape(f"{path}: [shafting.damping]: ")
+                           + ".*" + re.escape(fragment)):
+            load_bench_params(path)

@@ -183,10 +183,15 @@ def load_bench_params(path: str | Path | ParameterSet | None = None) -> BenchPar
 
     driving, driven = line("driving"), line("driven")
     if ps.has_group("shafting.damping"):
-        d = Damping(model=ps.option("shafting.damping.model", "modal"),
-                    zeta=ps.si("shafting.damping.zeta", "1"),
-                    source=ps.get("shafting.damping.zeta").source)
-        driving, driven = driving.with_damping(d), driven.with_damping(d)
+        try:
+            d = Damping(model=ps.option("shafting.damping.model", "modal"),
+                        zeta=ps.si("shafting.damping.zeta", "1"),
+                        source=ps.get("shafting.damping.zeta").source)
+            driving, driven = driving.with_damping(d), driven.with_damping(d)
+        except InputError as exc:
+            where = str(ps.path)
+            raise (exc if str(exc).startswith(where) else
+                   InputError(f"{where}: [shafting.damping]: {exc}")) from None
     j_in = ps.option("model.j_in", "chain")
     opts = {k: ps.option(f"model.{k}") for k in ("referral", "spline_torque", "load_law",
                                                  "lockup") if f"model.{k}" in ps.options}

@@ -57,6 +57,16 @@ class Damping:
             raise InputError(f"damping model {self.model!r} is not one of {', '.join(DAMPING_MODELS)}")
         if self.model in ("modal", "rayleigh") and self.zeta is None:
             raise InputError(f"damping model {self.model!r} needs a damping ratio zeta")
+        # a negative ratio is negative damping: the response would grow without bound
+        if self.zeta is not None:
+            z = np.asarray(self.zeta, dtype=float)
+            if not np.all(np.isfinite(z) & (z >= 0)):
+                raise InputError(f"damping ratio zeta = {self.zeta}: it must be >= 0 (a negative "
+                                 "ratio feeds energy into the line)")
+        if self.omega_ref is not None and not (math.isfinite(self.omega_ref)
+                                               and self.omega_ref > 0):
+            raise InputError(f"loss_factor damping: reference frequency {self.omega_ref} rad/s "
+                             "must be > 0")
 
 
 @dataclass(frozen=True)
@@ -193,6 +203,10 @@ def damping_matrix(J: np.ndarray, K: np.ndarray, damping: Damping,
         if any(e is None for e in etas):
             missing = [s.name for s in sections if s.eta is None]
             raise InputError(f"loss_factor damping: no loss factor eta for section(s) {missing}")
+        negative = [s.name for s in sections if not s.eta >= 0]
+        if negative:
+            raise InputError(f"loss_factor damping: loss factor eta < 0 for section(s) {negative} "
+                             "(negative damping)")
         if damping.omega_ref is not None:
             w_ref = damping.omega_ref
         else:
@@ -206,10 +220,18 @@ def damping_matrix(J: np.ndarray, K: np.ndarray, damping: Damping,
     i, j = damping.rayleigh_modes
     if not (1 <= i <= om_e.size and 1 <= j <= om_e.size and i != j):
         raise InputError(f"rayleigh damping: modes {damping.rayleigh_modes} not two of 1..{om_e.size}")
+    if np.size(damping.zeta) not in (1, 2):
+        raise InputError(f"rayleigh damping: {np.size(damping.zeta)} ratios; give one, or two "
+                         f"for modes {damping.rayleigh_modes}")
     zeta = np.broadcast_to(np.asarray(damping.zeta, dtype=float), (2,))
     wi, wj = om_e[i - 1], om_e[j - 1]
     # zeta_m = alpha/(2 w) + beta w/2 at both modes
     alpha, beta = np.linalg.solve([[1 / (2 * wi), wi / 2], [1 / (2 * wj), wj / 2]], zeta)
+    if alpha < 0 or beta < 0:
+        # then zeta(omega) = alpha/(2 omega) + beta omega/2 is negative for some frequencies
+        raise InputError(f"rayleigh damping: ratios {zeta.tolist()} at modes {i} and {j} need "
+                         f"alpha = {alpha:.4g}, beta = {beta:.4g}; a negative one is negative "
+                         "damping at low or high frequencies")
     R = modes.shapes[:, ~elastic]
     M_el = M - M @ R @ R.T @ M
     c_sec = np.array([beta * s.k for s in sections])

@@ -52,7 +52,11 @@ def line_from_args(args: argparse.Namespace):
             args.side = sides[0]
     damping = None
     if args.damping:
-        damping = Damping(args.damping, zeta=args.zeta)
+        try:
+            damping = Damping(args.damping, zeta=args.zeta)
+        except InputError as exc:
+            given = "" if args.zeta is None else f" --zeta {args.zeta:g}"
+            raise InputError(f"--damping {args.damping}{given}: {exc}") from None
     elif args.zeta is not None:
         raise InputError("--zeta needs --damping modal or rayleigh")
     return path, load_shaft_line(path, args.side, damping=damping)
