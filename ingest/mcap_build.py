@@ -54,10 +54,13 @@ def _build(path, state, sha256, fingerprint, *, channels, start, end, sort, unit
     except TimeOutOfRange as exc:
         raise IngestError(path, str(exc)) from None
     time, _, start_time = axes[0]
+    # a windowed read decoded the chunks that overlap the window, which is what is counted
+    counted = " in the chunks read for the window" if start is not None or end is not None \
+        else ""
     for c, (t, _, _) in zip(cols[1:], axes[1:]):
         if len(t) != len(time) or not np.array_equal(t, time):
-            raise IngestError(path, f"topics {cols[0].topic!r} ({len(time)} samples) and "
-                              f"{c.topic!r} ({len(t)} samples) are not sampled at the same "
+            raise IngestError(path, f"topics {cols[0].topic!r} ({len(time)} samples{counted}) "
+                              f"and {c.topic!r} ({len(t)} samples) are not sampled at the same "
                               "times; read them one at a time with topics=[...]")
     start_time_source = None
     if start_time:

@@ -853,3 +853,36 @@ def test_a_stiffness_column_is_not_taken_as_the_torque(tmp_path):
     rec = ingest.read(beside)
     assert rec.data["torque"].tolist() == [1.0, 2.0, 3.0]
     assert rec.meta["channels"]["Kt"]["si_unit"] != "N·m"
+
+
+@pytest.mark.parametrize("window", [{}, {"start": 0.5, "end": 0.6}])
+def test_two_topics_on_different_clocks_are_an_error_saying_what_was_counted(tmp_path, window):
+    """A torque at 1 kHz and a speed at 100 Hz on their own topics cannot share one axis: the
+    error says so and how to read them apart; in a windowed read the counts are of the chunks
+    decoded for the window, and the message says that rather than passing them off as the
+    file's or the window's."""
+    import json
+
+    from mcap.writer import Writer
+
+    path = tmp_path / "two.mcap"
+    with open(path, "wb") as fh:
+        w = Writer(fh, chunk_size=4096)
+        w.start()
+        ct = w.register_channel("/torque", "json", 0, metadata={"unit.torque": "N*m"})
+        cs = w.register_channel("/speed", "json", 0, metadata={"unit.speed_drive": "rpm"})
+        for k in range(1000):
+            log = _T0_NS + k * 1_000_000
+            w.add_message(ct, log_time=log, publish_time=log,
+                          data=json.dumps({"torque": float(k)}).encode())
+            if k % 10 == 0:
+                w.add_message(cs, log_time=log, publish_time=log,
+                              data=json.dumps({"speed_drive": 300.0}).encode())
+        w.finish()
+    with pytest.raises(IngestError, match="not sampled at the same times; read them one at a "
+                                          "time with topics") as err:
+        ingest.read(path, progress=False, **window)
+    assert ("in the chunks read for the window" in str(err.value)) == bool(window)
+    assert "'/torque' (1000 samples)" in str(err.value) or window
+    rec = ingest.read(path, progress=False, topics=["/torque"], **window)
+    assert len(rec.data) == (100 if window else 1000)
