@@ -5,14 +5,27 @@ silently wrong number or a misleading verdict."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
+import numpy as np
+import pytest
 
 from toolkit.cli import main
 from toolkit.resources import bundled
 
 PAPER = Path(bundled("bench", "paper-20"))
 MULTI = Path(bundled("bench", "multi-torque"))
+
+
+@pytest.fixture(scope="module")
+def lists(tmp_path_factory):
+    """Measured (20) and predicted (500) amplitudes as the JSON lists validate reads."""
+    d = tmp_path_factory.mktemp("lists")
+    rng = np.random.default_rng(1)
+    (d / "m.json").write_text(json.dumps(rng.normal(20, 3, 20).tolist()), encoding="utf-8")
+    (d / "p.json").write_text(json.dumps(rng.normal(20, 3, 500).tolist()), encoding="utf-8")
+    return d
 
 
 def _one_error_line(err: str, *needles: str) -> str:
@@ -32,3 +45,101 @@ def test_no_torque_with_three_trials_is_a_one_line_error(tmp_path, capsys):
     assert rc == 2
     _one_error_line(capsys.readouterr().err, "no engaging torque has 3 or more",
                     "2 at 3 N·m", "2 at 4.5 N·m")
+
+
+# ---------------------------------------------------------------------------- criteria files
+DEFAULT_TEXT = Path(bundled("criteria", "default.toml")).read_text(encoding="utf-8")
+
+
+def _criteria_variant(tmp_path, old: str, new: str) -> Path:
+    assert old in DEFAULT_TEXT
+    p = tmp_path / "mine.toml"
+    p.write_text(DEFAULT_TEXT.replace(old, new, 1), encoding="utf-8")
+    return p
+
+
+@pytest.mark.parametrize("old, new, words", [
+    # a misspelled input was ignored and its default used without a word
+    ("meter_accuracy =", "meter_acuracy =", ["unknown key 'uncertainty.meter_acuracy'"]),
+    ('[meta]\nname = "default"', '[meta]\nname = "default"\nmultiplicty = "holm"',
+     ["unknown key 'meta.multiplicty'"]),
+    ("[power]\n", "[powr]\n", ["unknown table or key 'powr."]),
+    # 'required = "no"' read as required (bool of a non-empty string)
+    ("required = false", 'required = "no"', ["'kolmogorov_smirnov' required", "true or false"]),
+    # a negative coverage factor turned the V&V 20 interval inside out: [0.65, -1.14]
+    ("coverage_k = { value = 2.0", "coverage_k = { value = -2.0", ["coverage_k = -2", "> 0"]),
+    ("damping_ratio = { value = 0.064", "damping_ratio = { value = 1.5",
+     ["damping_ratio = 1.5", "[0, 1)"]),
+    ("u_num_rel = { value = 0.001", "u_num_rel = { value = -0.001", ["u_num_rel", ">= 0"]),
+    # a 5 (%) threshold for a p-value failed every criterion; 0 passes every one
+    ("threshold = 0.05", "threshold = 5", ["'max_of_n' threshold 5", "(0, 1)"]),
+    ("threshold = 0.05", "threshold = 0", ["'max_of_n' threshold 0", "(0, 1)"]),
+    ("threshold = 0.95", "threshold = 95", ["'band_coverage' threshold 95", "[0, 1]"]),
+    ("threshold = 0.05", "threshold = nan", ["'max_of_n' threshold must be a finite number"]),
+    # a power target that is not a number was a ValueError traceback
+    ("target = 0.8", 'target = "high"', ["power.target = 'high'", "(0, 1)"]),
+    ("scale = { value = 0.10", "scale = { value = 10", ["power.scale = 10"]),
+])
+def test_criteria_file_mistakes_are_named_at_load(lists, tmp_path, capsys, old, new, words):
+    p = _criteria_variant(tmp_path, old, new)
+    rc = main(["validate", "--measured", str(lists / "m.json"), "--predicted",
+               str(lists / "p.json"), "--criteria", str(p)])
+    assert rc == 2
+    _one_error_line(capsys.readouterr().err, str(p), *words)
+
+
+def test_a_misspelled_metric_is_an_error_before_any_work(tmp_path, capsys, monkeypatch):
+    """'area.pvalue' was looked up, found missing, and the criterion 'not evaluated': the verdict
+    INCONCLUSIVE, after the whole Monte Carlo. Now the file is checked against the result
+    classes' fields when the report starts, and the error says what was meant."""
+    p = _criteria_variant(tmp_path, 'metric = "area.p_value"', 'metric = "area.pvalue"')
+    import toolkit.engagement
+
+    def no_model(*a, **k):
+        raise AssertionError("the model ran before the criteria were checked")
+
+    monkeypatch.setattr(toolkit.engagement, "montecarlo", no_model)
+    rc = main(["report", *(str(PAPER / f"run-00{i}.csv") for i in range(3)), "--criteria",
+               str(p), "--out", str(tmp_path / "out")])
+    assert rc == 2
+    _one_error_line(capsys.readouterr().err, str(p), "'area_metric'", "no 'pvalue' in area",
+                    "did you mean 'area.p_value'")
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("metric, problem", [
+    ("order_statistics.max.p_two_sided", "did you mean 'order_statistics.maximum'"),
+    ("band.ci.upper", "index it by position"),
+    ("vv20.E.value", "single value"),
+    ("tests.ks", "group of values"),
+])
+def test_metric_paths_are_checked_against_the_results(metric, problem):
+    from toolkit.validation.assessment import metric_path_problem
+
+    assert problem in metric_path_problem(metric)
+
+
+def test_every_bundled_criterion_names_a_value_that_validate_computes():
+    """The check accepts what is there: each bundled metric, looked up in a real result, is a
+    number or a boolean (so the check cannot pass a path that evaluates to nothing)."""
+    from toolkit.criteria import load_criteria, lookup
+    from toolkit.validation import validate
+    from toolkit.validation.assessment import metric_path_problem
+
+    rng = np.random.default_rng(3)
+    r = validate(rng.normal(20, 3, 12), rng.normal(20, 3, 300), power=False, n_reference=50,
+                 n_resamples=19, n_bootstrap=99).metrics()
+    for name in ("default", "familywise"):
+        for c in load_criteria(name).criteria:
+            assert metric_path_problem(c.metric) is None, c.metric
+            assert isinstance(lookup(r, c.metric), (bool, int, float)), c.metric
+
+
+def test_a_transient_frequency_beyond_nyquist_names_the_criteria_file(lists, tmp_path, capsys):
+    p = _criteria_variant(tmp_path, "frequency_max = { value = 50.0",
+                          "frequency_max = { value = 600.0")
+    rc = main(["validate", "--measured", str(lists / "m.json"), "--predicted",
+               str(lists / "p.json"), "--criteria", str(p)])
+    assert rc == 2
+    _one_error_line(capsys.readouterr().err, str(p), "frequency_max 600 Hz",
+                    "half the sample rate")

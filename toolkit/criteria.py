@@ -149,6 +149,88 @@ class Criteria:
                 "parameters": {k: self.params.get(k).to_dict() for k in self.params}}
 
 
+#: What a criteria file may hold besides ``[criteria.<id>]`` tables: a misspelled key would
+#: otherwise be ignored and its default used without a word.
+META_KEYS = ("name", "description", "multiplicity")
+POWER_UNITS = {"shift": "N*m", "scale": "1"}
+#: The range of each ``[uncertainty]`` input: (low, high, low inclusive, high inclusive, why).
+UNCERTAINTY_RANGES = {
+    "meter_rating": (0.0, math.inf, False, False, "a rated torque"),
+    "meter_accuracy": (0.0, 1.0, True, False, "a fraction of the rating"),
+    "frequency_min": (0.0, math.inf, False, False, "a frequency"),
+    "frequency_max": (0.0, math.inf, False, False, "a frequency"),
+    "damping_ratio": (0.0, 1.0, True, False, "the under-read is that of an underdamped peak"),
+    "u_num_rel": (0.0, math.inf, True, False, "a relative standard uncertainty"),
+    "u_input_rel": (0.0, math.inf, True, False, "a relative standard uncertainty"),
+    "coverage_k": (0.0, math.inf, False, False, "a coverage factor"),
+}
+
+
+def _in_range(v: float, lo: float, hi: float, lo_in: bool, hi_in: bool) -> bool:
+    return (v >= lo if lo_in else v > lo) and (v <= hi if hi_in else v < hi)
+
+
+def _interval(lo: float, hi: float, lo_in: bool, hi_in: bool) -> str:
+    if math.isinf(hi):
+        return f"{'>=' if lo_in else '>'} {lo:g}"
+    return f"{'[' if lo_in else '('}{lo:g}, {hi:g}{']' if hi_in else ')'}"
+
+
+def _check_inputs(ps: ParameterSet, p: Path) -> None:
+    """The file's tables other than ``[criteria.*]``: every key known, every value of its
+    dimension and in its range (an error naming the file and the key, at load, not a default
+    used silently or a number that turns an interval inside out)."""
+    keys = list(ps.parameters) + list(ps.options)
+    for k in keys:
+        top, _, rest = k.partition(".")
+        known = {"meta": META_KEYS, "uncertainty": tuple(UNCERTAINTY_UNITS),
+                 "power": (*POWER_UNITS, "target")}
+        if top == "criteria":
+            continue
+        if top not in known:
+            raise InputError(f"{p}: unknown table or key {k!r}; a criteria file holds [meta], "
+                             "[uncertainty], [power] and [criteria.<id>] tables")
+        if rest not in known[top]:
+            raise InputError(f"{p}: unknown key {k!r}; [{top}] takes {', '.join(known[top])}")
+    for key, unit in UNCERTAINTY_UNITS.items():
+        full = f"uncertainty.{key}"
+        if full not in ps:
+            continue
+        v = float(ps.si(full, unit))  # an option, or a unit of another dimension, is an error
+        lo, hi, lo_in, hi_in, what = UNCERTAINTY_RANGES[key]
+        if not _in_range(v, lo, hi, lo_in, hi_in):
+            raise InputError(f"{p}: {full} = {v:g} must be {_interval(lo, hi, lo_in, hi_in)} "
+                             f"({what})")
+    if "uncertainty.frequency_min" in ps and "uncertainty.frequency_max" in ps and \
+            ps.si("uncertainty.frequency_min") > ps.si("uncertainty.frequency_max"):
+        raise InputError(f"{p}: uncertainty.frequency_min is above uncertainty.frequency_max")
+    for key, unit in POWER_UNITS.items():
+        if f"power.{key}" in ps:
+            v = float(ps.si(f"power.{key}", unit))
+            if key == "scale" and not 0.0 < abs(v) < 1.0:
+                raise InputError(f"{p}: power.scale = {v:g} must be a fraction in (0, 1) (it is "
+                                 "tried as a gain error of +value and -value)")
+    if "power.target" in ps.parameters:
+        raise InputError(f"{p}: power.target is a plain number (target = 0.8), not a value with "
+                         "a unit")
+    target = ps.option("power.target", 0.8)
+    if not _number(target) or not 0.0 < target < 1.0:
+        raise InputError(f"{p}: power.target = {target!r} must be a number in (0, 1) (the power "
+                         "asked for)")
+
+
+def _is_p_value(metric: str) -> bool:
+    """Whether a metric path names a p-value of the validation results."""
+    leaf = metric.rsplit(".", 1)[-1]
+    return leaf in ("p_value", "p_le", "p_ge", "p_two_sided") or leaf.endswith("_p_value")
+
+
+def _is_probability(metric: str) -> bool:
+    """Whether a metric path names a probability (a p-value, a fraction or its interval)."""
+    return (_is_p_value(metric) or metric.rsplit(".", 1)[-1] in ("fraction", "level")
+            or metric.startswith("band.ci."))
+
+
 def default_criteria_path() -> Path:
     return bundled("criteria", "default.toml")
 
@@ -165,6 +247,7 @@ def load_criteria(path: str | Path | None = None) -> Criteria:
         if Path(named).is_file():
             p = Path(named)
     ps = load_params(p)
+    _check_inputs(ps, p)
     ids = list(dict.fromkeys(k.split(".")[1] for k in ps.options if k.startswith("criteria.")))
     crits = []
     for cid in ids:
@@ -185,13 +268,31 @@ def load_criteria(path: str | Path | None = None) -> Criteria:
             raise InputError(f"{p}: criterion {cid!r} section {section!r} is not one of "
                              f"{', '.join(SECTIONS)}")
         thr = opts["threshold"]
-        if not isinstance(thr, (bool, int, float)):
-            raise InputError(f"{p}: criterion {cid!r} threshold must be a number or a boolean")
+        if not isinstance(thr, bool) and not _number(thr):
+            raise InputError(f"{p}: criterion {cid!r} threshold must be a finite number or a "
+                             "boolean")
+        if not isinstance(opts["metric"], str) or not opts["metric"].strip():
+            raise InputError(f"{p}: criterion {cid!r} metric must be a dotted path (a string)")
+        for name, kind in (("required", bool), ("description", str)):
+            if name in opts and not isinstance(opts[name], kind):
+                raise InputError(f"{p}: criterion {cid!r} {name} must be "
+                                 f"{'true or false' if kind is bool else 'a string'}, got "
+                                 f"{opts[name]!r}")
+        if _is_probability(opts["metric"]) and not isinstance(thr, bool):
+            # a p-value passes when it is large: 0 and 1 are no thresholds for it
+            pvalue_pass = opts["comparison"] in (">=", ">") and _is_p_value(opts["metric"])
+            lo_in = not pvalue_pass
+            if not _in_range(thr, 0.0, 1.0, lo_in, lo_in):
+                why = ("a threshold of 0 passes every p-value and one of 1 almost none"
+                       if pvalue_pass else "it is a probability")
+                raise InputError(f"{p}: criterion {cid!r} threshold {thr:g} for "
+                                 f"{opts['metric']!r} must be in "
+                                 f"{_interval(0.0, 1.0, lo_in, lo_in)} ({why}; 5 % is 0.05)")
         family = opts.get("family")
         if family is not None and (not isinstance(family, str) or not family.strip()):
             raise InputError(f"{p}: criterion {cid!r} family must be a non-empty name")
         crits.append(Criterion(cid, str(opts["metric"]), opts["comparison"], thr, section,
-                               bool(opts.get("required", True)), str(opts.get("description", "")),
+                               opts.get("required", True), opts.get("description", ""),
                                family))
     if not crits:
         raise InputError(f"{p}: no [criteria.<id>] tables")

@@ -43,6 +43,7 @@ from toolkit.report_inputs import (ROOT, data_origin, engaging_torques, expand_r
                                    shown_path)
 from toolkit.resources import bundled
 from toolkit.validation import (paper_deviations, validate, validate_campaign)
+from toolkit.validation.assessment import check_metric_paths
 from toolkit.validation.orderstats import samples_for_floor
 from toolkit.validation.paper import load_reported
 from toolkit.validation.results import plain
@@ -231,6 +232,7 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
     paths = expand_recordings(recordings)
     bp = engagement.load_bench_params(params)
     crit = load_criteria(criteria)
+    check_metric_paths(crit)  # a misspelled metric is an error now, not after the Monte Carlo
     definition = definition or bp.definition
     section = section or bp.compare.get("torque_meter", "driven.torque_meter")
     paper_section = paper_section or bp.compare.get("driven_rotor", "driven.working_rotor")

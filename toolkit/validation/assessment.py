@@ -7,6 +7,10 @@ Formulas and references: ``docs/validation.md`` and each module's docstring.
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
+import types
+import typing
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -131,14 +135,76 @@ class ValidationResult(Result):
         return "\n".join(lines)
 
 
+#: Keys ``to_dict()`` adds to a result's fields (its derived properties), by class name.
+_DERIVED_KEYS = {"ExtremeDistribution": {"inside": bool}, "VV20": {"contains_zero": bool},
+                 "ValidationResult": {"verdict": str}}
+
+
+def _keys(tp) -> dict:
+    """Key -> type of the dict a result class turns into (as :func:`criteria_metrics` gives it
+    for :class:`ValidationResult`)."""
+    keys = {**typing.get_type_hints(tp), **_DERIVED_KEYS.get(tp.__name__, {})}
+    if tp is ValidationResult:
+        keys["band"] = keys.pop("band_fraction")
+        keys.pop("criteria")
+    return keys
+
+
+def metric_path_problem(metric: str) -> str | None:
+    """Why the dotted ``metric`` names no single value of a validation result (None when it
+    names one). Checked against the result classes' fields, so a misspelled criterion is an
+    error before any work, not a criterion 'not evaluated' and a verdict INCONCLUSIVE. Below a
+    plain dict or list (the bootstrap, the power list, the settings) the path is not checked."""
+    tp: typing.Any = ValidationResult
+    done: list[str] = []
+    for part in metric.split("."):
+        options = [a for a in typing.get_args(tp) if a is not type(None)]
+        if isinstance(tp, types.UnionType) and len(options) == 1:
+            tp = options[0]
+        here = ".".join(done) or "the results"
+        if dataclasses.is_dataclass(tp):
+            keys = _keys(tp)
+            if part not in keys:
+                near = difflib.get_close_matches(part, keys, n=1)
+                hint = f"; did you mean {'.'.join([*done, near[0]])!r}?" if near else ""
+                return f"there is no {part!r} in {here} (it has {', '.join(keys)}){hint}"
+            tp = keys[part]
+        elif tp in (list, tuple) or typing.get_origin(tp) in (list, tuple):
+            if not part.lstrip("-").isdigit():
+                return f"{here} is a list: index it by position (0, 1, ...), not {part!r}"
+            return None
+        elif tp is dict or typing.get_origin(tp) is dict:
+            return None
+        else:
+            return f"{here} is a single value: it has no {part!r}"
+        done.append(part)
+    if dataclasses.is_dataclass(tp) or tp in (dict, list, tuple) or \
+            typing.get_origin(tp) in (dict, list, tuple):
+        return f"{metric!r} is a group of values, not one value to compare"
+    return None
+
+
+def check_metric_paths(crit: Criteria) -> None:
+    """An :class:`InputError` naming the criteria file and the criterion whose metric names no
+    value of a validation result (:func:`metric_path_problem`)."""
+    for c in crit.criteria:
+        problem = metric_path_problem(c.metric)
+        if problem:
+            raise InputError(f"{crit.path}: criterion {c.id!r} metric {c.metric!r}: {problem}")
+
+
 def _criteria(criteria) -> Criteria | None:
     if criteria is False:
         return None
     if criteria is None or isinstance(criteria, (str, Path)):
-        return load_criteria(criteria)
-    if isinstance(criteria, Criteria):
-        return criteria
-    raise InputError(f"criteria must be a Criteria, a path or None, got {type(criteria).__name__}")
+        crit = load_criteria(criteria)
+    elif isinstance(criteria, Criteria):
+        crit = criteria
+    else:
+        raise InputError(f"criteria must be a Criteria, a path or None, got "
+                         f"{type(criteria).__name__}")
+    check_metric_paths(crit)
+    return crit
 
 
 def measurement_uncertainty(crit: Criteria | None, *, fs: float | None = None) -> MeasurementUncertainty:
@@ -155,6 +221,11 @@ def measurement_uncertainty(crit: Criteria | None, *, fs: float | None = None) -
             "fs": "paper: Table 3, sampling rate (data/paper/reported.toml)"}
     if fs is not None:
         rate, prov["fs"] = float(fs), "recording: sample rate of the measured campaign"
+    if crit is not None and crit.uncertainty("frequency_max", 0.0) >= rate / 2.0:
+        # the under-read of a peak sampled at fs is defined below the Nyquist frequency only
+        raise InputError(f"{crit.path}: uncertainty.frequency_max "
+                         f"{crit.uncertainty('frequency_max'):g} Hz is not below half the "
+                         f"sample rate ({rate:g} Hz, {prov['fs'].split(':')[0]})")
     if crit is None:
         mu = MeasurementUncertainty(meter_rating=rating, fs=rate)
         prov.update({k: "assumed: MeasurementUncertainty default" for k in
