@@ -13,7 +13,7 @@ import pytest
 
 from toolkit import clutch as cl
 from toolkit.cli import main
-from toolkit.engagement import load_bench_params
+from toolkit.engagement import CLUTCH_KEYS, clutch_from_lines, load_bench_params
 from toolkit.errors import InputError
 from toolkit.modal import Damping
 from toolkit.params import loads_params
@@ -114,3 +114,51 @@ def test_bench_damping_override_errors_name_the_bench_file(tmp_path):
         with pytest.raises(InputError, match=re.escape(f"{path}: [shafting.damping]: ")
                            + ".*" + re.escape(fragment)):
             load_bench_params(path)
+
+
+# -- the clutch's inertias from the shaft lines --------------------------------------------------
+# Table 2 inertias, kg·cm²: on the clutch shaft (driven part of the clutch, pinion, branch-1
+# pinion, inertia disk, working rotor) and on the gearwheel's shaft (gearwheel, load rotor)
+_CLUTCH_SHAFT = 31377.86 + 8616.855 + 6218.73 + 26697.27 + 15825.06
+_GEAR_SHAFT = 245749.7 + 55446.19
+
+
+def _driven_text(**replacements) -> str:
+    text = bundled("params", "bench-driven.toml").read_text(encoding="utf-8")
+    for old, new in replacements.items():
+        assert old in text
+        text = text.replace(old, new)
+    return text
+
+
+def _clutch_with(bp, driven_line):
+    values = {k: getattr(bp.clutch, k) for k in CLUTCH_KEYS}
+    return clutch_from_lines(values, bp.driving, driven_line, omega_0=bp.clutch.omega_0)
+
+
+def test_a_step_up_gear_keeps_the_gearwheel_side_in_the_driven_inertia(bp):
+    """With the gear stage speeding up (mesh ratio 1/2: the gearwheel's shaft at twice the
+    clutch's), the gearwheel and the load rotor were left out of the driven inertia of Eq. (11)
+    altogether (only disks slower than the clutch shaft counted as J_rear): 8.87 kg·m² instead
+    of 129.35. Now i = 1/2 and Eq. (9) refers them by 1/i² = 4."""
+    text = _driven_text(**{'ratio = { value = 3, unit = "1", provenance = "paper"':
+                           'ratio = { value = 0.5, unit = "1", provenance = "paper"',
+                           'ratio = { value = 3, unit = "1", provenance = "assumed"':
+                           'ratio = { value = 0.5, unit = "1", provenance = "assumed"'})
+    line = load_shaft_line(loads_params(text, path="step_up.toml"), "driven")
+    cp = _clutch_with(bp, line)
+    assert cp.i == pytest.approx(0.5, rel=1e-12)
+    assert cp.J_driven == pytest.approx((_CLUTCH_SHAFT + 4 * _GEAR_SHAFT) * 1e-4, rel=1e-12)
+
+
+def test_the_driven_inertia_does_not_depend_on_the_file_s_reference_disk(bp):
+    """A driven file referred to the gearwheel (reference = "gearwheel", a choice the shaft-line
+    format allows and which changes nothing physical in the line) gave the clutch i = 1, the
+    gearwheel side's inertias unreferred and the pinions left out: J_driven 33.2 kg·m² instead of
+    12.22. Speeds are now taken relative to the clutch member."""
+    text = _driven_text(**{'reference = "clutch_driven"': 'reference = "gearwheel"'})
+    line = load_shaft_line(loads_params(text, path="on_gearwheel.toml"), "driven")
+    cp = _clutch_with(bp, line)
+    assert cp.i == pytest.approx(3.0, rel=1e-12)
+    assert cp.J_driven == pytest.approx((_CLUTCH_SHAFT + _GEAR_SHAFT / 9) * 1e-4, rel=1e-12)
+    assert cp.J_driven == pytest.approx(bp.clutch.J_driven, rel=1e-12)

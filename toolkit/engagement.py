@@ -131,25 +131,32 @@ def clutch_from_lines(values: Mapping[str, float], driving: ShaftLine, driven: S
                       omega_0: float, j_in: str = "chain", **options) -> ClutchParams:
     """Build :class:`ClutchParams` from clutch values (SI) and the two shaft lines.
 
-    J_in: the sum of the driving line's inertias (``j_in="chain"``) or its clutch member alone
-    (``"member"``). J_out: the driven line's clutch member. J_front / J_rear (Eq. (9)): physical
-    inertias of the driven disks at the clutch shaft's speed / at a lower speed (the gearwheel
-    side); i: the ratio of the clutch shaft to that slower shaft.
+    J_in: the driving line's inertias referred to its clutch member's shaft, all of them
+    (``j_in="chain"``) or the clutch member's DOF alone (``"member"``). J_out: the driven line's
+    clutch member. J_front / J_rear (Eq. (9)): physical inertias of the driven disks at the
+    clutch shaft's speed / at the speed of the gear stage's other shaft (the gearwheel side,
+    slower for a reduction, faster for a step-up gear); i: the ratio of the clutch shaft's speed
+    to that shaft's. Speeds are taken relative to each line's clutch member, whichever disk the
+    line's file names as its reference.
     """
     if j_in not in J_IN_READINGS:
         raise InputError(f"j_in {j_in!r}: choose one of {J_IN_READINGS}")
-    J_in = float(np.sum(driving.J)) if j_in == "chain" else float(driving.J[driving.input_dof])
+    J_drv = np.sum(driving.J) if j_in == "chain" else driving.J[driving.input_dof]
+    J_in = float(J_drv) / driving.input_ratio ** 2
     inp = driven.dof_names[driven.input_dof]
-    ratios = {d.speed_ratio for d in driven.disks}
-    slow = sorted(r for r in ratios if r < 1.0 - 1e-12)
-    if len(slow) > 1:
-        raise InputError(f"driven line has disks at {len(slow)} reduced speeds; Eq. (8)-(9) "
+    # speed of each driven disk relative to the clutch member's shaft
+    rel = {d.name: d.speed_ratio / driven.input_ratio for d in driven.disks}
+    on_clutch_shaft = {n: abs(v - 1.0) < 1e-12 for n, v in rel.items()}
+    geared = sorted({v for n, v in rel.items() if not on_clutch_shaft[n]})
+    if len(geared) > 1 and not np.allclose(geared, geared[0], rtol=1e-12):
+        raise InputError(f"driven line has disks at {len(geared)} speeds other than the clutch "
+                         f"shaft's ({', '.join(f'{v:g}' for v in geared)} times it); Eq. (8)-(9) "
                          "model one gear stage")
-    i = 1.0 / slow[0] if slow else 1.0
+    i = 1.0 / geared[0] if geared else 1.0
     J_out = sum(d.J for d in driven.disks if d.name == inp or d.dof == driven.input_dof)
     J_front = sum(d.J for d in driven.disks
-                  if d.dof != driven.input_dof and abs(d.speed_ratio - 1.0) < 1e-12)
-    J_rear = sum(d.J for d in driven.disks if d.speed_ratio < 1.0 - 1e-12)
+                  if d.dof != driven.input_dof and on_clutch_shaft[d.name])
+    J_rear = sum(d.J for d in driven.disks if not on_clutch_shaft[d.name])
     return ClutchParams(J_in=J_in, J_out=float(J_out), J_front=float(J_front),
                         J_rear=float(J_rear), i=float(i), omega_0=float(omega_0),
                         **{k: float(values[k]) for k in CLUTCH_KEYS}, **options)
