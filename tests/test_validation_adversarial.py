@@ -6,6 +6,7 @@ silently wrong number or a misleading verdict."""
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -143,3 +144,34 @@ def test_a_transient_frequency_beyond_nyquist_names_the_criteria_file(lists, tmp
     assert rc == 2
     _one_error_line(capsys.readouterr().err, str(p), "frequency_max 600 Hz",
                     "half the sample rate")
+
+
+# ---------------------------------------------------------------------------- degenerate data
+def test_trials_that_all_read_the_same_have_a_point_bootstrap_interval():
+    """Twenty identical amplitudes: BCa divides 0 by 0, scipy warned and returned NaN, and the
+    report read 'bootstrap [-, -]; predicted ... (OUTSIDE)'. Every resample's mean and median is
+    the one value, so the interval is that point, exactly."""
+    from toolkit.validation.twosample import bootstrap_intervals
+
+    y = np.random.default_rng(0).normal(20.0, 3.0, 400)
+    for value in (20.0, float(np.median(y))):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # no scipy warning reaches the user
+            got = bootstrap_intervals([value] * 20, y, n_resamples=199)
+        for name, b in got.items():
+            assert b.ci == (value, value)
+            assert b.predicted_inside == (b.predicted == value)
+            assert "same value" in b.method
+
+
+def test_a_median_with_many_ties_gets_the_percentile_interval_not_nan():
+    """19 trials at 5 N·m and one at 7: the jackknife medians are all 5, BCa is undefined (NaN,
+    'OUTSIDE'). The percentile interval of the resampled medians is [5, 5], which every
+    resample median lies in unless it draws 7 at least 10 times."""
+    from toolkit.validation.twosample import bootstrap_intervals
+
+    x = [5.0] * 19 + [7.0]
+    y = np.random.default_rng(0).normal(5.0, 1.0, 400)
+    b = bootstrap_intervals(x, y, n_resamples=999)["median"]
+    assert b.ci == (5.0, 5.0) and b.method.startswith("percentile")
+    assert bootstrap_intervals(x, y, n_resamples=999)["mean"].method == "BCa"

@@ -10,7 +10,9 @@
   (``statsmodels.stats.proportion.proportion_confint(method="beta")``), and Wilks' statement of
   what the range of n trials covers: [X_(1), X_(n)] contains a fraction p of the population with
   confidence 1 - n p^(n-1) + (n-1) p^n.
-- Bootstrap intervals (``scipy.stats.bootstrap``, BCa, seeded) for the mean and the median only.
+- Bootstrap intervals (``scipy.stats.bootstrap``, BCa, seeded) for the mean and the median only
+  (the percentile interval where BCa is undefined, as for the median of data with many ties;
+  the one value itself for trials that all read the same).
   The bootstrap is not used for the minimum or the maximum: resampling can never produce a value
   beyond the sample's extreme, so the bootstrap distribution of the maximum piles up on X_(n) (it
   equals X_(n) with probability 1 - (1 - 1/n)^n ≈ 0.64 at n = 20) and its interval's end sticks to
@@ -22,6 +24,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -157,12 +160,34 @@ class BootstrapInterval(Result):
     predicted_inside: bool
     n_resamples: int
     seed: int
+    method: str = "BCa"
 
     def summary(self) -> str:
         where = "inside" if self.predicted_inside else "OUTSIDE"
+        how = "" if self.method == "BCa" else f", {self.method}"
         return (f"{self.statistic}: measured {fmt(self.estimate)} N·m, {100 * self.level:g}% "
-                f"bootstrap [{fmt(self.ci[0])}, {fmt(self.ci[1])}]; predicted {fmt(self.predicted)} "
-                f"({where})")
+                f"bootstrap [{fmt(self.ci[0])}, {fmt(self.ci[1])}]{how}; predicted "
+                f"{fmt(self.predicted)} ({where})")
+
+
+def _bootstrap(x: np.ndarray, fn, level: float, n_resamples: int, seed: int):
+    """(low, high, method) of a bootstrap interval of ``fn(x)``: BCa, or where BCa is undefined
+    the percentile interval of the same resamples, and for data of one value that value."""
+    if x[0] == x[-1]:  # every resample is the one value; BCa's acceleration would be 0/0
+        return float(x[0]), float(x[0]), "every trial the same value: no scatter to resample"
+    kwargs = {"confidence_level": level, "n_resamples": int(n_resamples), "vectorized": True}
+    with warnings.catch_warnings():  # the NaN it warns of is handled below
+        warnings.simplefilter("ignore", RuntimeWarning)
+        warnings.simplefilter("ignore", stats.DegenerateDataWarning)
+        res = stats.bootstrap((x,), fn, method="BCa", rng=np.random.default_rng(seed), **kwargs)
+    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    if math.isfinite(lo) and math.isfinite(hi):
+        return lo, hi, "BCa"
+    # BCa needs the jackknife values to vary: the median of data with many ties can leave them
+    # all equal (acceleration 0/0), so the percentile interval is given instead, and said
+    res = stats.bootstrap((x,), fn, method="percentile", rng=np.random.default_rng(seed), **kwargs)
+    return (float(res.confidence_interval.low), float(res.confidence_interval.high),
+            "percentile (BCa undefined: the jackknife values do not vary)")
 
 
 def bootstrap_intervals(measured, predicted, *, level: float = 0.95, n_resamples: int = 9999,
@@ -172,10 +197,8 @@ def bootstrap_intervals(measured, predicted, *, level: float = 0.95, n_resamples
     y = as_sample(predicted, "predicted amplitudes")
     out = {}
     for name, fn in (("mean", np.mean), ("median", np.median)):
-        res = stats.bootstrap((x,), fn, confidence_level=level, n_resamples=int(n_resamples),
-                              method="BCa", rng=np.random.default_rng(seed), vectorized=True)
-        lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+        lo, hi, how = _bootstrap(x, fn, level, n_resamples, seed)
         pred = float(fn(y))
         out[name] = BootstrapInterval(name, float(fn(x)), (lo, hi), level, pred,
-                                      bool(lo <= pred <= hi), int(n_resamples), int(seed))
+                                      bool(lo <= pred <= hi), int(n_resamples), int(seed), how)
     return out
