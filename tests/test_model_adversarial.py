@@ -162,3 +162,28 @@ def test_the_driven_inertia_does_not_depend_on_the_file_s_reference_disk(bp):
     assert cp.i == pytest.approx(3.0, rel=1e-12)
     assert cp.J_driven == pytest.approx((_CLUTCH_SHAFT + _GEAR_SHAFT / 9) * 1e-4, rel=1e-12)
     assert cp.J_driven == pytest.approx(bp.clutch.J_driven, rel=1e-12)
+
+
+# -- values that are not finite ------------------------------------------------------------------
+@pytest.mark.parametrize("argv, fragment", [
+    (["simulate", "--m-in", "inf"], "--m-in inf: the engaging torque must be a finite value"),
+    (["band", "--m-in", "inf"], "--m-in inf: the engaging torque must be a finite value"),
+    (["simulate", "--m-t", "inf"], "--m-t inf: the working torque must be a finite value"),
+])
+def test_cli_infinite_torques_exit_2(capsys, argv, fragment):
+    """--m-in inf passed the '> 0' check and ended in a ValueError traceback (exit 1) from
+    deep inside the simulation ('cannot convert float NaN to integer')."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and fragment in err[0], err
+
+
+def test_api_non_finite_inputs_are_errors(bp):
+    """Through the API, an infinite torque was the same traceback and a NaN clutch parameter
+    (it passes every 'must be > 0' comparison) gave NaN results without a message."""
+    for kw, name in ((dict(m_in=np.inf), "m_in"), (dict(m_t=np.nan), "m_t"),
+                     (dict(omega_r=np.nan), "omega_r")):
+        with pytest.raises(InputError, match=f"{name} must be finite"):
+            cl.solve_meshing(bp.clutch, **{"omega_r": 0.0, "m_in": M_IN, "m_t": M_T, **kw})
+    with pytest.raises(InputError, match="clutch parameter c must be finite"):
+        replace(bp.clutch, c=np.nan).check()

@@ -107,6 +107,9 @@ def solve_meshing(cp: ClutchParams, omega_r, m_in, m_t, *, t_end=None, tail: flo
     w_r = _arr(omega_r, n)
     M_in = _arr(m_in, n)
     M_T = _arr(m_t, n)
+    for name, v in (("omega_r", w_r), ("m_in", M_in), ("m_t", M_T)):
+        if not np.all(np.isfinite(v)):
+            raise InputError(f"{name} must be finite, got {v[~np.isfinite(v)][0]}")
     if np.any(w_r < 0):
         raise InputError("omega_r must be >= 0 (the driving member overtakes the driven one)")
     if np.any(M_in <= 0):

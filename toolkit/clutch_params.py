@@ -175,6 +175,9 @@ class ClutchParams:
 
     def check(self) -> None:
         """Raise InputError for parameters with which the clutch cannot mesh."""
+        for name in NUMERIC_FIELDS:  # NaN passes every comparison below
+            if not np.all(np.isfinite(np.asarray(getattr(self, name), dtype=float))):
+                raise InputError(f"clutch parameter {name} must be finite")
         positive = ("J_in", "J_s", "m_s", "J_out", "i", "D_t", "D_p", "D_g", "L", "c", "b",
                     "z_p", "omega_0")
         for name in positive:

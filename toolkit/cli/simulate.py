@@ -10,6 +10,7 @@ bench parameter set defaults to the bundled data/params/bench.toml.
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from ingest.amplitude import DEFINITIONS
@@ -35,14 +36,14 @@ def bench_from_args(args: argparse.Namespace) -> engagement.BenchParams:
     """The bench parameters of --params, with the common options checked."""
     if not (args.dt > 0 and args.dt < 0.01):
         raise InputError(f"--dt {args.dt}: give a time step in (0, 0.01) s")
-    if args.m_t is not None and not args.m_t >= 0:
-        raise InputError(f"--m-t {args.m_t}: the working torque must be >= 0 N·m")
+    if args.m_t is not None and not 0 <= args.m_t < math.inf:
+        raise InputError(f"--m-t {args.m_t}: the working torque must be a finite value >= 0 N·m")
     return engagement.load_bench_params(args.params)
 
 
 def check_m_in(value: float) -> float:
-    if not value > 0:
-        raise InputError(f"--m-in {value}: the engaging torque must be > 0 N·m "
+    if not 0 < value < math.inf:
+        raise InputError(f"--m-in {value}: the engaging torque must be a finite value > 0 N·m "
                          "(without it the clutch does not mesh)")
     return float(value)
 
