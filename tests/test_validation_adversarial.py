@@ -6,6 +6,7 @@ silently wrong number or a misleading verdict."""
 from __future__ import annotations
 
 import json
+import os
 import warnings
 from pathlib import Path
 
@@ -175,3 +176,21 @@ def test_a_median_with_many_ties_gets_the_percentile_interval_not_nan():
     b = bootstrap_intervals(x, y, n_resamples=999)["median"]
     assert b.ci == (5.0, 5.0) and b.method.startswith("percentile")
     assert bootstrap_intervals(x, y, n_resamples=999)["mean"].method == "BCa"
+
+
+# ---------------------------------------------------------------------------- campaign inputs
+@pytest.mark.parametrize("given, words", [
+    (["run-000.csv", "run-000.mcap", "run-001.csv"], ["run-000.csv and", "run-000.mcap",
+                                                      "one run in two formats"]),
+    (["run-000.csv", "REL/run-000.csv", "run-001.csv"], ["the same file"]),
+    ([".", "run-003.csv"], ["run-003.csv: given twice"]),
+])
+def test_one_run_given_twice_is_an_error_not_a_doubled_campaign(capsys, given, words):
+    """The CSV and the MCAP copy of one run (or one file by two paths, or a file and its folder)
+    were read as separate recordings: each engagement counted twice, n and every p-value those
+    of a campaign that never ran."""
+    args = [os.path.relpath(PAPER / g[4:]) if g.startswith("REL/") else
+            str(PAPER if g == "." else PAPER / g) for g in given]
+    rc = main(["validate", *args, "--n-mc", "10"])
+    assert rc == 2
+    _one_error_line(capsys.readouterr().err, *words, "count twice")

@@ -2,7 +2,8 @@
 torque of each event, and what the data are (simulated or measured).
 
 A folder stands for the recordings in it (``RECORDING_SUFFIXES``), in the order of its
-``manifest.json`` when it has one; a run's CSV and MCAP copies count once. The engaging torque
+``manifest.json`` when it has one; a run's CSV and MCAP copies count once, and a run given twice
+(the same file, or both copies, or a file and its folder) is an error. The engaging torque
 of an event comes from ``--m-in``, else the manifest, else the recording's header, else the
 bench file (:func:`engaging_torques`). Paths under the checkout are shown relative to it
 (:func:`shown_path`), so a report on the bundled data reads the same on every machine.
@@ -112,6 +113,23 @@ def expand_recordings(items: Sequence[str | Path] | None) -> list[Path]:
             out.append(p)
         else:
             raise FileNotFoundError(2, "No such file or directory", str(p))
+    # one run read twice would count each of its engagements twice: n, the extremes' order
+    # statistics and every p-value would be those of a campaign that never ran
+    seen: dict[tuple, Path] = {}
+    for p in out:
+        r = p.resolve()
+        for key in (("file", r), ("run", r.parent, r.stem.lower())):
+            if key in seen:
+                first = seen[key]
+                if key[0] == "file":
+                    where = (f"{p}: given twice (or also through its folder)" if str(first) ==
+                             str(p) else f"{first} and {p}: the same file")
+                else:
+                    where = (f"{first} and {p}: one run in two formats (one stem in one folder, "
+                             "as a folder is read)")
+                raise InputError(f"{where}; each engagement would count twice. Give each run "
+                                 "once")
+            seen[key] = p
     return out
 
 
