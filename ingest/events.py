@@ -158,7 +158,7 @@ def _real(value) -> bool:
             and not isinstance(value, bool) and math.isfinite(float(value)))
 
 
-def _short_record_sigma(dev, sigma_s, floor, white, lo, hi, after, hold, lead):
+def _short_record_sigma(dev, sigma_s, floor, white, lo, hi, after, hold, lead, edge):
     """The statistic's noise sigma in a record short enough to be mostly engagement.
 
     Each engagement holds the statistic up for about ``window + baseline + guard`` (the
@@ -168,21 +168,27 @@ def _short_record_sigma(dev, sigma_s, floor, white, lo, hi, after, hold, lead):
     N·m of noise had a "noise" of 5.9 N·m and no event. Here the candidate stretches, found
     at 8 x the smaller of the MAD and the white-noise level through the statistic
     (``white``), ``lead`` samples before each and ``after`` behind, are left out and the MAD
-    is taken over
-    the rest of ``dev[lo:hi]`` (at least 20 samples; else ``sigma_s`` stands). Never above
+    is taken over the rest of ``dev[lo:hi]`` (at least 20 samples; else with ``edge``
+    samples before each instead of ``lead``; else ``sigma_s`` stands). Never above
     ``sigma_s``, never below ``floor``.
     """
     prelim = 8.0 * max(min(sigma_s, white), floor)
     ps, pe, _ = hysteresis_runs(np.abs(dev), prelim, 0.5 * prelim, hold)
     if len(ps) == 0:
         return sigma_s
-    quiet = np.zeros(len(dev), dtype=bool)
-    quiet[lo:hi] = True
-    for s, e in zip(ps, pe):
-        quiet[max(0, s - lead):e + after] = False
-    if quiet.sum() < 20:
-        return sigma_s
-    return float(min(sigma_s, max(robust_sigma(dev[quiet]), floor)))
+    # the lead first as given; where that leaves too little (an engagement in the first
+    # ~50 ms of a record a few tenths of a second long, whose rest is all engagement) the
+    # smoothing's reach, ``edge`` samples, which is all the statistic's rise can lead by
+    for margin in (lead, edge):
+        quiet = np.zeros(len(dev), dtype=bool)
+        quiet[lo:hi] = True
+        for s, e in zip(ps, pe):
+            quiet[max(0, s - margin):e + after] = False
+        if quiet.sum() >= 20:
+            return float(min(sigma_s, max(robust_sigma(dev[quiet]), floor)))
+    # no quiet stretch to measure: the white-noise level through the statistic would miss
+    # hum (a 50 Hz hum 10 x the noise then made events everywhere), so the MAD stands
+    return sigma_s
 
 
 def detect_events(recording: Recording, *, definition: str = "peak", method: str = "mad",
@@ -326,7 +332,7 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     if n < 10 * (win + b + g):
         sigma_s = _short_record_sigma(dev, sigma_s, floor, sigma_x * deviation_gain(m, b, g),
                                       g + early, n - m + m // 2 + 1, b + g, hold,
-                                      int(round(0.03 * fs)))
+                                      int(round(0.03 * fs)), m)
     if method == "mad":
         thr = 8.0 if opts["threshold"] is None else float(opts["threshold"])
         stat = np.abs(dev)  # in N·m: thresholds scaled instead of the array

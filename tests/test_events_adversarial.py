@@ -208,6 +208,21 @@ def test_a_short_record_that_is_mostly_engagement(duration, noise):
     assert df.attrs["statistic_sigma"] == pytest.approx(0.479 * noise, rel=0.15)
 
 
+@pytest.mark.parametrize("t0", [0.05, 0.07])
+@pytest.mark.parametrize("duration", [0.25, 0.35])
+def test_an_engagement_early_in_a_short_record_is_found(t0, duration):
+    """0.25-0.35 s records with the engagement 50-70 ms in: the 30 ms left out before each
+    candidate stretch left under 20 quiet samples, the MAD of the whole (mostly engagement)
+    statistic stood, and no event was found. The smoothing's reach (5 samples) is then left
+    out instead. (An onset within ~45 ms of the start of such a record is still missed: too
+    few samples before it to tell its noise; docs/detection-accuracy.md.)"""
+    trace = _one(t0, duration, noise=0.1)
+    df = detect_events(trace.recording)
+    assert len(df) == 1
+    assert df["onset_time"].iloc[0] == pytest.approx(t0, abs=5e-3)
+    assert df["amplitude_peak"].iloc[0] == pytest.approx(20.0, rel=0.02)
+
+
 @pytest.mark.parametrize("hum", [0.0, 1.0, 10.0])
 def test_short_hummy_noise_records_have_no_event(hum):
     """The short-record spread leaves out candidate stretches: on noise with a 50 Hz hum up to
