@@ -194,3 +194,51 @@ def test_one_run_given_twice_is_an_error_not_a_doubled_campaign(capsys, given, w
     rc = main(["validate", *args, "--n-mc", "10"])
     assert rc == 2
     _one_error_line(capsys.readouterr().err, *words, "count twice")
+
+
+# ---------------------------------------------------------------------------- writing the report
+def _tiny_report():
+    from toolkit.report import Report
+
+    return Report({"verdict": "ACCEPT"}, {"cdf": "<svg></svg>"})
+
+
+def test_a_failure_while_writing_leaves_no_half_report(tmp_path, monkeypatch):
+    """report.html was written before results.json was even made: a failure there left a
+    report.html without its results, and the next run refused to overwrite it. Every text is
+    now made first and each file replaced whole, so an earlier report survives intact."""
+    import toolkit.cli.output
+    import toolkit.report
+
+    out = tmp_path / "rep"
+    out.mkdir()
+    for name in ("report.html", "results.json", "report.md"):
+        (out / name).write_text(f"old {name}", encoding="utf-8")
+    monkeypatch.setattr(toolkit.report, "render", lambda report, kind="html": f"new {kind}")
+
+    def broken(obj):
+        raise ValueError("results not serialisable")
+
+    monkeypatch.setattr(toolkit.cli.output, "dumps", broken)
+    with pytest.raises(ValueError):
+        toolkit.report.write_report(_tiny_report(), out, force=True)
+    for name in ("report.html", "results.json", "report.md"):
+        assert (out / name).read_text(encoding="utf-8") == f"old {name}"
+    assert sorted(p.name for p in out.iterdir()) == ["report.html", "report.md", "results.json"]
+
+
+def test_an_out_folder_under_a_file_fails_before_any_work(tmp_path, capsys, monkeypatch):
+    """--out f/sub with f a file: the check looked at f/sub only (it does not exist), so the
+    whole chain ran and mkdir then failed."""
+    import toolkit.report
+
+    f = tmp_path / "f"
+    f.write_text("x")
+
+    def no_work(*a, **k):
+        raise AssertionError("the report was built before --out was checked")
+
+    monkeypatch.setattr(toolkit.report, "build_report", no_work)
+    rc = main(["report", str(PAPER / "run-000.csv"), "--out", str(f / "sub")])
+    assert rc == 2
+    _one_error_line(capsys.readouterr().err, str(f), "Not a directory", "would lie in it")

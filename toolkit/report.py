@@ -497,25 +497,43 @@ def render(report: Report, kind: str = "html") -> str:
 def write_report(report: Report, out: str | Path, *, force: bool = False) -> dict[str, Path]:
     """Write ``report.html``, ``results.json``, ``report.md`` and ``figures/*.svg`` into ``out``.
 
-    Refuses (FileExistsError) when any of them exists, unless ``force``.
+    Refuses (FileExistsError) when any of them exists, unless ``force``. Every text is made
+    before the first file is written, and each file is written whole or not at all
+    (:func:`ingest.atomic.replace_atomically`): a failure leaves no half-written report, which
+    would then stand in the way of the next run without ``--force``.
     """
+    from ingest.atomic import replace_atomically
     from toolkit.cli.output import dumps, refuse_overwrite
 
     out = Path(out)
     paths = {"html": out / "report.html", "json": out / "results.json", "md": out / "report.md"}
     for p in paths.values():
         refuse_overwrite(p, force)
-    if out.exists() and not out.is_dir():
-        raise NotADirectoryError(20, "Not a directory", str(out))
-    html, md = render(report, "html"), render(report, "md")
-    out.mkdir(parents=True, exist_ok=True)
-    figdir = out / "figures"
-    figdir.mkdir(exist_ok=True)
-    for k, svg in report.figures.items():
-        (figdir / f"{k}.svg").write_text('<svg xmlns="http://www.w3.org/2000/svg" '
-                                         'xmlns:xlink="http://www.w3.org/1999/xlink"'
-                                         + svg[len("<svg"):] + "\n", encoding="utf-8")
-    paths["html"].write_text(html, encoding="utf-8")
-    paths["json"].write_text(dumps(report.results) + "\n", encoding="utf-8")
-    paths["md"].write_text(md, encoding="utf-8")
+    check_out_dir(out)
+    texts = {"html": render(report, "html"), "json": dumps(report.results) + "\n",
+             "md": render(report, "md")}
+    svgs = {out / "figures" / f"{k}.svg": '<svg xmlns="http://www.w3.org/2000/svg" '
+            'xmlns:xlink="http://www.w3.org/1999/xlink"' + svg[len("<svg"):] + "\n"
+            for k, svg in report.figures.items()}
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+
+    def put(path: Path, text: str) -> None:
+        replace_atomically(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+
+    for path, text in svgs.items():
+        put(path, text)
+    for kind in ("json", "md", "html"):  # the figures first: the pages refer to them
+        put(paths[kind], texts[kind])
     return paths
+
+
+def check_out_dir(out: Path) -> None:
+    """A NotADirectoryError naming the file when ``out``, or a folder it would be made in, is a
+    file (found before any work by the CLI, which calls this first)."""
+    for p in (out, *out.parents):
+        if p.exists():
+            if not p.is_dir():
+                raise NotADirectoryError(20, "Not a directory (the report folder "
+                                         f"{str(out)!r} would lie in it)" if p != out else
+                                         "Not a directory (--out must be a directory)", str(p))
+            return

@@ -95,7 +95,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from toolkit.report import DEFAULT_OUT, write_report
+    from toolkit.report import DEFAULT_OUT, check_out_dir, write_report
 
     force = args.force
     out = DEFAULT_OUT if args.out is None else Path(args.out)
@@ -104,8 +104,7 @@ def run(args: argparse.Namespace) -> int:
             if (out / name).exists():
                 raise FileExistsError(f"{out / name} exists (a report written before): pass "
                                       "--force to overwrite it, or --out DIR to write elsewhere")
-    if out.exists() and not out.is_dir():
-        raise NotADirectoryError(20, "Not a directory (--out must be a directory)", str(out))
+    check_out_dir(out)
     report = build(args, figures=True)
     paths = write_report(report, out, force=force)
     if args.json:
