@@ -172,7 +172,7 @@ def test_cli_writes_a_calibrated_file_that_reproduces_the_bundled_one(tmp_path, 
         shutil.copy(src.parent / name, tmp_path / name)
     target = tmp_path / "bench.toml"
     args = ["calibrate", "--params", str(target), "--z-p", f"{bp.clutch.z_p:g}",
-            "--driven-rotor", "driven.load_rotor", "--dt", "1e-3", "--dt-verify", "1e-3",
+            "--driven-rotor", "driven.load_rotor", "--dt", "5e-4", "--dt-verify", "5e-4",
             "--out", str(target)]
     assert main(args) == 2  # exists: refused without --force
     assert "--force" in capsys.readouterr().err

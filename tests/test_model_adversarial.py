@@ -16,9 +16,10 @@ from toolkit.cli import main
 from toolkit.engagement import CLUTCH_KEYS, clutch_from_lines, load_bench_params
 from toolkit.errors import InputError
 from toolkit.modal import Damping
+from toolkit.newmark import newmark, period_elongation
 from toolkit.params import loads_params
 from toolkit.resources import bundled
-from toolkit.shafting import load_shaft_line
+from toolkit.shafting import Section, build_shaft_line, load_shaft_line
 
 M_IN, M_T = 6.0, 12.0
 
@@ -187,3 +188,53 @@ def test_api_non_finite_inputs_are_errors(bp):
             cl.solve_meshing(bp.clutch, **{"omega_r": 0.0, "m_in": M_IN, "m_t": M_T, **kw})
     with pytest.raises(InputError, match="clutch parameter c must be finite"):
         replace(bp.clutch, c=np.nan).check()
+
+
+# -- time steps that do not resolve the line ----------------------------------------------------
+def test_period_elongation_against_a_free_single_dof_run():
+    """The period-error law that check_step uses, against the zero crossings of a free
+    undamped single-DOF Newmark run (omega dt = 0.8: 7.85 steps per period)."""
+    J, k = 2.0, 8.0e3
+    omega = np.sqrt(k / J)
+    dt = 0.8 / omega
+    line = build_shaft_line({"a": J}, [Section("s", "a", "ground", k)], input="a")
+    n = 4000
+    res = newmark(line, np.zeros(n), dt, theta0=[1.0], outputs=("theta",))
+    x = res.theta[0, :, 0]
+    up = np.flatnonzero((x[:-1] < 0) & (x[1:] >= 0))
+    frac = up + x[up] / (x[up] - x[up + 1])     # linear interpolation of each crossing
+    period = dt * np.mean(np.diff(frac))
+    # the linear interpolation of the two end crossings costs ~1e-4 of the elongation; the
+    # series (omega dt)^2/12 = 0.0533 is 4 % off the exact 0.0512
+    assert period / (2 * np.pi / omega) - 1 == pytest.approx(period_elongation(omega, dt),
+                                                             rel=1e-3)
+
+
+@pytest.mark.parametrize("argv", [["simulate", "--dt", "1e-3"], ["band", "--dt", "2e-3"],
+                                  ["paper", "--dt", "1e-3"],
+                                  ["calibrate", "--sensitivity", "--dt-verify", "1e-3"]])
+def test_cli_refuses_a_step_that_does_not_resolve_the_lines(capsys, argv):
+    """--dt 1e-3 (the torque meter's rate) was accepted and gave the clutch-shaft amplitude 10 %
+    low, --dt 9e-3 84 % low (against dt = 25 us), without a word: Newmark average acceleration
+    is stable at any step. calibrate's --dt-verify 0 said 'a load needs at least 3 time steps'."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert "steps per period of the driving side's highest mode (110.4 Hz)" in err[0]
+    assert "a step of at most 0.000712 s keeps it within 2%" in err[0]
+    assert main(["calibrate", "--sensitivity", "--dt-verify", "0"]) == 2
+    assert "--dt-verify 0: the time step must be a finite value > 0 s" in capsys.readouterr().err
+
+
+def test_cli_shafting_refuses_a_load_step_too_coarse_for_the_side(tmp_path, capsys):
+    t = np.arange(0.0, 0.2, 1e-3)
+    torque = np.where(t < 5e-3, 230.0 * np.sin(np.pi * t / 5e-3), 0.0)
+    load = tmp_path / "load_1khz.csv"
+    load.write_text("time [s],torque [N*m]\n" + "".join(f"{a:.6f},{b:.6f}\n"
+                                                         for a, b in zip(t, torque)))
+    assert main(["shafting", "--side", "driving", "--load", str(load)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{load}: time step 0.001 s: 9.06 steps per period" in err[0]
+    assert err[0].endswith("resample the load to a finer step")
+    # the driven side's highest mode (49 Hz) is resolved at that step
+    assert main(["shafting", "--side", "driven", "--load", str(load)]) == 0

@@ -123,7 +123,7 @@ def test_formula_helpers():
 
 
 def test_cli_json_exit_0(capsys):
-    assert main(["paper", "--json", "--n", "3", "--dt", "1e-3"]) == 0
+    assert main(["paper", "--json", "--n", "3", "--dt", "5e-4"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["counts"]["reproduced"] >= 2
     keys = {r["key"] for r in out["rows"]}

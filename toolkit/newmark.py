@@ -54,6 +54,12 @@ DEFAULT_DT = 1e-4
 
 OUTPUTS = ("theta", "omega", "section_torque")
 
+#: Largest period elongation of a line's highest mode that the command line accepts from a
+#: time step (:func:`check_step`): 2 %, about 13 steps per period. On the bench's driving side
+#: (110.4 Hz) that is dt <= 0.71 ms; at dt = 1 ms (9 steps) the clutch-shaft amplitude is 10 %
+#: low, at 2 ms 33 % (against dt = 25 us), at 0.5 ms 3 %.
+MAX_PERIOD_ERROR = 0.02
+
 # elements of complex workspace per chunk of trials (bounds memory for big batches)
 _CHUNK_ELEMENTS = 4_000_000
 
@@ -329,6 +335,44 @@ def newmark(line: ShaftLine, load, dt: float = DEFAULT_DT, *, beta: float = 0.25
         damping_torque=damping_torque)
 
 
+def period_elongation(omega: float | np.ndarray, dt: float) -> float | np.ndarray:
+    """Relative period error of a mode of ``omega`` rad/s under average-acceleration Newmark.
+
+    The scheme turns ``exp(i omega dt)`` into ``(1 + i x) / (1 - i x)`` with ``x = omega dt / 2``,
+    a rotation by ``2 atan(x)`` per step, so the period grows by ``x / atan(x) - 1``
+    (``~ (omega dt)**2 / 12``); the amplitude is kept exactly.
+    """
+    x = 0.5 * np.asarray(omega, dtype=float) * dt
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(x > 0, x / np.arctan(np.where(x > 0, x, 1.0)) - 1.0, 0.0)
+    return float(out) if out.ndim == 0 else out
+
+
+def check_step(lines: dict[str, ShaftLine], dt: float, what: str, remedy: str = "") -> None:
+    """InputError unless ``dt`` resolves the highest mode of every line (:data:`MAX_PERIOD_ERROR`).
+
+    Newmark average acceleration is stable at any step, so a step that does not resolve a mode
+    gives no warning by itself, only amplitudes that are too low. ``what`` names the step in the
+    message (``"--dt 0.001"``); ``remedy`` is added to it.
+    """
+    if not (dt > 0 and math.isfinite(dt)):
+        raise InputError(f"{what}: the time step must be a finite value > 0 s")
+    for side, line in lines.items():
+        omega = float(line.modes().omega.max())
+        err = period_elongation(omega, dt)
+        if err > MAX_PERIOD_ERROR:
+            # the largest step with the accepted error: x / atan(x) - 1 is increasing in x
+            lo, hi = 0.0, 2.0 * dt
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if period_elongation(omega, mid) <= MAX_PERIOD_ERROR else (lo, mid)
+            raise InputError(
+                f"{what}: {2 * math.pi / (omega * dt):.3g} steps per period of the {side} "
+                f"side's highest mode ({omega / (2 * math.pi):.4g} Hz), whose period Newmark "
+                f"then stretches by {err:.1%} (amplitudes come out too low); a step of at most "
+                f"{lo:.3g} s keeps it within {MAX_PERIOD_ERROR:.0%}{remedy}")
+
+
 def decay_time(line: ShaftLine, section: str, *, fraction: float = 0.1, pulse: float = 2e-3,
                duration: float = 2.0, dt: float = DEFAULT_DT) -> float:
     """Time after its peak for a section's torque envelope to stay below ``fraction`` of the peak.
@@ -360,5 +404,5 @@ def decay_time(line: ShaftLine, section: str, *, fraction: float = 0.1, pulse: f
     return float(t[ipk + below[0]] - t[ipk]) if below.size else float("nan")
 
 
-__all__ = ["DEFAULT_DT", "NewmarkResult", "NewmarkSolver", "decay_time", "jump_correct",
-           "newmark", "step_matrices"]
+__all__ = ["DEFAULT_DT", "MAX_PERIOD_ERROR", "NewmarkResult", "NewmarkSolver", "check_step",
+           "decay_time", "jump_correct", "newmark", "period_elongation", "step_matrices"]

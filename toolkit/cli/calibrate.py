@@ -19,6 +19,7 @@ from toolkit.bench_calibration import (DRIVEN_ROTOR_READINGS, calibrate_bench, c
                                        rewrite_params_text, with_readings)
 from toolkit.calibrate import paper_targets, sensitivity
 from toolkit.cli.output import print_json, print_table, refuse_overwrite
+from toolkit.cli.simulate import check_bench_step
 from toolkit.engagement import load_bench_params
 from toolkit.errors import InputError
 
@@ -28,6 +29,11 @@ SPLINE_TARGET = ("helical-spline peaks 230.04 N*m at omega_r = 0 (Sec. 2.2, Fig.
 SHAPE_TARGET = ("shaft responses 59.31 / 12.54 N*m (Sec. 2.2), band 12.51-32.91 N*m (Sec. 2.3, "
                 "3.2), impact ~0.15 s (Sec. 3.2): least-squares compromise over the scanned "
                 "z_p, meshing within 1 s; residuals in docs/model.md")
+
+
+#: Newmark steps of the scan (coarse: the candidates are ranked, 3 % amplitude error on the
+#: driving side's stiff section) and of the final check of the chosen set (the model's own step).
+SCAN_DT, VERIFY_DT = 5e-4, 1e-4
 
 
 def register(subparsers) -> None:
@@ -41,8 +47,8 @@ def register(subparsers) -> None:
                    help="sections tried as the paper's driven-end rotor (default %(default)s)")
     p.add_argument("--t2-max", type=float, default=1.0, metavar="S",
                    help="meshing must end before this, s (Sec. 2.2: 'less than 1 s')")
-    p.add_argument("--dt", type=float, default=5e-4, help="Newmark step of the scan, s")
-    p.add_argument("--dt-verify", type=float, default=1e-4,
+    p.add_argument("--dt", type=float, default=SCAN_DT, help="Newmark step of the scan, s")
+    p.add_argument("--dt-verify", type=float, default=VERIFY_DT,
                    help="Newmark step of the final check, s")
     p.add_argument("--referral", choices=("i2", "i"),
                    help="calibrate under this referral instead of the file's (no --out)")
@@ -132,6 +138,8 @@ def run(args: argparse.Namespace) -> int:
     if out is not None:
         refuse_overwrite(out, args.force)
     bp = with_readings(load_bench_params(args.params), **overrides)
+    check_bench_step(bp, args.dt, "--dt", SCAN_DT)
+    check_bench_step(bp, args.dt_verify, "--dt-verify", VERIFY_DT)
     if args.sensitivity:
         return _sensitivity(bp, args)
     if args.readings:

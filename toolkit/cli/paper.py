@@ -20,6 +20,7 @@ import numpy as np
 
 from toolkit.calibrate import model_outputs, paper_targets, reported
 from toolkit.cli.output import print_json, print_table
+from toolkit.cli.simulate import check_bench_step
 from toolkit.engagement import BenchParams, band, load_bench_params
 from toolkit.errors import InputError
 from toolkit.newmark import DEFAULT_DT
@@ -259,9 +260,8 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.n < 2:
         raise InputError("--n must be >= 2")
-    if not args.dt > 0:
-        raise InputError("--dt must be > 0")
     bp = load_bench_params(args.params)
+    check_bench_step(bp, args.dt, "--dt")
     rows = ledger(bp, n=args.n, dt=args.dt)
     counts = {}
     for r in rows:

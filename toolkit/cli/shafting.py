@@ -17,7 +17,7 @@ import ingest
 from toolkit.cli.arguments import add_reading_arguments, reading_options
 from toolkit.cli.output import print_json, print_table
 from toolkit.errors import InputError
-from toolkit.newmark import newmark
+from toolkit.newmark import check_step, newmark
 from toolkit.params import load_params
 from toolkit.resources import bundled
 from toolkit.shafting import DAMPING_MODELS, Damping, load_shaft_line
@@ -99,6 +99,8 @@ def run(args: argparse.Namespace) -> int:
     path, line = line_from_args(args)
     t, torque = read_load(args.load, **reading_options(args))
     dt = float(t[1] - t[0])
+    check_step({args.side: line}, dt, f"{args.load}: time step {dt:g} s",
+               "; resample the load to a finer step")
     sign = args.sign if args.sign is not None else (1.0 if args.side == "driving" else -1.0)
     jumps = None if not args.jump else np.asarray(args.jump, dtype=float) - t[0]
     res = newmark(line, sign * torque, dt, jumps=jumps, outputs=("section_torque",))

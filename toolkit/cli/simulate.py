@@ -18,6 +18,7 @@ from ingest.atomic import replace_atomically
 from toolkit import engagement
 from toolkit.cli.output import format_value, print_json, print_table, refuse_overwrite
 from toolkit.errors import InputError
+from toolkit.newmark import check_step
 
 
 def add_bench_arguments(p: argparse.ArgumentParser) -> None:
@@ -38,7 +39,16 @@ def bench_from_args(args: argparse.Namespace) -> engagement.BenchParams:
         raise InputError(f"--dt {args.dt}: give a time step in (0, 0.01) s")
     if args.m_t is not None and not 0 <= args.m_t < math.inf:
         raise InputError(f"--m-t {args.m_t}: the working torque must be a finite value >= 0 N·m")
-    return engagement.load_bench_params(args.params)
+    bp = engagement.load_bench_params(args.params)
+    check_bench_step(bp, args.dt, "--dt")
+    return bp
+
+
+def check_bench_step(bp: engagement.BenchParams, dt: float, option: str,
+                     default: float = engagement.DEFAULT_DT) -> None:
+    """``option``'s time step resolves both shaft lines' highest modes (:func:`check_step`)."""
+    check_step({"driving": bp.driving, "driven": bp.driven}, dt, f"{option} {dt:g}",
+               f" (default {default:g} s)")
 
 
 def check_m_in(value: float) -> float:
