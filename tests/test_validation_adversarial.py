@@ -242,3 +242,31 @@ def test_an_out_folder_under_a_file_fails_before_any_work(tmp_path, capsys, monk
     rc = main(["report", str(PAPER / "run-000.csv"), "--out", str(f / "sub")])
     assert rc == 2
     _one_error_line(capsys.readouterr().err, str(f), "Not a directory", "would lie in it")
+
+
+def _cut(src: Path, dst: Path, t_end: float) -> Path:
+    """``src`` ended at ``t_end`` s: a record that stops inside the engagement's window."""
+    lines = src.read_text(encoding="utf-8").splitlines()
+    keep = [ln for i, ln in enumerate(lines) if i == 0 or float(ln.split(",")[0]) < t_end]
+    dst.write_text("\n".join(keep) + "\n", encoding="utf-8")
+    return dst
+
+
+def test_an_event_without_an_amplitude_is_left_out_and_said_why(tmp_path, capsys):
+    """A record ending 45 ms after the onset has no post-event level, so no overshoot amplitude
+    (NaN). Kept by --keep-flagged it stopped the validation with 'measured amplitudes: 1 of 4
+    values are NaN', naming no file or event; the other error listed every flag checked
+    ('excluded as clipped, dropout, truncated, merged_suspect'), not the reason found."""
+    cut = _cut(PAPER / "run-000.csv", tmp_path / "cut-000.csv", 2.66)
+    others = [str(PAPER / f"run-00{i}.csv") for i in (1, 2, 3)]
+    rc = main(["validate", str(cut), *others, "--n-mc", "10", "--definition", "overshoot",
+               "--keep-flagged", "--json"])
+    assert rc == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["n_events"] == 3
+    assert [(e["file"], e["reason"]) for e in r["excluded_events"]] == [
+        ("cut-000.csv", "no overshoot amplitude")]
+    rc = main(["validate", str(cut), *others[:2], "--n-mc", "10", "--definition", "overshoot"])
+    assert rc == 2
+    _one_error_line(capsys.readouterr().err, "1 more left out: 1 truncated",
+                    "--keep-flagged keeps flagged events")

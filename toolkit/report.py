@@ -252,15 +252,25 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
     by_source = {str(r.meta.get("source")): k for k, r in recs.items()}
     events["file"] = [by_source.get(str(f), str(f)) for f in events["file"]]
     flags = [f for f in exclude_flags if f in events.columns]
-    bad = events[flags].fillna(False).astype(bool).any(axis=1).to_numpy() if flags else \
-        np.zeros(len(events), dtype=bool)
+    flagged = events[flags].fillna(False).astype(bool).to_numpy() if flags else \
+        np.zeros((len(events), 0), dtype=bool)
+    # an event whose amplitude could not be measured (overshoot of a record that ends inside
+    # the window, kept by --keep-flagged) has no number to validate: left out, said why
+    no_amp = ~np.isfinite(events["amplitude"].to_numpy(dtype=np.float64))
+    bad = flagged.any(axis=1) | no_amp
+    reasons = [",".join([f for f, on in zip(flags, row) if on] +
+                        ([f"no {definition} amplitude"] if missing else []))
+               for row, missing in zip(flagged, no_amp)]
     excluded = [{"file": Path(str(r["file"])).name, "event": int(r["event"]),
                  "onset_time": float(r["onset_time"]), "amplitude": float(r["amplitude"]),
-                 "reason": ",".join(f for f in flags if bool(r[f]))}
-                for _, r in events[bad].iterrows()]
+                 "reason": why} for (_, r), why, b in zip(events.iterrows(), reasons, bad) if b]
     events = events[~bad].reset_index(drop=True)
     if len(events) < 3:
-        extra = f" ({len(excluded)} more excluded as {', '.join(flags)})" if excluded else ""
+        counts = pd.Series([e["reason"] for e in excluded], dtype=object).value_counts()
+        extra = (f" ({len(excluded)} more left out: "
+                 f"{', '.join(f'{n} {why}' for why, n in counts.items())}"
+                 f"{'; --keep-flagged keeps flagged events' if flagged.any() else ''})"
+                 if excluded else "")
         raise InputError(f"{len(events)} usable engagement(s) detected in {len(paths)} "
                          f"recording(s){extra}; validation needs at least 3")
     torques, torque_source = engaging_torques(events, recs, bp.m_in, m_in)
