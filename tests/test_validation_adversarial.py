@@ -270,3 +270,34 @@ def test_an_event_without_an_amplitude_is_left_out_and_said_why(tmp_path, capsys
     assert rc == 2
     _one_error_line(capsys.readouterr().err, "1 more left out: 1 truncated",
                     "--keep-flagged keeps flagged events")
+
+
+def test_each_engagement_counts_at_one_engaging_torque(tmp_path, capsys):
+    """Torques 6 and 6.00005 N·m are two levels, but np.isclose (tolerance 6e-5 N·m here) put
+    all four trials into both: each validation used a trial of the other torque."""
+    import shutil
+
+    for i in range(4):
+        shutil.copy(PAPER / f"run-00{i}.csv", tmp_path)
+    torques = [6.0, 6.0, 6.0, 6.00005]
+    (tmp_path / "manifest.json").write_text(json.dumps({"engagements": [
+        {"file": f"run-00{i}.csv", "m_in_set": t} for i, t in enumerate(torques)]}),
+        encoding="utf-8")
+    rc = main(["validate", str(tmp_path), "--n-mc", "10", "--json"])
+    assert rc == 0
+    r = json.loads(capsys.readouterr().out)
+    assert [(c["m_in"], c["n"]) for c in r["conditions"]] == [(6.0, 3), (6.00005, 1)]
+    assert r["campaign"]["u_pooling"]["n"] == 4
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered in sqrt")  # the trend's, not tested
+def test_u_pooling_keeps_torques_that_print_alike():
+    """validate_campaign labelled each torque by ':g' (6 digits): 6 and 6.0000001 N·m were both
+    '6', the dict kept the second, and the pool silently lost the first torque's trials."""
+    from toolkit.validation import validate_campaign
+
+    rng = np.random.default_rng(2)
+    y = rng.normal(20.0, 3.0, 200)
+    got = validate_campaign({6.0: (rng.normal(20, 3, 5), y), 6.0000001: (rng.normal(20, 3, 4), y)},
+                            n_reference=50)
+    assert got.u_pooling.n == 9 and len(set(got.conditions)) == 2

@@ -276,13 +276,18 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
     torques, torque_source = engaging_torques(events, recs, bp.m_in, m_in)
     lap("detect")
 
-    levels = sorted(set(np.round(torques, 9).tolist()))
-    counts = {lv: int(np.count_nonzero(np.isclose(torques, lv))) for lv in levels}
+    # one level per distinct torque, and each event in exactly one (np.isclose to each level
+    # put an event into two levels closer than its tolerance, counted in both)
+    torques = np.round(torques, 9)
+    levels = sorted(set(torques.tolist()))
+    counts = {lv: int(np.count_nonzero(torques == lv)) for lv in levels}
     if max(counts.values()) < 3:  # each torque is validated on its own trials
-        per = ", ".join(f"{counts[lv]} at {lv:g} N·m" for lv in levels)
+        per = ", ".join(f"{counts[lv]} at {lv:g} N·m" for lv in levels[:6])
+        more = f" and {len(levels) - 6} more torques" if len(levels) > 6 else ""
         raise InputError(f"{len(events)} usable engagements in {len(paths)} recording(s), but no "
-                         f"engaging torque has 3 or more ({per}, from {torque_source}); "
-                         "validation needs at least 3 at one torque")
+                         f"engaging torque has 3 or more ({per}{more}, from {torque_source}); "
+                         "validation needs at least 3 at one torque (--m-in N·m takes one "
+                         "torque for every event)")
     main_m_in = max(levels, key=lambda lv: (counts[lv], -abs(lv - bp.m_in)))
     model: dict[float, dict] = {}
     for lv in levels:
@@ -306,7 +311,7 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
     amps = events["amplitude"].to_numpy(dtype=np.float64)
     conditions = []
     for lv in levels:
-        sel = np.isclose(torques, lv)
+        sel = torques == lv
         x = amps[sel]
         if x.size < 3:
             conditions.append({"m_in": lv, "n": int(x.size), "skipped": "fewer than 3 trials"})
@@ -326,8 +331,8 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
     assessed = [c for c in conditions if "like_with_like" in c]
     campaign = None
     if len(levels) > 1:
-        campaign = validate_campaign({lv: (amps[np.isclose(torques, lv)], model[lv]["samples"][section])
-                                      for lv in levels if np.count_nonzero(np.isclose(torques, lv))},
+        campaign = validate_campaign({lv: (amps[torques == lv], model[lv]["samples"][section])
+                                      for lv in levels},
                                      seed=seed)
     unresolved = _unresolved(assessed, n_mc)
     verdicts = [c["like_with_like"].verdict for c in assessed]
@@ -423,7 +428,7 @@ def _figures(events, recs, sims, model, main, main_m_in, section, paper_section,
     from toolkit import plots
 
     out = {}
-    sel = np.isclose(torques, main_m_in)
+    sel = torques == main_m_in
     ev_main = events[sel]
     traces, peaks = _trace_windows(ev_main, recs)
     model_traces = {}

@@ -369,6 +369,8 @@ def validate_campaign(conditions: Mapping[float, tuple], *, alpha: float = 0.05,
         trend = torque_trend(np.concatenate(torques), np.concatenate(amps), alpha=alpha,
                              predicted_mean={float(t): float(np.mean(p))
                                              for t, (_, p) in conditions.items()})
-    pool = u_pooling({f"{float(t):g}": v for t, v in conditions.items()}, n_sim=n_reference,
+    # labels of 12 digits: with ':g' (6 digits) two torques could share one and the dict kept
+    # only the last condition's trials
+    pool = u_pooling({f"{float(t):.12g}": v for t, v in conditions.items()}, n_sim=n_reference,
                      seed=seed)
-    return CampaignValidation([f"{float(t):g}" for t in conditions], trend, pool)
+    return CampaignValidation([f"{float(t):.12g}" for t in conditions], trend, pool)
