@@ -238,3 +238,56 @@ def test_cli_shafting_refuses_a_load_step_too_coarse_for_the_side(tmp_path, caps
     assert err[0].endswith("resample the load to a finer step")
     # the driven side's highest mode (49 Hz) is resolved at that step
     assert main(["shafting", "--side", "driven", "--load", str(load)]) == 0
+
+
+# -- keys a reader would skip --------------------------------------------------------------------
+def _bench_copy(tmp_path, bench_edit=None, driven_edit=None):
+    """The bundled bench set copied to tmp_path, each file optionally edited (old, new)."""
+    for name, edit in (("bench.toml", bench_edit), ("bench-driving.toml", None),
+                       ("bench-driven.toml", driven_edit)):
+        text = bundled("params", name).read_text(encoding="utf-8")
+        if edit is not None:
+            assert edit[0] in text
+            text = text.replace(edit[0], edit[1])
+        (tmp_path / name).write_text(text, encoding="utf-8")
+    return tmp_path / "bench.toml"
+
+
+@pytest.mark.parametrize("edit, fragment", [
+    (('referral = "i2"', 'referal = "i"'),
+     "unknown key 'model.referal' (did you mean 'model.referral'?) in a bench parameter set"),
+    (("[conditions]", "[condition]"), "'condition.m_in' (did you mean 'conditions.m_in'?)"),
+    (("driven_rotor = ", "driven_rotr = "), "'compare.driven_rotr' (did you mean"),
+])
+def test_a_misspelt_bench_key_is_an_error_naming_it(tmp_path, edit, fragment):
+    """[model] referal = "i" was skipped and the default referral i2 used; a misspelt
+    [compare] driven_rotor left the report on its default section (driven.working_rotor, not the
+    set's driven.load_rotor): each ran on as if the key were not there."""
+    bench = _bench_copy(tmp_path, bench_edit=edit)
+    with pytest.raises(InputError, match=re.escape(f"{bench}: ") + ".*" + re.escape(fragment)):
+        load_bench_params(bench)
+
+
+def test_a_misspelt_shaft_line_table_is_an_error_naming_it(tmp_path):
+    """[driven.dampin] (for [driven.damping]) made the driven line undamped (damping 'none')
+    without a word; the section key 'etta' was skipped likewise."""
+    bench = _bench_copy(tmp_path, driven_edit=("[driven.damping]", "[driven.dampin]"))
+    with pytest.raises(InputError, match=re.escape("bench-driven.toml: unknown keys "
+                                                   "'driven.dampin.zeta' (did you mean "
+                                                   "'driven.damping.zeta'?)")):
+        load_bench_params(bench)
+    text = _driven_text(**{"eta = { value = 0.064": "etta = { value = 0.064"})
+    with pytest.raises(InputError, match=r"'driven\.sections\.torque_meter\.etta'.*"
+                       r"\[driven\.sections\] takes <name>\.from"):
+        load_shaft_line(loads_params(text, path="etta.toml"), "driven")
+
+
+def test_a_compare_entry_that_names_no_section_is_an_error(tmp_path, capsys):
+    """[compare] driven_rotor = "driven.load_rotr" loaded, and `clutchbench paper` ended in a
+    KeyError traceback (exit 1)."""
+    bench = _bench_copy(tmp_path, bench_edit=('driven_rotor = "driven.load_rotor"',
+                                              'driven_rotor = "driven.load_rotr"'))
+    assert main(["paper", "--params", str(bench), "--n", "3"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and (f"{bench}: [compare] driven_rotor = 'driven.load_rotr' is not a "
+                              "section of the shaft lines") in err[0], err

@@ -53,6 +53,17 @@ CLUTCH_UNITS = {"D_t": "m", "beta": "rad", "alpha1": "rad", "f_h": "1", "D_p": "
                 "J_s": "kg*m^2", "L_p": "m", "L_R": "m", "L": "m", "c": "kg/m", "b": "1", "z_p": "1"}
 J_IN_READINGS = ("chain", "member")
 LOAD_SIGNS = ("paper", "physical")
+#: What ``[compare]`` names: the sections the paper's rotor numbers and the bench's torque meter
+#: refer to.
+COMPARE_ROLES = ("driving_rotor", "driven_rotor", "torque_meter")
+#: The keys of a bench file (docs/model.md); any other is an error, since a misspelt one would
+#: be skipped and its default used.
+BENCH_KEYS = ("shafting.driving", "shafting.driven", "shafting.damping.model",
+              "shafting.damping.zeta", "model.referral", "model.spline_torque", "model.load_law",
+              "model.lockup", "model.lockup_duration", "model.j_in", "model.load_sign",
+              "model.amplitude", "conditions.m_in", "conditions.m_t", "conditions.n0",
+              "conditions.tail", *(f"compare.{r}" for r in COMPARE_ROLES),
+              *(f"clutch.{k}" for k in CLUTCH_KEYS))
 
 
 @dataclass(frozen=True, eq=False)
@@ -182,6 +193,7 @@ def load_bench_params(path: str | Path | ParameterSet | None = None) -> BenchPar
         raise InputError(f"{ps.path}: not a bench parameter set: [shafting] needs driving and "
                          f"driven shaft-line files ({', '.join(missing)} missing; see "
                          "data/params/bench.toml)")
+    ps.check_known(BENCH_KEYS, what="a bench parameter set")
 
     def line(side):
         name = ps.option(f"shafting.{side}")
@@ -214,11 +226,18 @@ def load_bench_params(path: str | Path | ParameterSet | None = None) -> BenchPar
     definition = ps.option("model.amplitude", "peak")
     if definition not in DEFINITIONS:
         raise InputError(f"{ps.path}: model.amplitude {definition!r}: choose one of {DEFINITIONS}")
+    compare = ps.option_group("compare")
+    sections = [f"{side}.{s}" for side, line in (("driving", driving), ("driven", driven))
+                for s in line.sections]
+    for role, name in compare.items():
+        if name not in sections:
+            raise InputError(f"{ps.path}: [compare] {role} = {name!r} is not a section of the "
+                             f"shaft lines; sections: {', '.join(sections)}")
     return BenchParams(params=ps, clutch=clutch, driving=driving, driven=driven,
                        m_in=ps.si("conditions.m_in", "N*m"), m_t=ps.si("conditions.m_t", "N*m"),
                        tail=ps.si("conditions.tail", "s") if "conditions.tail" in ps.parameters
                        else 0.5, definition=definition, load_sign=load_sign, j_in=j_in,
-                       compare=ps.option_group("compare"))
+                       compare=compare)
 
 
 def _as_bench(params) -> BenchParams:

@@ -37,10 +37,11 @@ A value without a unit, without a provenance, or with a provenance missing its `
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import math
 import tomllib
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -304,6 +305,39 @@ class ParameterSet:
         p = prefix.rstrip(".") + "."
         return any(k.startswith(p) for k in self.parameters) or any(
             k.startswith(p) for k in self.options)
+
+    def check_known(self, patterns: Sequence[str], prefix: str = "", *, what: str) -> None:
+        """InputError naming every key under ``prefix`` that no pattern matches.
+
+        Readers look their keys up by name, so a misspelt one (``referal``, a table
+        ``[driven.dampin]``) would otherwise be skipped and its default used without a word.
+        ``patterns`` are dotted keys relative to ``prefix``; a ``*`` segment matches any one
+        name (``"disks.*.J"``). ``what`` says what the keys belong to, for the message.
+        """
+        wanted = [p.split(".") for p in patterns]
+
+        def known(rel: str) -> bool:
+            parts = rel.split(".")
+            return any(len(w) == len(parts) and all(a in ("*", b) for a, b in zip(w, parts))
+                       for w in wanted)
+
+        keys = [k for k in [*self.parameters, *self.options] if k.startswith(prefix)]
+        unknown = [k for k in keys if not known(k[len(prefix):])]
+        if not unknown:
+            return
+        spelled = [p for p in patterns if "*" not in p]
+        hints = []
+        for k in unknown:
+            near = difflib.get_close_matches(k[len(prefix):], spelled, n=1, cutoff=0.75)
+            hints.append(f"{k!r}" + (f" (did you mean {prefix + near[0]!r}?)" if near else ""))
+        # what the first unknown key's table takes (or, for an unknown table, the tables)
+        group = unknown[0][len(prefix):].split(".")[0]
+        same = [p.split(".", 1)[1].replace("*", "<name>") for p in patterns
+                if "." in p and p.split(".")[0] == group]
+        takes = (f"[{prefix}{group}] takes {', '.join(same)}" if same else
+                 f"it takes {', '.join(prefix + g for g in dict.fromkeys(p.split('.')[0] for p in patterns))}")
+        raise InputError(f"{self._where()}: unknown key{'s' if len(unknown) > 1 else ''} "
+                         f"{', '.join(hints)} in {what}; {takes}")
 
     def with_values(self, values: Mapping[str, Any], *, provenance: str = "calibrated",
                     target: str | None = None, reason: str | None = None,

@@ -69,6 +69,13 @@ from toolkit.params import ParameterSet, load_params
 #: Name of the fixed frame: a section from or to ``"ground"`` is a support (a grounded spring).
 GROUND = "ground"
 
+#: The keys of a shaft line in a parameter file (docs/shafting.md); ``*`` is a disk, section or
+#: mesh name. Any other key under the line is an error (a misspelt one would be skipped).
+LINE_KEYS = ("input", "reference", "disks.*.J", "sections.*.from", "sections.*.to",
+             "sections.*.k", "sections.*.c", "sections.*.eta", "meshes.*.a", "meshes.*.b",
+             "meshes.*.ratio", "damping.model", "damping.zeta", "damping.f_ref",
+             "damping.reference_mode", "damping.rayleigh_modes")
+
 
 
 
@@ -423,6 +430,7 @@ def shaft_line_from_params(ps: ParameterSet, side: str | None = None, *,
 def _shaft_line_from_params(ps: ParameterSet, side: str | None, damping: Damping | None) -> ShaftLine:
     where = str(ps.path)
     pre = _side_prefix(ps, side)
+    ps.check_known(LINE_KEYS, pre, what=f"shaft line {side or 'of the file'!r}")
     disks = []
     for n in _names_under(ps, pre + "disks"):
         p = ps.get(f"{pre}disks.{n}.J", "kg*m^2")
