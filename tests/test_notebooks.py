@@ -209,3 +209,8 @@ def test_03_validation(runs):
     assert full and all(v == result["verdict"] for v in full)
     assert result["n_trials"] == len(result["measured"]) == 20   # the bundled campaign
     assert result["mc_sensitivity"]["m"] == small["mc_sizes"]
+    # what the notebook calls failed is what the criteria call FAIL: a criterion that passed at
+    # its Monte Carlo floor (passed None, state 'unresolved') was once listed as failed
+    states = result["criteria_states"]
+    assert result["failed"] == [k for k, s in states.items() if s == "FAIL"]
+    assert result["unresolved"] == [k for k, s in states.items() if s == "unresolved"]
