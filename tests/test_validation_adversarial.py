@@ -301,3 +301,28 @@ def test_u_pooling_keeps_torques_that_print_alike():
     got = validate_campaign({6.0: (rng.normal(20, 3, 5), y), 6.0000001: (rng.normal(20, 3, 4), y)},
                             n_reference=50)
     assert got.u_pooling.n == 9 and len(set(got.conditions)) == 2
+
+
+# ---------------------------------------------------------------------------- validate's lists
+def test_amplitude_lists_in_a_stated_unit_and_without_a_header(lists, tmp_path, capsys):
+    """'amplitude [kN·m]' was not the 'amplitude' column, and as the only column its values were
+    read as N·m (1000x too small); a one-column CSV without a header lost its first amplitude
+    to the header row (19 trials of 20)."""
+    x = np.asarray(json.loads((lists / "m.json").read_text(encoding="utf-8")))
+    files = {"kNm.csv": "amplitude [kN·m]\n" + "".join(f"{v / 1000:.9f}\n" for v in x),
+             "two.csv": "event,amplitude [kN·m]\n" + "".join(f"{i},{v / 1000:.9f}\n"
+                                                            for i, v in enumerate(x)),
+             "bare.csv": "".join(f"{v:.6f}\n" for v in x)}
+    for name, text in files.items():
+        (tmp_path / name).write_text(text, encoding="utf-8")
+        rc = main(["validate", "--measured", str(tmp_path / name), "--predicted",
+                   str(lists / "p.json"), "--json"])
+        assert rc == 0
+        r = json.loads(capsys.readouterr().out)
+        assert r["n"] == x.size, name
+        assert r["measured"]["mean"] == pytest.approx(x.mean(), rel=1e-6), name
+    (tmp_path / "rpm.csv").write_text("amplitude [rpm]\n1\n2\n3\n", encoding="utf-8")
+    rc = main(["validate", "--measured", str(tmp_path / "rpm.csv"), "--predicted",
+               str(lists / "p.json")])
+    assert rc == 2
+    _one_error_line(capsys.readouterr().err, "rpm.csv", "not a unit of torque")

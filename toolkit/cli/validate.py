@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ingest.channels import split_name_unit
+from ingest.units import UnitError, si_factor
 from toolkit.cli.output import print_json
 from toolkit.cli.report import add_campaign_arguments, build, print_unresolved
 from toolkit.errors import InputError
@@ -32,8 +34,18 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def read_values(path: str | Path, what: str) -> np.ndarray:
-    """Amplitudes from a JSON list (or {"amplitude": [...]}) or a CSV column."""
+    """Amplitudes (N·m) from a JSON list (or {"amplitude": [...]}) or a CSV column: the one named
+    ``amplitude``, with its unit if the header gives one (``amplitude [kN·m]``), else the only
+    column."""
     p = Path(path)
     if p.suffix.lower() == ".json":
         try:
@@ -53,16 +65,29 @@ def read_values(path: str | Path, what: str) -> np.ndarray:
             df = pd.read_csv(p)
         except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
             raise InputError(f"{p}: not a CSV of {what}: {exc}") from exc
-        if "amplitude" in df.columns:
-            col = df["amplitude"]
+        if df.shape[1] == 1 and _is_number(str(df.columns[0])):
+            # no header: the first line is the first amplitude, not a column name to drop
+            df = pd.read_csv(p, header=None, names=["amplitude"])
+        # 'amplitude [kN·m]' is an amplitude in kN·m: converted, never taken as N·m
+        named = [c for c in df.columns if split_name_unit(str(c))[0] == "amplitude"]
+        if len(named) > 1:
+            raise InputError(f"{p}: {len(named)} amplitude columns ({', '.join(named)}); keep one")
+        if named:
+            col = df[named[0]]
         elif df.shape[1] == 1:
             col = df.iloc[:, 0]
         else:
             raise InputError(f"{p}: {df.shape[1]} columns and none named 'amplitude'")
+        unit = split_name_unit(str(col.name))[1]
+        try:
+            factor = 1.0 if unit is None else si_factor(unit, "torque")
+        except UnitError as exc:
+            raise InputError(f"{p}: column {col.name!r}: {exc}") from exc
         values = pd.to_numeric(col, errors="coerce").to_numpy(dtype=np.float64)
         bad = np.flatnonzero(~np.isfinite(values) & col.notna().to_numpy())
         if bad.size:  # a cell that is not a number is an error, never a silent NaN
             raise InputError(f"{p}: line {int(bad[0]) + 2}: {col.iloc[bad[0]]!r} is not a number")
+        values = values * factor
     if values.ndim != 1 or not np.all(np.isfinite(values)):
         raise InputError(f"{p}: {what} must be finite numbers (found missing or non-finite values)")
     return values
