@@ -13,7 +13,7 @@ import pytest
 
 from toolkit import clutch as cl
 from toolkit.cli import main
-from toolkit.engagement import CLUTCH_KEYS, clutch_from_lines, load_bench_params
+from toolkit.engagement import CLUTCH_KEYS, clutch_from_lines, load_bench_params, simulate
 from toolkit.errors import InputError
 from toolkit.modal import Damping
 from toolkit.newmark import newmark, period_elongation
@@ -291,3 +291,40 @@ def test_a_compare_entry_that_names_no_section_is_an_error(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and (f"{bench}: [compare] driven_rotor = 'driven.load_rotr' is not a "
                               "section of the shaft lines") in err[0], err
+
+
+# -- windows and conditions ---------------------------------------------------------------------
+def test_a_window_ending_before_lock_up_is_an_error(bp):
+    """simulate(t_end=0.1) ended the window before the dashpot onset (t1 = 0.21 s) and reported
+    a torque-meter amplitude of 0.003 N·m as the engagement's; t_end = -1 said 'load needs at
+    least 2 time steps'; a negative tail cut the window off before t2 likewise."""
+    for t_end in (0.1, 0.5, -1.0):
+        with pytest.raises(InputError, match=rf"t_end = {t_end:g} s: the simulated window ends "
+                           r"at or before meshing is complete \(t2 = 0\.737"):
+            simulate(bp, t_end=t_end)
+    with pytest.raises(InputError, match=r"tail = -0\.5 s: the simulated window ends"):
+        simulate(replace(bp, tail=-0.5))
+    assert simulate(bp, t_end=1.0).time[-1] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("edit, fragment", [
+    (("m_t = { value = 12.0", "m_t = { value = -12.0"), "conditions.m_t = -12 (SI) must be >= 0"),
+    (("m_in = { value = 6.0", "m_in = { value = 0.0"), "conditions.m_in = 0 (SI) must be > 0"),
+    (("tail = { value = 0.5", "tail = { value = -0.5"), "conditions.tail = -0.5 (SI) must be > 0"),
+    (("b = { value = 2,", "b = { value = 2.5,"), "clutch.b = 2.5 must be a whole number"),
+    (("n0 = { value = 1528.0", "n0 = { value = -1528.0"), "clutch parameter omega_0 must be > 0"),
+])
+def test_bench_conditions_the_cli_refuses_are_refused_in_the_file(tmp_path, edit, fragment):
+    """A bench file with m_t = -12 N·m (which --m-t refuses), 2.5 pawls or a negative tail loaded
+    and ran; m_in = 0 and n0 < 0 were refused later without naming the file."""
+    bench = _bench_copy(tmp_path, bench_edit=edit)
+    with pytest.raises(InputError, match=re.escape(f"{bench}: ") + ".*" + re.escape(fragment)):
+        load_bench_params(bench)
+
+
+def test_a_lock_up_pulse_without_width_is_an_error(bp):
+    """lockup = "pulse" with lockup_duration = 0 (or < 0) dropped the lock-up impulse from T_s
+    without a word (the pulse covered no time)."""
+    for tau in (0.0, -1e-3):
+        with pytest.raises(InputError, match="lock-up pulse needs a finite width > 0"):
+            replace(bp.clutch, lockup="pulse", lockup_duration=tau).check()

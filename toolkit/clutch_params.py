@@ -186,6 +186,9 @@ class ClutchParams:
         for name in ("J_front", "J_rear", "f_h", "f_p", "f_g", "L_p", "L_R"):
             if np.any(np.asarray(getattr(self, name)) < 0):
                 raise InputError(f"clutch parameter {name} must be >= 0")
+        if self.lockup == "pulse" and not 0 < self.lockup_duration < np.inf:
+            raise InputError(f"lockup_duration = {self.lockup_duration} s: the lock-up pulse "
+                             "needs a finite width > 0")
         if np.any(np.asarray(self.L_R) >= np.asarray(self.L)):
             raise InputError("dashpot onset L_R must lie before full travel L")
         # Eq. (3)-(11) take the tangent and cosine of these: outside (0, 90) deg they change sign

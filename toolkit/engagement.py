@@ -217,9 +217,13 @@ def load_bench_params(path: str | Path | ParameterSet | None = None) -> BenchPar
     if "model.lockup_duration" in ps.parameters:
         opts["lockup_duration"] = ps.si("model.lockup_duration", "s")
     values = {k: ps.si(f"clutch.{k}", CLUTCH_UNITS[k]) for k in CLUTCH_KEYS}
-    clutch = clutch_from_lines(values, driving, driven, omega_0=ps.si("conditions.n0", "rad/s"),
-                               j_in=j_in, **opts)
-    clutch.check()
+    try:
+        clutch = clutch_from_lines(values, driving, driven,
+                                   omega_0=ps.si("conditions.n0", "rad/s"), j_in=j_in, **opts)
+        clutch.check()
+    except InputError as exc:
+        where = str(ps.path)
+        raise (exc if str(exc).startswith(where) else InputError(f"{where}: {exc}")) from None
     load_sign = ps.option("model.load_sign", "paper")
     if load_sign not in LOAD_SIGNS:
         raise InputError(f"{ps.path}: model.load_sign {load_sign!r}: choose one of {LOAD_SIGNS}")
@@ -233,11 +237,25 @@ def load_bench_params(path: str | Path | ParameterSet | None = None) -> BenchPar
         if name not in sections:
             raise InputError(f"{ps.path}: [compare] {role} = {name!r} is not a section of the "
                              f"shaft lines; sections: {', '.join(sections)}")
+    conditions = {"m_in": ps.si("conditions.m_in", "N*m"), "m_t": ps.si("conditions.m_t", "N*m"),
+                  "tail": (ps.si("conditions.tail", "s") if "conditions.tail" in ps.parameters
+                           else 0.5)}
+    # as the command line takes them: without an engaging torque the clutch does not mesh; a
+    # window ending at t2 or before it cuts off the response to the impact
+    for key, ok, need in (("m_in", conditions["m_in"] > 0, "> 0"),
+                          ("m_t", conditions["m_t"] >= 0, ">= 0"),
+                          ("tail", conditions["tail"] > 0, "> 0")):
+        if not ok:
+            raise InputError(f"{ps.path}: conditions.{key} = {conditions[key]:g} (SI) must be "
+                             f"{need}")
+    for key in ("b", "z_p"):  # counts of pawls and teeth, Eq. (18)
+        v = values[key]
+        if v != round(v):
+            raise InputError(f"{ps.path}: clutch.{key} = {v:g} must be a whole number (a count "
+                             "of pawls / ratchet teeth, Eq. (18))")
     return BenchParams(params=ps, clutch=clutch, driving=driving, driven=driven,
-                       m_in=ps.si("conditions.m_in", "N*m"), m_t=ps.si("conditions.m_t", "N*m"),
-                       tail=ps.si("conditions.tail", "s") if "conditions.tail" in ps.parameters
-                       else 0.5, definition=definition, load_sign=load_sign, j_in=j_in,
-                       compare=compare)
+                       definition=definition, load_sign=load_sign, j_in=j_in, compare=compare,
+                       **conditions)
 
 
 def _as_bench(params) -> BenchParams:
@@ -377,6 +395,11 @@ def simulate(params=None, omega_r: float = 0.0, m_in: float | None = None,
     m_t = bp.m_t if m_t is None else float(m_t)
     mr = simulate_meshing(bp.clutch, omega_r, m_in, m_t, t_end=t_end, tail=bp.tail)
     stop = mr.t2 + bp.tail if t_end is None else float(t_end)
+    if not stop > mr.t2:
+        # the window would end before the clutch has locked: not the engagement's response
+        given = f"tail = {bp.tail:g} s" if t_end is None else f"t_end = {stop:g} s"
+        raise InputError(f"{given}: the simulated window ends at or before meshing is complete "
+                         f"(t2 = {mr.t2:.6g} s, dashpot onset t1 = {mr.t1:.6g} s)")
     steps = int(math.floor(stop / dt + 1e-9)) + 1
     time = dt * np.arange(steps)
     ts = mr.torque(time)
