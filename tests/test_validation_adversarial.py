@@ -326,3 +326,26 @@ def test_amplitude_lists_in_a_stated_unit_and_without_a_header(lists, tmp_path, 
                str(lists / "p.json")])
     assert rc == 2
     _one_error_line(capsys.readouterr().err, "rpm.csv", "not a unit of torque")
+
+
+def test_synth_never_leaves_a_half_written_manifest(tmp_path, monkeypatch):
+    """The manifest (the campaign's labels) was written in place: a write failing part-way
+    (disk full) left half a JSON file where the previous labels were."""
+    from toolkit.synth import simulate_campaign
+
+    out = tmp_path / "camp"
+    simulate_campaign(out, trials=1)
+    before = (out / "manifest.json").read_text(encoding="utf-8")
+    real = Path.write_text
+
+    def disk_full(self, text, *a, **k):
+        if self.name.endswith(".json") or ".json." in self.name:
+            real(self, text[:100], *a, **k)
+            raise OSError(28, "No space left on device")
+        return real(self, text, *a, **k)
+
+    monkeypatch.setattr(Path, "write_text", disk_full)
+    with pytest.raises(OSError):
+        simulate_campaign(out, trials=1, seed=5, force=True)
+    assert (out / "manifest.json").read_text(encoding="utf-8") == before
+    assert json.loads(before)["engagements"]

@@ -349,6 +349,7 @@ def simulate_campaign(out_dir: str | Path, *, trials: int = 20, m_in: float | Se
     from tqdm import tqdm
 
     from ingest import write_csv, write_mcap
+    from ingest.atomic import replace_atomically
 
     if format not in FORMATS:
         raise InputError(f"format {format!r}: choose one of {FORMATS}")
@@ -464,7 +465,9 @@ def simulate_campaign(out_dir: str | Path, *, trials: int = 20, m_in: float | Se
                         "scipy": scipy.__version__, "pandas": pd.__version__},
     }
     text = json.dumps(manifest, indent=1, ensure_ascii=False, allow_nan=False)
-    manifest_path.write_text(text + "\n", encoding="utf-8")
+    # whole or not at all: a half-written manifest would be a campaign without its labels
+    replace_atomically(manifest_path,
+                       lambda tmp: Path(tmp).write_text(text + "\n", encoding="utf-8"))
     return Campaign(path=out_dir, manifest=manifest)
 
 
