@@ -147,6 +147,19 @@ def decompress_all(path: Path) -> int:
     return n
 
 
+def cpu_model() -> str:
+    """The CPU's model name (/proc/cpuinfo): the ratios depend on it (numpy.load is memory
+    bandwidth, zstd is not)."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
 def loadavg() -> str:
     try:
         return " / ".join(f"{x:.1f}" for x in os.getloadavg())
@@ -223,10 +236,12 @@ def main() -> int:
         rec = make_recording(rows)
         plain, semi = tmp / "plain.csv", tmp / "semicolon.csv"
         block, npy, js = tmp / "block.mcap", tmp / "same.npy", tmp / "json.mcap"
+        block_explicit = tmp / "block-explicit.mcap"
         t = time.perf_counter()
         write_csv(rec, plain, dialect="plain")
         write_csv(rec, semi, dialect="semicolon_decimal_comma")
-        write_mcap(rec, block)
+        write_mcap(rec, block)  # the default write: the 1 kHz axis is regular time
+        write_mcap(rec, block_explicit, time_form="explicit")  # as a jittered clock is written
         np.save(npy, np.column_stack([rec.time, rec.data.to_numpy()]))
         print(f"wrote CSV x2, MCAP, npy in {time.perf_counter() - t:.1f} s", file=sys.stderr)
 
@@ -280,29 +295,34 @@ def main() -> int:
                             "iter_peak_x_decoded": mem["peak_bytes"] / n_decoded})
             print(readers[-1], file=sys.stderr)
 
+        def block_case(name, path):
+            floor = timed(lambda: decompress_all(path), args.repeat)
+            np.load(npy)  # numpy.load at its best: back to back, after a warm-up call
+            warm = timed(lambda: np.load(npy), max(5, args.repeat))
+            cpu: list = []
+            ours, hashed, base = timed_alternately(
+                [lambda: ingest.read(path, progress=False),
+                 lambda: read_and_hash(path, progress=False), lambda: np.load(npy)],
+                args.repeat, cpu)
+            # the baseline at its best, as every other time here is the best of its runs;
+            # timed in turn with the reads it is given beside it (it was several times slower
+            # while a reference cycle kept each read's arrays alive until the garbage
+            # collector ran)
+            in_turn = base
+            base = min(base, warm)
+            row(name, ours, base, "numpy.load (.npy), its best", 3.0, path, "numpy",
+                extra=f"{rows / ours / 1e6:.1f} M rows/s (target >= 10), "
+                f"{rows / hashed / 1e6:.1f} M rows/s with the SHA-256; numpy.load timed in "
+                f"turn with the reads: {in_turn:.3f} s, ingest.read / that = "
+                f"{ours / in_turn:.2f}; zstd decompression (+ CRC where stored) of the chunks "
+                f"alone, one thread: {floor:.3f} s = {floor / base:.2f} x baseline; "
+                + sha_note(path, base),
+                base_path=npy, with_sha=hashed, cpu=cpu)
+
         reader_pair("MCAP clutchbench.block/1 zstd", block, rows, decoded, args.repeat)
-        floor = timed(lambda: decompress_all(block), args.repeat)
-        np.load(npy)  # numpy.load at its best: back to back, after a warm-up call
-        warm = timed(lambda: np.load(npy), max(5, args.repeat))
-        cpu = []
-        ours, hashed, base = timed_alternately(
-            [lambda: ingest.read(block, progress=False),
-             lambda: read_and_hash(block, progress=False), lambda: np.load(npy)], args.repeat,
-            cpu)
-        # the baseline at its best, as every other time here is the best of its runs; timed in
-        # turn with the reads it is given beside it (it was several times slower while a
-        # reference cycle kept each read's arrays alive until the garbage collector ran)
-        in_turn = base
-        base = min(base, warm)
-        row("MCAP clutchbench.block/1 zstd", ours, base, "numpy.load (.npy), its best",
-            3.0, block,
-            "numpy", extra=f"{rows / ours / 1e6:.1f} M rows/s (target >= 10), "
-            f"{rows / hashed / 1e6:.1f} M rows/s with the SHA-256; numpy.load timed in turn "
-            f"with the reads: {in_turn:.3f} s, ingest.read / that = {ours / in_turn:.2f}; "
-            "zstd decompression (+ CRC where stored) "
-            f"of the chunks alone, one thread: {floor:.3f} s = {floor / base:.2f} x baseline; "
-            + sha_note(block, base),
-            base_path=npy, with_sha=hashed, cpu=cpu)
+        block_case("MCAP clutchbench.block/1 zstd (write_mcap's default: regular time)", block)
+        block_case("MCAP clutchbench.block/1 zstd, time_form=\"explicit\" (as a jittered clock "
+                   "is written)", block_explicit)
 
         if not args.skip_json:
             t = time.perf_counter()
@@ -340,7 +360,8 @@ def report(results, readers, rows, load_before, load_after,
            command: str = "python benchmarks/bench_ingest.py") -> str:
     busy_load = [float(x) for x in (load_before + " / " + load_after).split(" / ")[::3]
                  if x.replace(".", "", 1).isdigit()] or [0.0]
-    machine = f"{os.cpu_count()}-core {platform.machine()} python {platform.python_version()}"
+    machine = (f"{os.cpu_count()}-core {platform.machine()} {cpu_model()}, "
+               f"python {platform.python_version()}")
     lines = [
         SECTION,
         "",
@@ -412,8 +433,9 @@ a load near or above its 2 cores every absolute time is inflated, and ratios of 
 turn in one run are the meaningful figures. Both the readers and the baselines use both cores
 (pyarrow's parse, the chunk reader's two decompressing threads), so the ratios also depend on
 how much of the second core the other jobs leave. The `numpy.load` baseline is pure memory
-traffic (0.05 s for these 115 MB on this machine when idle and the file is in the page cache;
-the same in a fresh process) and varies several-fold with the load; the MCAP ratio is against
+traffic (the file is in the page cache; the same in a fresh process), so it depends on the
+machine's memory bandwidth more than anything here (the CPU model is given above; earlier
+sections of this file ran on other CPUs), and varies several-fold with the load; the MCAP ratio is against
 its best time (back to back after a warm-up), as every other time here is the best of its runs;
 its time in turn with the reads is in the notes column. (Until the fix of 2026-12-15 it came out
 several times slower there: a reference cycle in the MCAP collector kept each read's 115 MB
@@ -440,7 +462,12 @@ mcap library's only level, decompresses three times slower for 11 % smaller file
 on zstd's frame checksum instead of a second CRC pass; its default block fills a chunk, and a
 whole read places rows by the message index so that the two reading threads decompress each
 chunk straight into the columns and scan the rows they placed (ingest/mcap_blocks.py) while
-the calling thread fingerprints the bytes. What is left is work `numpy.load` does not
+the calling thread fingerprints the bytes. A regular clock (the benchmark's 1 kHz axis, as a
+DAQ's or a CSV's) is written as regular time, each block's times as two numbers that the
+reading threads turn into the axis (docs/formats.md); the float64 times compressed into many
+short zstd matches and were two thirds of the decompression, while zstd stores the
+noise-like channels raw at level -1. The second MCAP row is the same log with every time
+written out, as a jittered or gapped clock is. What is left is work `numpy.load` does not
 do: the decompression (notes column, one thread), the fingerprint, the time-axis and NaN
 checks the issue asks for, on top of the page zeroing of the new arrays that both pay (on this
 VM a first touch of fresh memory costs about as much as the copy `numpy.load` makes). Two

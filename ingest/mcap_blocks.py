@@ -18,6 +18,7 @@ What the file must be, all checked from the index and the headers (else the gene
 * every chunk selected has a message index for the channel, and its entries, in offset order,
   tile the chunk's records exactly: message ``i`` at ``i * L`` bytes, where
   ``L = 9 + 22 + 16 + 8 * block * (m + 1)`` is the record of a full block of ``block`` samples
+  (``9 + 22 + 32 + 8 * block * m`` with regular time, which the schema then says)
   (``block`` from the ``clutchbench.recording`` metadata record, ``m`` channel columns from the
   schema); only the very last message of the file may be shorter;
 * each message record's opcode, length, channel id and log time, and its block header (magic,
@@ -45,12 +46,14 @@ from ingest.filehash import Fingerprint
 from ingest.mcap_chunks import (ChunkLoader, _selected_chunks, _why, in_file_order,
                                  zstd_decompressor)
 from ingest.mcap_collect import _Topic
-from ingest.mcap_layouts import _BLOCK_HEAD, _BLOCK_MAGIC, BLOCK_ENCODING, _block_layout, \
-    decode_block
+from ingest.mcap_layouts import (_BLOCK_HEAD, _BLOCK_MAGIC, _REGULAR_HEAD_SIZE, _REGULAR_MAGIC,
+                                  BLOCK_ENCODING, _block_layout, decode_block,
+                                  regular_parameters, regular_time)
 from ingest.recording import IngestError
 
 _RECORD_HEAD = struct.Struct("<BQHIQQ")  # opcode, length; channel, sequence, log, publish time
 _HEAD = _RECORD_HEAD.size + _BLOCK_HEAD.size  # 47 bytes before a block's first float64
+_REGULAR_HEAD = _RECORD_HEAD.size + _REGULAR_HEAD_SIZE  # 63 with regular time (k0, d)
 _INDEX_HEAD = struct.Struct("<BQHI")  # message index: opcode, length, channel id, entries length
 
 
@@ -61,24 +64,35 @@ class _NotAsPlanned(Exception):
 class _Plan:
     """Where every chunk's rows go: per chunk (in file order) its first row (``rows_at``, one
     more entry = the total), its messages (``counts``), the rows of its last message
-    (``last_rows``) and the messages' log times (``logs``)."""
+    (``last_rows``) and the messages' log times (``logs``). ``regular``: the blocks carry
+    their time as ``(k0, d)`` (magic ``CBR1``), so a record holds ``width - 1`` arrays after a
+    ``head`` of 63 bytes, else ``width`` arrays after 47."""
 
-    def __init__(self, chunks, rows_at, counts, last_rows, logs, block, width):
+    def __init__(self, chunks, rows_at, counts, last_rows, logs, block, width, regular=False):
         self.chunks, self.rows_at, self.counts, self.last_rows = chunks, rows_at, counts, last_rows
-        self.logs, self.block, self.width = logs, block, width
-        self.record = _HEAD + 8 * block * width
+        self.logs, self.block, self.width, self.regular = logs, block, width, regular
+        self.head, self.stored = _record_shape(width, regular)
+        self.record = self.head + 8 * block * self.stored
 
 
-def plan_block_rows(fd: int, summary, channel, block: int, width: int) -> _Plan | None:
+def _record_shape(width: int, regular: bool) -> tuple[int, int]:
+    """(bytes before the first array, arrays stored) of a block message record."""
+    return (_REGULAR_HEAD, width - 1) if regular else (_HEAD, width)
+
+
+def plan_block_rows(fd: int, summary, channel, block: int, width: int,
+                    regular: bool = False) -> _Plan | None:
     """The rows of each chunk of ``channel``, from the message indexes; None if the file is not
-    laid out as the module docstring says (the general reader then reads it)."""
-    if block < 1:
+    laid out as the module docstring says (the general reader then reads it). ``regular``:
+    the schema says the blocks carry regular time."""
+    if block < 1 or regular and width < 2:
         return None
     chunks = sorted(_selected_chunks(summary, {channel.topic}, None, None),
                     key=lambda ci: ci.chunk_start_offset)
     if not chunks or any(channel.id not in ci.message_index_offsets for ci in chunks):
         return None
-    record = _HEAD + 8 * block * width
+    head_size, stored = _record_shape(width, regular)
+    record = head_size + 8 * block * stored
     counts, logs, rows_at, last_rows = [], [], [], []
     row = 0
     for k, ci in enumerate(chunks):
@@ -103,7 +117,7 @@ def plan_block_rows(fd: int, summary, channel, block: int, width: int) -> _Plan 
                 return None
             last = block
         else:
-            last, rest = divmod(tail - _HEAD, 8 * width)
+            last, rest = divmod(tail - head_size, 8 * stored)
             if rest or not 1 <= last <= block:
                 return None
         counts.append(n)
@@ -111,7 +125,7 @@ def plan_block_rows(fd: int, summary, channel, block: int, width: int) -> _Plan 
         rows_at.append(row)
         row += (n - 1) * block + last
         logs.append(entries["log"])
-    return _Plan(chunks, rows_at + [row], counts, last_rows, logs, block, width)
+    return _Plan(chunks, rows_at + [row], counts, last_rows, logs, block, width, regular)
 
 
 def read_block_rows(fh, summary, channel, block: int, path, state, bar, validate_crcs) -> \
@@ -126,7 +140,7 @@ def read_block_rows(fh, summary, channel, block: int, path, state, bar, validate
     layout = _block_layout(path, channel.topic, schema)
     width = len(layout.fields) + 1
     fd = fh.fileno()
-    plan = plan_block_rows(fd, summary, channel, block, width)
+    plan = plan_block_rows(fd, summary, channel, block, width, layout.time_form == "regular")
     if plan is None:
         return None
     total = plan.rows_at[-1]
@@ -237,26 +251,36 @@ class _AxisScan:
 #: Blocks of at least this many samples are decompressed straight into the columns.
 STREAM_MIN_BLOCK = 4096
 
-def _check_head(head, i: int, rows: int, plan: _Plan, channel_id: int, log: int) -> None:
-    """Message ``i``'s record head and block header against the plan (else _NotAsPlanned)."""
+def _check_head(head, i: int, rows: int, plan: _Plan, channel_id: int, log: int):
+    """Message ``i``'s record head and block header against the plan (else _NotAsPlanned);
+    for a regular block its ``(k0, d)``, else None."""
     op, length, cid, _, log_time, _ = _RECORD_HEAD.unpack_from(head, 0)
     magic, m, count = _BLOCK_HEAD.unpack_from(head, _RECORD_HEAD.size)
-    if op != Opcode.MESSAGE or length != _HEAD - 9 + 8 * rows * plan.width or \
-            cid != channel_id or log_time != log or magic != _BLOCK_MAGIC or \
+    if op != Opcode.MESSAGE or length != plan.head - 9 + 8 * rows * plan.stored or \
+            cid != channel_id or log_time != log or \
+            magic != (_REGULAR_MAGIC if plan.regular else _BLOCK_MAGIC) or \
             m + 1 != plan.width or count != rows:
         raise _NotAsPlanned(f"message {i} of the chunk does not match its message index "
                             f"(a {BLOCK_ENCODING} block of {rows} samples)")
+    if not plan.regular:
+        return None
+    try:
+        return regular_parameters(head, _RECORD_HEAD.size + _BLOCK_HEAD.size, rows)
+    except ValueError as exc:  # the general reader says what is wrong, naming the chunk
+        raise _NotAsPlanned(str(exc)) from None
 
 
 def _stream_chunk(chunk, k: int, plan: _Plan, channel_id: int, table: np.ndarray,
                   validate_crc: bool) -> None:
-    """Decompress zstd chunk ``k`` straight into ``table``: each message's 47-byte head into a
-    scratch buffer (checked), then each of its arrays into its column's rows, as bytes (their
-    little-endian float64 bits). The frame must end exactly there (zstd then checks its content
-    checksum); a stored chunk CRC is computed over the same bytes in order."""
+    """Decompress zstd chunk ``k`` straight into ``table``: each message's 47-byte head (63 with
+    regular time) into a scratch buffer (checked), then each of its arrays into its column's
+    rows, as bytes (their little-endian float64 bits); regular time is computed into its rows.
+    The frame must end exactly there (zstd then checks its content checksum); a stored chunk
+    CRC is computed over the same bytes in order."""
     dctx = zstd_decompressor()
     n, last, block, width = plan.counts[k], plan.last_rows[k], plan.block, plan.width
-    head = bytearray(_HEAD)
+    first = 1 if plan.regular else 0  # the first column stored in the record
+    head = bytearray(plan.head)
     crc = 0 if validate_crc and chunk.uncompressed_crc else None
     r = plan.rows_at[k]
     with dctx.stream_reader(chunk.data, read_across_frames=True) as reader:
@@ -273,10 +297,12 @@ def _stream_chunk(chunk, k: int, plan: _Plan, channel_id: int, table: np.ndarray
         for i in range(n):
             rows = block if i < n - 1 else last
             fill(memoryview(head))
-            _check_head(head, i, rows, plan, channel_id, int(plan.logs[k][i]))
+            clock = _check_head(head, i, rows, plan, channel_id, int(plan.logs[k][i]))
+            if clock is not None:
+                regular_time(*clock, rows, out=table[r:r + rows, 0])
             if crc is not None:
                 crc = zlib.crc32(head, crc)
-            for j in range(width):
+            for j in range(first, width):
                 piece = memoryview(table[r:r + rows, j].view(np.uint8))
                 fill(piece)
                 if crc is not None:
@@ -292,26 +318,31 @@ def _stream_chunk(chunk, k: int, plan: _Plan, channel_id: int, table: np.ndarray
 
 def _copy_chunk(data, k: int, plan: _Plan, channel_id: int, table: np.ndarray) -> None:
     """Check chunk ``k``'s message records against the plan and copy its samples into
-    ``table`` (rows ``plan.rows_at[k]`` on), as bytes: a record's head is 47 bytes, so the
-    float64s are not 8-byte aligned in the chunk, and the bytes are their little-endian bits."""
-    n, last, block, width = plan.counts[k], plan.last_rows[k], plan.block, plan.width
-    record = plan.record
+    ``table`` (rows ``plan.rows_at[k]`` on), as bytes: a record's head is 47 (or 63) bytes, so the
+    float64s are not 8-byte aligned in the chunk, and the bytes are their little-endian bits.
+    Regular time is computed into its rows."""
+    n, last, block = plan.counts[k], plan.last_rows[k], plan.block
+    record, head, stored = plan.record, plan.head, plan.stored
+    first = 1 if plan.regular else 0  # the table column of the first array stored
     logs = plan.logs[k]
     view = memoryview(data)
-    for i in range(n):
-        _check_head(view[i * record:i * record + _HEAD], i, block if i < n - 1 else last,
-                    plan, channel_id, int(logs[i]))
     r = plan.rows_at[k]
+    for i in range(n):
+        rows = block if i < n - 1 else last
+        clock = _check_head(view[i * record:i * record + head], i, rows, plan, channel_id,
+                            int(logs[i]))
+        if clock is not None:
+            regular_time(*clock, rows, out=table[r + i * block:r + i * block + rows, 0])
     full = n - 1 if last < block else n
     if full:
-        src = np.ndarray((full, width, 8 * block), dtype=np.uint8, buffer=data,
-                         offset=_HEAD, strides=(record, 8 * block, 1))
-        for j in range(width):
-            table[r:r + full * block, j].view(np.uint8).reshape(full, 8 * block)[...] = \
+        src = np.ndarray((full, stored, 8 * block), dtype=np.uint8, buffer=data,
+                         offset=head, strides=(record, 8 * block, 1))
+        for j in range(stored):
+            table[r:r + full * block, first + j].view(np.uint8).reshape(full, 8 * block)[...] = \
                 src[:, j, :]
         r += full * block
     if full < n:  # the file's last, shorter block
-        src = np.ndarray((width, 8 * last), dtype=np.uint8, buffer=data,
-                         offset=full * record + _HEAD, strides=(8 * last, 1))
-        for j in range(width):
-            table[r:r + last, j].view(np.uint8)[...] = src[j]
+        src = np.ndarray((stored, 8 * last), dtype=np.uint8, buffer=data,
+                         offset=full * record + head, strides=(8 * last, 1))
+        for j in range(stored):
+            table[r:r + last, first + j].view(np.uint8)[...] = src[j]

@@ -397,9 +397,12 @@ def _collect(messages: Iterable, plan: _Plan, bar, path, limit: int | None = Non
         except IngestError:
             raise
         except Exception as exc:
+            # a run is a chunk's block messages, fed together: name them all
+            where = f"messages {n - len(message) + 1}-{n} from log time {message.log_time}" \
+                if isinstance(message, _BlockRun) and len(message) > 1 else \
+                f"message {n}, log time {message.log_time}"
             raise IngestError(path, f"message on topic {channel.topic!r} cannot be read as "
-                              f"samples: {exc}", where=f"message {n}, log time "
-                              f"{message.log_time}") from None
+                              f"samples: {exc}", where=where) from None
         if bar is not None and n - shown >= step:
             bar.update(n - shown)
             shown = n

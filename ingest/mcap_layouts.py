@@ -34,7 +34,14 @@ BLOCK_SCHEMA = "clutchbench.Block"
 BLOCK_TOPIC = "/clutchbench/recording"
 META_RECORD = "clutchbench.recording"
 _BLOCK_HEAD = struct.Struct("<4sIQ")  # magic, number of channel columns, number of samples
-_BLOCK_MAGIC = b"CBB1"
+_BLOCK_MAGIC = b"CBB1"  # explicit time: n float64 times, then each column's n float64 values
+#: regular time: after the head, int64 ``k0`` and float64 ``d``; the times are (k0 + i) / d
+#: (docs/formats.md), then each column's n float64 values
+_REGULAR_MAGIC = b"CBR1"
+_REGULAR_TIME = struct.Struct("<qd")
+_REGULAR_HEAD_SIZE = _BLOCK_HEAD.size + _REGULAR_TIME.size  # 32 bytes before the first column
+#: float64 holds every integer up to this exactly: the bound on k0 + n of a regular block
+_EXACT_INTEGERS = 2 ** 53
 #: A time at or after this many seconds since 1970 is Unix time (2001-09-09T01:46:40Z).
 EPOCH_THRESHOLD_S = 1e9
 _NS = 1_000_000_000
@@ -54,18 +61,66 @@ class BlockDecoderFactory(DecoderFactory):
         return decode_block if message_encoding == BLOCK_ENCODING else None
 
 
+def regular_time(k0: int, d: float, n: int, out: np.ndarray | None = None) -> np.ndarray:
+    """The times of a regular block, ``(k0 + i) / d`` for ``i < n``, in float64: the integers
+    are exact (below 2**53) and the division is IEEE-754's, correctly rounded, so any reader
+    gets the same bits. Written into ``out`` if given."""
+    return np.divide(np.arange(k0, k0 + n, dtype=np.float64), d, out=out)
+
+
+def regular_parameters(head, offset: int, n: int) -> tuple[int, float]:
+    """``(k0, d)`` of a regular block's head at ``offset``; ValueError if they cannot be (d
+    not a positive finite number, k0 + n beyond float64's exact integers)."""
+    k0, d = _REGULAR_TIME.unpack_from(head, offset)
+    if not (0.0 < d < float("inf")) or abs(k0) + n > _EXACT_INTEGERS:
+        raise ValueError(f"regular {BLOCK_ENCODING} block with k0 = {k0}, d = {d!r}: the times "
+                         "(k0 + i) / d need a positive finite d and |k0| + n <= 2**53")
+    return k0, d
+
+
+def regular_clock(time: np.ndarray, rates) -> tuple[int, float] | None:
+    """``(k0, d)`` such that ``time[i] == (k0 + i) / d`` bit for bit for every ``i``, trying each
+    whole-numbered rate of ``rates`` (Hz) as ``d``; None if none does. A 1 kHz axis read from
+    a CSV (``0.001``, ``0.002``, ...: each the float64 nearest to k / 1000, as the division
+    gives) or made as ``np.arange(n) / 1000`` is one; a jittered or gapped one is not."""
+    n = len(time)
+    if not n:
+        return None
+    for rate in rates:
+        try:
+            d = float(rate)
+        except (TypeError, ValueError):
+            continue
+        if not (0.0 < d < _EXACT_INTEGERS) or d != round(d):
+            continue
+        k0 = round(float(time[0]) * d)
+        if abs(k0) + n > _EXACT_INTEGERS or abs(float(time[0]) * d - k0) > 1e-6:
+            continue
+        if np.array_equal(regular_time(k0, d, n), time):
+            return int(k0), d
+    return None
+
+
 def decode_block(data: bytes) -> np.ndarray:
-    """One ``clutchbench.block/1`` payload -> a read-only ``(1 + m, n)`` float64 view.
+    """One ``clutchbench.block/1`` payload -> a ``(1 + m, n)`` float64 array: a read-only view
+    on the payload for explicit time (magic ``CBB1``), a new array for regular time
+    (``CBR1``, its times computed by :func:`regular_time`).
 
     Row 0 is time in s, rows 1..m the channels in the order of the schema's ``columns``.
     """
     if len(data) < _BLOCK_HEAD.size:
         raise ValueError("block payload shorter than its 16-byte header")
     magic, ncols, n = _BLOCK_HEAD.unpack_from(data)
-    if magic != _BLOCK_MAGIC or len(data) != _BLOCK_HEAD.size + 8 * n * (ncols + 1):
-        raise ValueError(f"not a {BLOCK_ENCODING} payload (magic {magic!r}, {len(data)} bytes "
-                         f"for {n} samples x {ncols + 1} arrays)")
-    return np.frombuffer(data, "<f8", offset=_BLOCK_HEAD.size).reshape(ncols + 1, n)
+    if magic == _BLOCK_MAGIC and len(data) == _BLOCK_HEAD.size + 8 * n * (ncols + 1):
+        return np.frombuffer(data, "<f8", offset=_BLOCK_HEAD.size).reshape(ncols + 1, n)
+    if magic == _REGULAR_MAGIC and len(data) == _REGULAR_HEAD_SIZE + 8 * n * ncols:
+        k0, d = regular_parameters(data, _BLOCK_HEAD.size, n)
+        out = np.empty((ncols + 1, n))
+        regular_time(k0, d, n, out=out[0])
+        out[1:] = np.frombuffer(data, "<f8", offset=_REGULAR_HEAD_SIZE).reshape(ncols, n)
+        return out
+    raise ValueError(f"not a {BLOCK_ENCODING} payload (magic {magic!r}, {len(data)} bytes "
+                     f"for {n} samples x {ncols + 1} arrays)")
 
 
 def decoder_factories() -> list[DecoderFactory]:
@@ -91,6 +146,7 @@ class _Layout:
                  t0_get=None, dt=None, dt_get=None, rate=None, keys=None, time_scale=1.0):
         self.mode, self.fields, self.get, self.keys = mode, fields, get, keys
         self.time_scale = time_scale  # s per unit of a "seconds" payload time (ms: 1e-3)
+        self.time_form = "explicit"  # block time: "explicit" arrays or "regular" (k0 + i) / d
         self.dtypes: list[str] | None = None
         self.si_by_convention = False  # ROS 2: SI units by REP 103 where none is declared
         if mode == "arrays" and time_kind == "seconds":
@@ -377,4 +433,9 @@ def _block_layout(path, topic, schema) -> _Layout:
                           "column list described in docs/formats.md") from None
     layout = _Layout("block", cols, decode_block, "seconds", "payload block time", ntime=1)
     layout.dtypes = spec.get("dtypes")
+    # how write_mcap wrote the blocks' time (each block's magic says it too): the index read
+    # of ingest/mcap_blocks.py needs it before decompressing anything, for the record size
+    time_spec = spec.get("time")
+    layout.time_form = time_spec.get("form", "explicit") if isinstance(time_spec, dict) \
+        else "explicit"
     return layout

@@ -24,6 +24,9 @@ from ingest.mcap_layouts import (
     _BLOCK_HEAD,
     _BLOCK_MAGIC,
     _NS,
+    _REGULAR_MAGIC,
+    _REGULAR_TIME,
+    regular_clock,
 )
 from ingest.recording import CANONICAL_UNITS, Recording, processing_step
 
@@ -45,11 +48,12 @@ def _jsonable(obj: Any) -> Any:
 def write_mcap(recording: Recording, path: str | Path, *, force: bool = False,
                block: int | None = None, chunk_size: int = 1 << 20,
                trail: Mapping[str, Any] | None = None,
-               zstd_level: int = DEFAULT_ZSTD_LEVEL) -> Path:
+               zstd_level: int = DEFAULT_ZSTD_LEVEL, time_form: str = "auto") -> Path:
     """Write a Recording as MCAP in clutchbench's batched schema (docs/formats.md).
 
     One message per ``block`` samples on topic ``/clutchbench/recording``: a 16-byte header
-    then raw little-endian float64 arrays of time (s) and of each channel; zstd chunks of
+    then raw little-endian float64 arrays of time (s) and of each channel (or, for a regular
+    clock, the two numbers its times are computed from, see ``time_form``); zstd chunks of
     about ``chunk_size`` bytes; the Recording's ``meta`` as JSON in the metadata record
     ``clutchbench.recording``. :func:`read_mcap` gives the same data (bit for bit), channel map,
     start time, header, issues and processing trail back.
@@ -73,6 +77,15 @@ def write_mcap(recording: Recording, path: str | Path, *, force: bool = False,
         zstd level of the chunks (default -1, zstd's first fast level: files about 13 % larger
         than at the library default 3, read about three times faster; see
         :mod:`ingest.mcap_file`).
+    time_form : {"auto", "explicit", "regular"}
+        How the blocks carry time. ``"regular"``: as ``(k0 + i) / d`` (two numbers a block,
+        docs/formats.md), which is possible when the time axis is exactly that for a
+        whole-numbered rate ``d`` (a 1 kHz axis read from a CSV, or made as
+        ``np.arange(n) / 1000``; ValueError otherwise); a read then computes the times instead
+        of decompressing them, which was two thirds of zstd's work on the ingest benchmark's
+        hour. ``"explicit"``: every time as a float64 (any axis, jittered or gapped; the only
+        form clutchbench before 2026-12-18 reads). ``"auto"`` (default): regular where possible.
+        Either way the read gives the axis back bit for bit.
     trail : mapping, optional
         Replacements for this write's processing-trail entry, e.g. ``{"at": ..., "path": ...}``:
         by default it records the time of writing and ``path`` as given, so two writes of one
@@ -110,8 +123,24 @@ def write_mcap(recording: Recording, path: str | Path, *, force: bool = False,
     # unreadable ("taken as torque but has no unit")
     columns = [{"name": n, "unit": (chmeta.get(n) or {}).get("si_unit") or CANONICAL_UNITS.get(n)}
                for n in names]
+    if time_form not in ("auto", "explicit", "regular"):
+        raise ValueError(f"time_form must be 'auto', 'explicit' or 'regular', not {time_form!r}")
+    nominal = recording.meta.get("nominal_rate")
+    clock = None
+    if time_form != "explicit":
+        rates = [nominal, recording.meta.get("measured_rate")]
+        if len(time) > 1 and time[-1] > time[0]:
+            rates.append(round((len(time) - 1) / (float(time[-1]) - float(time[0]))))
+        clock = regular_clock(time, rates)
+        if clock is None and time_form == "regular":
+            raise ValueError("time_form='regular': the time axis is not (k0 + i) / d for a "
+                             "whole-numbered rate d (jittered, gapped or at a fractional rate)")
+    # explicit time is said by saying nothing: such a file is byte for byte what clutchbench
+    # wrote before regular time existed (the bundled campaigns' MCAP files are)
+    time_spec = {"name": "time", "unit": "s"} if clock is None else \
+        {"name": "time", "unit": "s", "form": "regular"}
     spec = {"format": BLOCK_ENCODING, "byte_order": "little", "dtype": "float64",
-            "time": {"name": "time", "unit": "s"}, "columns": columns, "dtypes": dtypes}
+            "time": time_spec, "columns": columns, "dtypes": dtypes}
     stored = _jsonable(dict(recording.meta))
     step = processing_step("write_mcap", path=str(path), block=block)
     if trail:
@@ -128,7 +157,6 @@ def write_mcap(recording: Recording, path: str | Path, *, force: bool = False,
     t0 = float(time[0])
 
     m = values.shape[1]
-    nominal = recording.meta.get("nominal_rate")
     schema = Schema(id=1, name=BLOCK_SCHEMA, encoding=BLOCK_ENCODING,
                     data=json.dumps(spec).encode())
     channel = Channel(id=1, topic=BLOCK_TOPIC, message_encoding=BLOCK_ENCODING, schema_id=1,
@@ -138,9 +166,12 @@ def write_mcap(recording: Recording, path: str | Path, *, force: bool = False,
         for seq, i in enumerate(range(0, len(time), block)):
             t = time[i:i + block]
             k = len(t)
-            payload = b"".join((_BLOCK_HEAD.pack(_BLOCK_MAGIC, m, k),
-                                t.astype("<f8", copy=False).tobytes(),
-                                values[i:i + k].T.astype("<f8", copy=False).tobytes()))
+            if clock is None:
+                head = (_BLOCK_HEAD.pack(_BLOCK_MAGIC, m, k), t.astype("<f8", copy=False).tobytes())
+            else:
+                head = (_BLOCK_HEAD.pack(_REGULAR_MAGIC, m, k),
+                        _REGULAR_TIME.pack(clock[0] + i, clock[1]))
+            payload = b"".join((*head, values[i:i + k].T.astype("<f8", copy=False).tobytes()))
             yield base + int(round((float(t[0]) - t0) * _NS)), seq, payload
 
     def write(tmp: str) -> None:

@@ -172,15 +172,22 @@ def test_zstd_level_is_the_one_asked_for(tmp_path):
 @pytest.mark.parametrize("block,chunk_size,n", [(1, 4096, 3001), (7, 4096, 3001),
                                                 (100, 2500, 3000), (1000, 1 << 20, 3001),
                                                 (None, 1 << 17, 30001), (5000, 1 << 16, 30000)])
+@pytest.mark.parametrize("clock", ["jittered", "regular"])
 def test_whole_block_read_by_the_index_equals_the_general_reader(tmp_path, chunk_threads,
-                                                                 block, chunk_size, n):
+                                                                 block, chunk_size, n, clock):
     """A whole read of a write_mcap file places rows by the message index and copies them in
     the reading threads (ingest.mcap_blocks): the same Recording as the library's iter_messages
     and as the general chunk reader (a window over everything takes that one), with a last
     block that is short (3001 rows) or full (3000 = 30 x 100); blocks of 4096 samples or more
-    (the default fills a chunk: 4096 here) are decompressed straight into the columns."""
+    (the default fills a chunk: 4096 here) are decompressed straight into the columns. A
+    regular clock (i / 1000) is written as regular time (k0, d) and computed on reading."""
     rec = _recording(n=n)
+    if clock == "regular":
+        rec = Recording(rec.data.set_axis(pd.Index(np.arange(n) / 1000.0, name="time")),
+                        rec.meta)
     p = write_mcap(rec, tmp_path / "r.mcap", block=block, chunk_size=chunk_size)
+    assert _time_spec(p).get("form", "explicit") == ("regular" if clock == "regular"
+                                                      else "explicit")
     fast = read_mcap(p, progress=False)
     assert fast.meta["mcap"]["rows_by_index"] is True
     general = read_mcap(p, progress=False, start=-1.0, end=1e9)
@@ -191,6 +198,130 @@ def test_whole_block_read_by_the_index_equals_the_general_reader(tmp_path, chunk
         assert fast.meta["mcap"]["messages_decoded"] == other.meta["mcap"]["messages_decoded"]
         assert fast.meta["fingerprint"] == other.meta["fingerprint"]
     pd.testing.assert_frame_equal(fast.data, rec.data, check_exact=True)
+
+
+def _time_spec(path) -> dict:
+    with open(path, "rb") as fh:
+        (schema,) = make_reader(fh).get_summary().schemas.values()
+    return json.loads(schema.data)["time"]
+
+
+def _magics(path) -> set:
+    with open(path, "rb") as fh:
+        return {m.data[:4] for _, _, m in make_reader(fh).iter_messages()}
+
+
+def _regular(n=20_000, k0=0, rate=1000.0, seed=5) -> Recording:
+    rng = np.random.default_rng(seed)
+    t = np.arange(k0, k0 + n) / rate
+    data = pd.DataFrame({"torque": rng.normal(20, 7, n), "speed_drive": rng.normal(300, 1, n)},
+                        index=pd.Index(t, name="time"))
+    return Recording(data, {"nominal_rate": rate, "channels": {
+        "torque": {"si_unit": "N·m"}, "speed_drive": {"si_unit": "rad/s"}}})
+
+
+@pytest.mark.parametrize("block", [None, 1000])  # streamed into the columns / copied
+@pytest.mark.parametrize("k0,rate", [(0, 1000.0), (12_345, 1000.0), (3_600_000, 1000.0),
+                                     (7, 2500.0), (0, 1024.0)])
+def test_a_regular_clock_is_written_as_two_numbers_and_read_back_bit_for_bit(
+        tmp_path, chunk_threads, block, k0, rate):
+    """time[i] == (k0 + i) / d exactly: each block carries k0 and d instead of its times
+    (magic CBR1), the reading threads compute them (np.arange, one IEEE division: the same
+    bits on any machine), and every path reads the axis back bit for bit: the index read,
+    the general chunk reader (a window over everything), the library's iter_messages, and a
+    window inside the record. The file is smaller than with explicit time, which reads the
+    same."""
+    rec = _regular(k0=k0, rate=rate)
+    p = write_mcap(rec, tmp_path / "r.mcap", block=block, chunk_size=1 << 16)
+    assert _time_spec(p)["form"] == "regular" and _magics(p) == {b"CBR1"}
+    fast = read_mcap(p, progress=False)
+    assert fast.meta["mcap"]["rows_by_index"] is True
+    pd.testing.assert_frame_equal(fast.data, rec.data, check_exact=True)
+    assert np.array_equal(fast.data.index.to_numpy().view(np.uint64),
+                          rec.data.index.to_numpy().view(np.uint64))
+    for other in (read_mcap(p, progress=False, start=-1.0, end=1e9),
+                  read_mcap(p, progress=False, reader="iter_messages")):
+        assert_same_recording(fast, other)
+    t = rec.data.index.to_numpy()
+    lo, hi = t[0] + 3.0, t[0] + 7.5
+    part = read_mcap(p, progress=False, start=lo, end=hi)
+    pd.testing.assert_frame_equal(part.data, rec.data[(t >= lo) & (t < hi)], check_exact=True)
+    explicit = write_mcap(rec, tmp_path / "e.mcap", block=block, chunk_size=1 << 16,
+                          time_form="explicit")
+    assert "form" not in _time_spec(explicit) and _magics(explicit) == {b"CBB1"}
+    pd.testing.assert_frame_equal(read_mcap(explicit, progress=False).data, fast.data,
+                                  check_exact=True)  # another file: another sha256
+    assert p.stat().st_size < explicit.stat().st_size
+
+
+@pytest.mark.parametrize("clock", ["jitter", "offset", "times 1e-3", "gap", "rate 999.5"])
+def test_a_clock_that_is_not_k_over_d_keeps_explicit_time(tmp_path, clock):
+    """Jittered, started off the grid, made by multiplying (i * 1e-3 differs from i / 1000 in
+    the last bit for some i), gapped, or at a fractional rate: 'auto' keeps every time as
+    written, and 'regular' is refused."""
+    rec = _regular(n=5000)
+    t = rec.data.index.to_numpy().copy()
+    if clock == "jitter":
+        t += np.random.default_rng(1).uniform(-2e-5, 2e-5, len(t))
+    elif clock == "offset":
+        t += 0.0001234
+    elif clock == "times 1e-3":
+        t = np.arange(len(t)) * 1e-3
+        assert not np.array_equal(t, np.arange(len(t)) / 1000.0)
+    elif clock == "gap":
+        t[2500:] += 0.01
+    else:
+        t = np.arange(len(t)) / 999.5
+    rec = Recording(rec.data.set_axis(pd.Index(t, name="time")), rec.meta)
+    p = write_mcap(rec, tmp_path / "r.mcap")
+    assert "form" not in _time_spec(p) and _magics(p) == {b"CBB1"}
+    pd.testing.assert_frame_equal(read_mcap(p, progress=False).data, rec.data, check_exact=True)
+    with pytest.raises(ValueError, match="not \\(k0 \\+ i\\) / d"):
+        write_mcap(rec, tmp_path / "r2.mcap", time_form="regular")
+    with pytest.raises(ValueError, match="time_form must be"):
+        write_mcap(rec, tmp_path / "r3.mcap", time_form="even")
+
+
+def test_a_csv_axis_is_regular_time_in_mcap(tmp_path):
+    """A 1 kHz CSV's times (0.000, 0.001, ...: each parsed to the float64 nearest k / 1000,
+    which is what the division gives) convert to regular time, and back bit for bit."""
+    from ingest import read
+
+    rows = "\n".join(f"{12.345 + k / 1000:.3f},{k % 7}.5" for k in range(3000))
+    src = tmp_path / "r.csv"
+    src.write_text("time [s],torque [N·m]\n" + rows + "\n", encoding="utf-8")
+    rec = read(src, progress=False)
+    p = write_mcap(rec, tmp_path / "r.mcap")
+    assert _time_spec(p)["form"] == "regular"
+    back = read_mcap(p, progress=False)
+    assert np.array_equal(back.data.index.to_numpy().view(np.uint64),
+                          rec.data.index.to_numpy().view(np.uint64))
+
+
+@pytest.mark.parametrize("k0,d", [(0, 0.0), (0, -1000.0), (0, float("nan")), (0, float("inf")),
+                                  (2 ** 53, 1000.0)])
+def test_a_regular_block_whose_k0_or_d_cannot_be_is_an_error_naming_the_chunk(tmp_path, k0, d):
+    """A CBR1 block with d <= 0, NaN or inf, or k0 beyond float64's exact integers, as a damaged
+    or foreign writer might leave it: an IngestError naming the chunk, not NaN times."""
+    from ingest.mcap_layouts import _BLOCK_HEAD, _REGULAR_TIME
+
+    spec = {"format": BLOCK_ENCODING, "byte_order": "little", "dtype": "float64",
+            "time": {"name": "time", "unit": "s", "form": "regular"},
+            "columns": [{"name": "torque", "unit": "N*m"}], "dtypes": ["float64"]}
+    path = tmp_path / "bad.mcap"
+    with open(path, "wb") as fh:
+        w = Writer(fh, compression=CompressionType.NONE)
+        w.start()
+        sid = w.register_schema("clutchbench.Block", BLOCK_ENCODING, json.dumps(spec).encode())
+        cid = w.register_channel("/clutchbench/recording", BLOCK_ENCODING, sid)
+        for b in range(3):
+            payload = _BLOCK_HEAD.pack(b"CBR1", 1, 100) + _REGULAR_TIME.pack(
+                k0 + 100 * b, d if b == 1 else 1000.0) + np.ones(100).tobytes()
+            w.add_message(cid, log_time=b * 10**8, publish_time=b * 10**8, data=payload)
+        w.finish()
+    for how in ({}, {"reader": "iter_messages"}, {"start": 0.0, "end": 1.0}):
+        with pytest.raises(IngestError, match=r"log time .*need a positive finite d"):
+            read_mcap(path, progress=False, **how)
 
 
 @pytest.mark.parametrize("block,chunk_size", [(100, 4096), (None, 1 << 17)])
