@@ -328,3 +328,25 @@ def test_a_lock_up_pulse_without_width_is_an_error(bp):
     for tau in (0.0, -1e-3):
         with pytest.raises(InputError, match="lock-up pulse needs a finite width > 0"):
             replace(bp.clutch, lockup="pulse", lockup_duration=tau).check()
+
+
+def test_calibrate_out_that_cannot_be_written_is_refused_before_the_fit(tmp_path, capsys,
+                                                                        monkeypatch):
+    """calibrate --out into a missing folder (or onto a folder, with --force) ran the whole fit
+    and then failed on its temporary file ('nodir/b.toml.tmp: No such file or directory'); it
+    is now refused before the fit, naming the path the user gave."""
+    import toolkit.cli.calibrate as cli_cal
+
+    def no_fit(*_args, **_kwargs):
+        raise AssertionError("the fit ran")
+
+    monkeypatch.setattr(cli_cal, "calibrate_bench", no_fit)
+    (tmp_path / "folder.toml").mkdir()
+    for out, extra, message in ((tmp_path / "nodir" / "b.toml", [],
+                                 f"{tmp_path / 'nodir' / 'b.toml'}: directory "
+                                 f"{tmp_path / 'nodir'} does not exist"),
+                                (tmp_path / "folder.toml", ["--force"],
+                                 f"{tmp_path / 'folder.toml'}: is a directory, not a file")):
+        assert main(["calibrate", "--z-p", "48", "--out", str(out), *extra]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err == [f"clutchbench calibrate: error: {message}"]

@@ -19,7 +19,7 @@ from toolkit.bench_calibration import (DRIVEN_ROTOR_READINGS, calibrate_bench, c
                                        rewrite_params_text, with_readings)
 from toolkit.calibrate import paper_targets, sensitivity
 from toolkit.cli.output import print_json, print_table, refuse_overwrite
-from toolkit.cli.simulate import check_bench_step
+from toolkit.cli.simulate import check_bench_step, write_atomic
 from toolkit.engagement import load_bench_params
 from toolkit.errors import InputError
 
@@ -136,7 +136,12 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--out writes the file's own readings: not with --referral, --j-in, "
                          "--zeta, --sensitivity or --readings")
     if out is not None:
+        # before the fit, which takes minutes: a path it could not write to is known now
         refuse_overwrite(out, args.force)
+        if out.is_dir():
+            raise InputError(f"{out}: is a directory, not a file")
+        if not out.parent.exists():
+            raise InputError(f"{out}: directory {out.parent} does not exist")
     bp = with_readings(load_bench_params(args.params), **overrides)
     check_bench_step(bp, args.dt, "--dt", SCAN_DT)
     check_bench_step(bp, args.dt_verify, "--dt-verify", VERIFY_DT)
@@ -176,9 +181,7 @@ def run(args: argparse.Namespace) -> int:
                               for r in cal.verify.itertuples())]
         new = rewrite_params_text(text, ps, updates, header,
                                   {"compare.driven_rotor": cal.best.compare["driven_rotor"]})
-        tmp = out.with_name(out.name + ".tmp")
-        tmp.write_text(new, encoding="utf-8")
-        tmp.replace(out)
+        write_atomic(out, lambda p: Path(p).write_text(new, encoding="utf-8"), args.force)
     if args.json:
         d = cal.to_dict()
         d["command"] = _command(args)
