@@ -15,6 +15,7 @@ import pytest
 
 from toolkit.cli import main
 from toolkit.resources import bundled
+from toolkit.validation.results import plain
 
 PAPER = Path(bundled("bench", "paper-20"))
 MULTI = Path(bundled("bench", "multi-torque"))
@@ -349,3 +350,49 @@ def test_synth_never_leaves_a_half_written_manifest(tmp_path, monkeypatch):
         simulate_campaign(out, trials=1, seed=5, force=True)
     assert (out / "manifest.json").read_text(encoding="utf-8") == before
     assert json.loads(before)["engagements"]
+
+
+# ---------------------------------------------------------------------------- large campaigns
+def _resampling_metrics(x, y):
+    from toolkit.validation.areametric import area_validation
+    from toolkit.validation.campaign import u_pooling
+    from toolkit.validation.twosample import bootstrap_intervals, two_sample_tests
+
+    return [lambda: area_validation(x, y, n_sim=2000), lambda: u_pooling({"a": (x, y)}, n_sim=2000),
+            lambda: bootstrap_intervals(x, y, n_resamples=9999), lambda: two_sample_tests(x, y)]
+
+
+def test_resampling_memory_is_bounded_for_thousands_of_trials():
+    """At 3000 trials the area metric's reference, the u-pooling's, the bootstrap and the AD
+    permutation test each made one (resamples x n) block and its temporaries at once: 170, 275,
+    460 and 150 MB traced (about 2.5 GB for the whole validation at 10 000 trials). They now
+    work in blocks of bounded size."""
+    import tracemalloc
+
+    rng = np.random.default_rng(0)
+    for run in _resampling_metrics(rng.normal(20, 3, 3000), rng.normal(20, 3, 2000)):
+        tracemalloc.start()
+        try:
+            run()
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+        assert peak < 128 * 2**20, f"{peak / 2**20:.0f} MB"
+
+
+def test_the_blocks_change_no_number(monkeypatch):
+    """Blocks of rows of the same draws (and scipy's batches of the same resamples): every
+    number equals the one-block computation's."""
+    import toolkit.validation.areametric as areametric
+    import toolkit.validation.campaign as campaign
+    import toolkit.validation.twosample as twosample
+
+    rng = np.random.default_rng(4)
+    x, y = rng.normal(20, 3, 300), rng.normal(20, 3, 500)
+    runs = {}
+    for size in (1 << 14, 1 << 40):  # many blocks, one block
+        for module in (areametric, campaign, twosample):
+            monkeypatch.setattr(module, "ROW_BLOCK_ELEMENTS", size)
+        runs[size] = [run() for run in _resampling_metrics(x, y)]
+    small, whole = runs.values()
+    assert [plain(a) for a in small] == [plain(b) for b in whole]

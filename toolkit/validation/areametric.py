@@ -34,6 +34,10 @@ from toolkit.validation.distribution import as_sample
 from toolkit.validation.results import Result, fmt
 
 
+#: Elements of the largest temporary array a resampling computation makes at once (8 MB).
+ROW_BLOCK_ELEMENTS = 1 << 20
+
+
 def area_metric(measured, predicted) -> float:
     """Area validation metric d (N·m) = 1-D Wasserstein distance between the two samples."""
     x = as_sample(measured, "measured amplitudes")
@@ -76,7 +80,11 @@ def area_reference(predicted, n: int, *, n_sim: int = 2000, seed: int = 0) -> np
     y = as_sample(predicted, "predicted amplitudes")
     rng = np.random.default_rng(seed)
     draws = np.sort(rng.choice(y, size=(int(n_sim), int(n)), replace=True), axis=1)
-    return quantile_area(draws, y)
+    # in blocks of rows: the exact area works on (rows, n + m) arrays, which for thousands of
+    # trials would take gigabytes at once
+    rows = max(1, ROW_BLOCK_ELEMENTS // (int(n) + y.size))
+    return np.concatenate([quantile_area(draws[i:i + rows], y)
+                           for i in range(0, draws.shape[0], rows)])
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ import statsmodels.api as sm
 from scipy import stats
 
 from toolkit.errors import InputError
+from toolkit.validation.areametric import ROW_BLOCK_ELEMENTS
 from toolkit.validation.distribution import as_sample, ecdf
 from toolkit.validation.results import Result, fmt
 
@@ -107,7 +108,9 @@ def u_pooling(conditions: Mapping[str, tuple], *, n_sim: int = 4000, seed: int =
     u = np.concatenate([u_values(as_sample(m, f"measured amplitudes ({k})"), p)
                         for k, (m, p) in conditions.items()])
     area = float(uniform_area(u))
-    ref = uniform_area(np.random.default_rng(seed).uniform(size=(int(n_sim), u.size)))
+    draws = np.random.default_rng(seed).uniform(size=(int(n_sim), u.size))
+    rows = max(1, ROW_BLOCK_ELEMENTS // u.size)  # bounded temporaries for thousands of trials
+    ref = np.concatenate([uniform_area(draws[i:i + rows]) for i in range(0, len(draws), rows)])
     ks = stats.kstest(u, "uniform")
     return UPooling(int(u.size), [str(k) for k in conditions], u.tolist(), area,
                     float(np.quantile(ref, 0.95)),

@@ -31,6 +31,7 @@ import numpy as np
 from scipy import stats
 from statsmodels.stats.proportion import proportion_confint
 
+from toolkit.validation.areametric import ROW_BLOCK_ELEMENTS
 from toolkit.validation.distribution import as_sample
 from toolkit.validation.results import Result, fmt
 
@@ -81,7 +82,8 @@ def two_sample_tests(measured, predicted, *, n_resamples: int = 999, seed: int =
     ks = stats.ks_2samp(x, y)
     cvm = stats.cramervonmises_2samp(x, y)
     method = stats.PermutationMethod(n_resamples=int(n_resamples),
-                                     rng=np.random.default_rng(seed))
+                                     rng=np.random.default_rng(seed),
+                                     batch=max(1, ROW_BLOCK_ELEMENTS // (x.size + y.size)))
     ad = _anderson(x, y, method)
     return TwoSampleTests(
         TestResult("Kolmogorov-Smirnov", float(ks.statistic), float(ks.pvalue),
@@ -175,7 +177,9 @@ def _bootstrap(x: np.ndarray, fn, level: float, n_resamples: int, seed: int):
     the percentile interval of the same resamples, and for data of one value that value."""
     if x[0] == x[-1]:  # every resample is the one value; BCa's acceleration would be 0/0
         return float(x[0]), float(x[0]), "every trial the same value: no scatter to resample"
-    kwargs = {"confidence_level": level, "n_resamples": int(n_resamples), "vectorized": True}
+    # resamples in batches of bounded memory (the same resamples: scipy draws them in turn)
+    kwargs = {"confidence_level": level, "n_resamples": int(n_resamples), "vectorized": True,
+              "batch": max(1, ROW_BLOCK_ELEMENTS // x.size)}
     with warnings.catch_warnings():  # the NaN it warns of is handled below
         warnings.simplefilter("ignore", RuntimeWarning)
         warnings.simplefilter("ignore", stats.DegenerateDataWarning)
