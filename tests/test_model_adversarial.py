@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -350,3 +351,13 @@ def test_calibrate_out_that_cannot_be_written_is_refused_before_the_fit(tmp_path
         assert main(["calibrate", "--z-p", "48", "--out", str(out), *extra]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert err == [f"clutchbench calibrate: error: {message}"]
+
+
+@pytest.mark.parametrize("jump", ["5", "-1", "nan"])
+def test_cli_shafting_jump_outside_the_load_is_an_error(capsys, jump):
+    """--jump 5 on a 0.3 s load (a time given in the wrong unit) was skipped without a word,
+    and the JSON listed it under "jumps" as if it had been applied."""
+    load = Path(__file__).parent / "data" / "shafting" / "half_sine_5ms.csv"
+    assert main(["shafting", "--side", "driven", "--load", str(load), "--jump", jump]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"--jump {float(jump):g}: not within the load's time span" in err[0]

@@ -102,6 +102,11 @@ def run(args: argparse.Namespace) -> int:
     check_step({args.side: line}, dt, f"{args.load}: time step {dt:g} s",
                "; resample the load to a finer step")
     sign = args.sign if args.sign is not None else (1.0 if args.side == "driving" else -1.0)
+    # a jump outside the load (a time in ms, a sign slip) would be skipped by jump_correct
+    outside = [j for j in args.jump or [] if not t[0] <= j <= t[-1]]
+    if outside:
+        raise InputError(f"--jump {outside[0]:g}: not within the load's time span "
+                         f"[{t[0]:g}, {t[-1]:g}] s of {args.load}")
     jumps = None if not args.jump else np.asarray(args.jump, dtype=float) - t[0]
     res = newmark(line, sign * torque, dt, jumps=jumps, outputs=("section_torque",))
     T = res.section_torque[0]
