@@ -32,9 +32,20 @@ def test_a_folder_without_manifest_reads_each_run_once_mcap_first(tmp_path):
 def test_a_manifest_file_list_picks_the_first_name_present(tmp_path):
     _touch(tmp_path, "b.mcap", "a.csv", "a.mcap", "stray.csv")
     (tmp_path / "manifest.json").write_text(json.dumps({"files": [
+        {"names": ["a.csv", "a.mcap"]}, {"names": ["b.csv", "b.mcap"]}]}), encoding="utf-8")
+    assert [p.name for p in expand_recordings([tmp_path])] == ["a.csv", "b.mcap"]  # no stray.csv
+
+
+def test_a_run_the_manifest_lists_but_the_folder_lacks_is_an_error(tmp_path):
+    """It was skipped without a word: a campaign of 20 runs with one file lost in a copy read
+    as a campaign of 19, its report looking whole."""
+    _touch(tmp_path, "a.csv", "b.mcap")
+    (tmp_path / "manifest.json").write_text(json.dumps({"files": [
         {"names": ["a.csv", "a.mcap"]}, {"names": ["b.csv", "b.mcap"]}, {"name": "gone.csv"}]}),
         encoding="utf-8")
-    assert [p.name for p in expand_recordings([tmp_path])] == ["a.csv", "b.mcap"]  # no stray.csv
+    with pytest.raises(InputError, match=r"manifest\.json lists 1 recording\(s\) not in the "
+                                         r"folder: gone\.csv"):
+        expand_recordings([tmp_path])
 
 
 def test_folders_and_files_mix_and_bad_inputs_are_clear(tmp_path):

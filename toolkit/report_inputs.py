@@ -78,16 +78,24 @@ def _manifest_entries(directory: Path) -> list[dict]:
 
 def _campaign_files(directory: Path) -> list[Path]:
     """Recording files of a directory: one per run when a manifest lists them (a run written as
-    both CSV and MCAP is the same data twice), else every recording file with duplicates of the
-    same stem dropped (MCAP preferred)."""
+    both CSV and MCAP is the same data twice; a listed run with none of its files present is an
+    error), else every recording file with duplicates of the same stem dropped (MCAP
+    preferred)."""
     m = _manifest(directory)
     if isinstance(m, dict) and isinstance(m.get("files"), list) and m["files"]:
-        out = []
+        out, missing = [], []
         for f in m["files"]:
             names = f.get("names") or ([f["name"]] if "name" in f else [])
             present = [directory / n for n in names if (directory / n).is_file()]
             if present:
                 out.append(present[0])
+            elif names:
+                missing.append(" / ".join(names))
+        if missing:  # a campaign short of runs, read without a word, would look whole
+            raise InputError(f"{directory / 'manifest.json'} lists {len(missing)} recording(s) "
+                             f"not in the folder: {', '.join(missing[:5])}"
+                             f"{' ...' if len(missing) > 5 else ''}; restore them, or give the "
+                             "recordings as files")
         if out:
             return out
     files = [f for f in directory.iterdir() if f.is_file() and f.suffix.lower() in RECORDING_SUFFIXES]
