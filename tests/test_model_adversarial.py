@@ -361,3 +361,34 @@ def test_cli_shafting_jump_outside_the_load_is_an_error(capsys, jump):
     assert main(["shafting", "--side", "driven", "--load", str(load), "--jump", jump]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"--jump {float(jump):g}: not within the load's time span" in err[0]
+
+
+# -- speeds and frequencies, which pint gives one dimensionality --------------------------------
+def test_a_start_speed_in_hz_is_an_error_not_a_speed_2pi_too_small(tmp_path):
+    """n0 = 25.47 Hz (the rated speed as revolutions per second) loaded as 25.47 rad/s, 2π too
+    small, since pint converts Hz to 1/s with factor 1 and counts the radian as no unit."""
+    bench = _bench_copy(tmp_path, bench_edit=('n0 = { value = 1528.0, unit = "rpm"',
+                                              'n0 = { value = 25.47, unit = "Hz"'))
+    with pytest.raises(InputError, match=re.escape(f"{bench}: parameter 'conditions.n0' is in "
+                                                   "'Hz', a frequency without an angle")):
+        load_bench_params(bench)
+    same = _bench_copy(tmp_path, bench_edit=('n0 = { value = 1528.0, unit = "rpm"',
+                                             f'n0 = {{ value = {1528.0 / 60.0!r}, unit = "rev/s"'))
+    # 1528 rpm by hand: 2π/60 rad/s per rpm
+    assert load_bench_params(same).clutch.omega_0 == pytest.approx(1528.0 * 2 * np.pi / 60.0,
+                                                                   rel=1e-12)
+
+
+def test_loss_factor_reference_frequency_in_rad_per_s_is_omega_not_two_pi_omega():
+    """damping.f_ref = 188.5 rad/s was taken as 188.5 Hz (2π f_ref = 1184 rad/s), so every
+    loss-factor dashpot c = eta k / omega_ref came out 2π too small; in Hz it was right."""
+    prov = 'provenance = "assumed", reason = "test"'
+    lines = []
+    for unit, value in (("Hz", 30.0), ("rad/s", 2 * np.pi * 30.0), ("rpm", 30.0 * 60.0)):
+        extra = f'eta = {{ value = 0.1, unit = "1", {prov} }}'
+        damping = f'model = "loss_factor"\nf_ref = {{ value = {value!r}, unit = "{unit}", {prov} }}'
+        lines.append(load_shaft_line(loads_params(_sdof_text(damping, extra), path="f.toml"),
+                                     "line"))
+    expected = 0.1 * 8.0e3 / (2 * np.pi * 30.0)  # c = eta k / omega_ref
+    for line in lines:
+        assert line.section_specs[0].c == pytest.approx(expected, rel=1e-12)

@@ -20,7 +20,8 @@ A parameter is an inline table with a value, a unit and a provenance::
   dimensionless, so ``kN·m/rad`` becomes N·m/rad with factor 1000, ``kg·cm²`` becomes kg·m² with
   factor 1e-4, ``rpm`` becomes rad/s, ``deg`` becomes rad). Write rotational speeds as ``rpm``,
   ``rev/s`` or ``rad/s``, never ``Hz`` (pint converts ``Hz`` to 1/s with factor 1, which is right
-  for a frequency and wrong by 2π for a speed). The conversion is kind-free; the reader of a
+  for a frequency and wrong by 2π for a speed): a reader that needs a speed refuses a unit
+  without an angle (:func:`has_angle`). The conversion is kind-free; the reader of a
   value states the dimension it needs (``ps.si("clutch.D_t", "m")``) and a value of another
   dimension is an :class:`~toolkit.errors.InputError`, not a number in the wrong unit.
 - ``provenance``: one of ``paper`` (requires ``ref``: table, row, equation or section),
@@ -55,6 +56,15 @@ from toolkit.errors import InputError
 PROVENANCES = {"paper": "ref", "assumed": "reason", "calibrated": "target"}
 
 _PARAM_KEYS = {"value", "unit", "provenance", "ref", "reason", "target", "note"}
+
+
+def has_angle(unit: str) -> bool:
+    """Whether ``unit`` carries an angle (rad, deg, rev, rpm...) that pint would cancel.
+
+    Pint counts the radian as dimensionless, so ``rad/s`` and ``Hz`` have one dimensionality;
+    their root units still tell them apart (``rpm`` -> radian / second, ``Hz`` -> 1 / second).
+    """
+    return "radian" in (1.0 * parse_unit(unit)).to_root_units().units._units
 
 
 def si_conversion(unit: str) -> tuple[float, str]:
@@ -272,6 +282,13 @@ class ParameterSet:
             if have != want:
                 raise InputError(f"{self._where()}: parameter {key!r} is in {p.unit!r} "
                                  f"({have}); it needs a unit of {want} such as {unit!r}")
+            if (has_angle(unit) and not has_angle(p.unit)
+                    and want == parse_unit("1/s").dimensionality):
+                # pint takes Hz and 1/s for rad/s with factor 1: a speed would be 2 pi off
+                raise InputError(f"{self._where()}: parameter {key!r} is in {p.unit!r}, a "
+                                 "frequency without an angle, which pint would read as rad/s "
+                                 "(2π too small for revolutions per second); a rotational "
+                                 f"speed needs rpm, rev/s or rad/s (such as {unit!r})")
         return p
 
     def si(self, key: str, unit: str | None = None) -> Any:
@@ -489,5 +506,5 @@ def load_params(path: str | Path) -> ParameterSet:
     return replace(ps, sha256=hashlib.sha256(raw).hexdigest())
 
 
-__all__ = ["PROVENANCES", "Parameter", "ParameterSet", "load_params", "loads_params",
-           "si_conversion"]
+__all__ = ["PROVENANCES", "Parameter", "ParameterSet", "has_angle", "load_params",
+           "loads_params", "si_conversion"]

@@ -64,7 +64,7 @@ import numpy as np
 
 from toolkit.errors import InputError
 from toolkit.modal import DAMPING_MODELS, Damping, ModalResult, damping_matrix, modal_analysis
-from toolkit.params import ParameterSet, load_params
+from toolkit.params import ParameterSet, has_angle, load_params
 
 #: Name of the fixed frame: a section from or to ``"ground"`` is a support (a grounded spring).
 GROUND = "ground"
@@ -459,8 +459,12 @@ def _shaft_line_from_params(ps: ParameterSet, side: str | None, damping: Damping
     if damping is None:
         model = ps.option(pre + "damping.model", "none")
         zeta = ps.si(pre + "damping.zeta", "1") if pre + "damping.zeta" in ps.parameters else None
-        f_ref = (2 * math.pi * ps.si(pre + "damping.f_ref", "Hz")
-                 if pre + "damping.f_ref" in ps.parameters else None)
+        f_ref = None
+        if pre + "damping.f_ref" in ps.parameters:
+            fp = ps.get(pre + "damping.f_ref", "Hz")
+            # a frequency (Hz) is 2 pi f; an angular frequency (rad/s, rpm) already is omega,
+            # though pint gives both one dimensionality
+            f_ref = fp.value_si if has_angle(fp.unit) else 2 * math.pi * fp.value_si
         src = ps.get(pre + "damping.zeta").source if zeta is not None else ""
         damping = Damping(model=model, zeta=zeta, omega_ref=f_ref,
                           reference_mode=int(ps.option(pre + "damping.reference_mode", 1)),
