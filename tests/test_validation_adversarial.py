@@ -396,3 +396,27 @@ def test_the_blocks_change_no_number(monkeypatch):
         runs[size] = [run() for run in _resampling_metrics(x, y)]
     small, whole = runs.values()
     assert [plain(a) for a in small] == [plain(b) for b in whole]
+
+
+@pytest.mark.parametrize("value", ["-6", "nan", "inf"])
+def test_an_engaging_torque_that_is_not_positive_is_named(capsys, value):
+    """--m-in -6 or inf ended in 'omega_r must be finite, got nan' from deep in the model;
+    --m-in nan in 'no engaging torque has 3 or more (0 at nan N·m, ...)'."""
+    rc = main(["validate", *(str(PAPER / f"run-00{i}.csv") for i in range(3)), "--n-mc", "10",
+               f"--m-in={value}"])
+    assert rc == 2
+    _one_error_line(capsys.readouterr().err, f"--m-in {value}", "positive number")
+
+
+def test_a_manifest_torque_that_is_not_positive_names_the_event(tmp_path, capsys):
+    import shutil
+
+    for i in range(3):
+        shutil.copy(PAPER / f"run-00{i}.csv", tmp_path)
+    (tmp_path / "manifest.json").write_text(json.dumps({"engagements": [
+        {"file": f"run-00{i}.csv", "m_in_set": t} for i, t in enumerate([6.0, -6.0, 6.0])]}),
+        encoding="utf-8")
+    rc = main(["validate", str(tmp_path), "--n-mc", "10"])
+    assert rc == 2
+    _one_error_line(capsys.readouterr().err, "run-001.csv, engagement 0", "-6 N·m",
+                    "manifest.json", "positive number")

@@ -229,6 +229,8 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
         timings[name] = now - clock
         clock = now
 
+    if m_in is not None and not (np.isfinite(m_in) and m_in > 0):  # before reading anything
+        raise InputError(f"--m-in {m_in:g}: the engaging torque must be a positive number (N·m)")
     paths = expand_recordings(recordings)
     bp = engagement.load_bench_params(params)
     crit = load_criteria(criteria)
@@ -274,6 +276,12 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
         raise InputError(f"{len(events)} usable engagement(s) detected in {len(paths)} "
                          f"recording(s){extra}; validation needs at least 3")
     torques, torque_source = engaging_torques(events, recs, bp.m_in, m_in)
+    bad_torque = ~(np.isfinite(torques) & (torques > 0))
+    if bad_torque.any():  # the model meshes only under a positive engaging torque
+        i = int(np.flatnonzero(bad_torque)[0])
+        raise InputError(f"{Path(str(events['file'].iloc[i])).name}, engagement "
+                         f"{int(events['event'].iloc[i])}: engaging torque {torques[i]:g} N·m "
+                         f"(from {torque_source}) must be a positive number")
     lap("detect")
 
     # one level per distinct torque, and each event in exactly one (np.isclose to each level
