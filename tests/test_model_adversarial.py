@@ -20,7 +20,7 @@ from toolkit.modal import Damping
 from toolkit.newmark import newmark, period_elongation
 from toolkit.params import loads_params
 from toolkit.resources import bundled
-from toolkit.shafting import Section, build_shaft_line, load_shaft_line
+from toolkit.shafting import Mesh, Section, build_shaft_line, load_shaft_line
 
 M_IN, M_T = 6.0, 12.0
 
@@ -392,3 +392,18 @@ def test_loss_factor_reference_frequency_in_rad_per_s_is_omega_not_two_pi_omega(
     expected = 0.1 * 8.0e3 / (2 * np.pi * 30.0)  # c = eta k / omega_ref
     for line in lines:
         assert line.section_specs[0].c == pytest.approx(expected, rel=1e-12)
+
+
+def test_a_gear_meshed_to_the_clutch_member_is_counted_once(bp):
+    """A driven line whose clutch member meshes directly with the gearwheel (no torque meter
+    between: one DOF clutch+gearwheel) counted the gearwheel twice, unreferred in J_out and
+    again in J_rear: J_driven = J1 + J2 + (J2 + J3)/9 instead of J1 + (J2 + J3)/9."""
+    J1, J2, J3 = 3.0, 24.0, 5.0
+    line = build_shaft_line({"clutch": J1, "gearwheel": J2, "load": J3},
+                            [Section("shaft", "gearwheel", "load", 5e4)],
+                            [Mesh("main", "clutch", "gearwheel", 3.0)], input="clutch",
+                            name="driven")
+    cp = _clutch_with(bp, line)
+    assert cp.i == pytest.approx(3.0, rel=1e-12)
+    assert cp.J_driven == pytest.approx(J1 + (J2 + J3) / 9.0, rel=1e-12)
+    assert cp.J_driven == pytest.approx(float(np.sum(line.J)), rel=1e-12)

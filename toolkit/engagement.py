@@ -164,7 +164,9 @@ def clutch_from_lines(values: Mapping[str, float], driving: ShaftLine, driven: S
                          f"shaft's ({', '.join(f'{v:g}' for v in geared)} times it); Eq. (8)-(9) "
                          "model one gear stage")
     i = 1.0 / geared[0] if geared else 1.0
-    J_out = sum(d.J for d in driven.disks if d.name == inp or d.dof == driven.input_dof)
+    # the clutch member's DOF may hold a gear meshed to it: its geared disks are J_rear's
+    J_out = sum(d.J for d in driven.disks
+                if (d.name == inp or d.dof == driven.input_dof) and on_clutch_shaft[d.name])
     J_front = sum(d.J for d in driven.disks
                   if d.dof != driven.input_dof and on_clutch_shaft[d.name])
     J_rear = sum(d.J for d in driven.disks if not on_clutch_shaft[d.name])
