@@ -407,3 +407,13 @@ def test_a_gear_meshed_to_the_clutch_member_is_counted_once(bp):
     assert cp.i == pytest.approx(3.0, rel=1e-12)
     assert cp.J_driven == pytest.approx(J1 + (J2 + J3) / 9.0, rel=1e-12)
     assert cp.J_driven == pytest.approx(float(np.sum(line.J)), rel=1e-12)
+
+
+def test_paper_without_a_compare_rotor_exits_2(tmp_path, capsys):
+    """A bench file without [compare] driving_rotor ran the whole band and then ended in a
+    KeyError traceback in `clutchbench paper` (calibrate named the missing entry)."""
+    bench = _bench_copy(tmp_path, bench_edit=('driving_rotor = "driving.engaging_rotor"', ""))
+    assert main(["paper", "--params", str(bench), "--n", "3"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"clutchbench paper: error: {bench}: no [compare] driving_rotor: the ledger "
+                   "needs the sections the paper's rotor numbers refer to"]

@@ -102,6 +102,11 @@ def _row(key, entry, toolkit, verdict, reason, how, model_based=None):
 
 def model_numbers(bp: BenchParams, n: int = 41, dt: float = DEFAULT_DT) -> dict:
     """The model's value of every model number of reported.toml, by running the model now."""
+    missing = [r for r in ("driving_rotor", "driven_rotor") if r not in bp.compare]
+    if missing:
+        where = bp.params.path if bp.params is not None else "the bench set"
+        raise InputError(f"{where}: no [compare] {' / '.join(missing)}: the ledger needs the "
+                         "sections the paper's rotor numbers refer to")
     bd = band(bp, n=n, dt=dt)
     drv, drn = bp.compare["driving_rotor"], bp.compare["driven_rotor"]
     meter = bp.compare.get("torque_meter", "driven.torque_meter")
