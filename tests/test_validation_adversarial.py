@@ -420,3 +420,21 @@ def test_a_manifest_torque_that_is_not_positive_names_the_event(tmp_path, capsys
     assert rc == 2
     _one_error_line(capsys.readouterr().err, "run-001.csv, engagement 0", "-6 N·m",
                     "manifest.json", "positive number")
+
+
+def test_a_section_without_required_criteria_says_why_it_is_inconclusive(lists, tmp_path,
+                                                                         capsys):
+    """A file whose criteria are all for the paper's comparison (or all advisory) gave
+    'like_with_like: INCONCLUSIVE' and an empty table: nothing said that no criterion could
+    decide."""
+    p = tmp_path / "paper-only.toml"
+    p.write_text('[criteria.a]\nmetric = "area.p_value"\ncomparison = ">="\nthreshold = 0.05\n'
+                 'section = "paper"\n', encoding="utf-8")
+    rc = main(["validate", "--measured", str(lists / "m.json"), "--predicted",
+               str(lists / "p.json"), "--criteria", str(p)])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "INCONCLUSIVE" in out and "no required criterion applies" in out
+    rc = main(["validate", "--measured", str(lists / "m.json"), "--predicted",
+               str(lists / "p.json"), "--criteria", str(p), "--json"])
+    assert json.loads(capsys.readouterr().out)["criteria"]["undecidable"] is True

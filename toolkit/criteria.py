@@ -374,12 +374,22 @@ class CriteriaResult(_AsDict):
     outcomes: list
     verdict: str
 
+    @property
+    def undecidable(self) -> bool:
+        """No required criterion applies to this section: the verdict is INCONCLUSIVE whatever
+        the data."""
+        return not any(o.required for o in self.outcomes)
+
     def to_dict(self) -> dict:
         return {**{k: getattr(self, k) for k in ("section", "name", "sha256")},
-                "outcomes": [o.to_dict() for o in self.outcomes], "verdict": self.verdict}
+                "outcomes": [o.to_dict() for o in self.outcomes], "verdict": self.verdict,
+                "undecidable": self.undecidable}
 
     def summary(self) -> str:
         lines = [f"Acceptance criteria '{self.name}' ({self.section}): {self.verdict}"]
+        if self.undecidable:
+            lines.append(f"  no required criterion applies to the {self.section} comparison, "
+                         "so nothing can decide it")
         for o in self.outcomes:
             tag = "" if o.required else " (advisory)"
             adj = "" if o.adjusted is None else f" (adjusted {_fmt(o.adjusted)})"

@@ -147,6 +147,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"  KS p {t['ks']['p_value']:.3g}, CvM p {t['cvm']['p_value']:.3g}, AD p "
               f"{t['ad']['p_value']:.3g}; inside band {v['band_fraction']['inside']}/"
               f"{v['band_fraction']['n']}")
+        if v["criteria"].get("undecidable"):
+            print("    no required criterion of the file applies to this comparison, so nothing "
+                  "can decide it")
         for o in v["criteria"]["outcomes"]:
             why = (f": at its Monte Carlo floor {o['floor']:.3g}; a floor below "
                    f"{o['floor_needed']:.3g} decides" if o["unresolved"] else "")
