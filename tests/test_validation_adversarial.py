@@ -438,3 +438,18 @@ def test_a_section_without_required_criteria_says_why_it_is_inconclusive(lists, 
     rc = main(["validate", "--measured", str(lists / "m.json"), "--predicted",
                str(lists / "p.json"), "--criteria", str(p), "--json"])
     assert json.loads(capsys.readouterr().out)["criteria"]["undecidable"] is True
+
+
+def test_the_power_figure_draws_the_target_the_criteria_ask_for():
+    """The dotted target line was drawn at 0.8 whatever [power] target said, beside curves and
+    'trials for power 0.9' computed for 0.9."""
+    from toolkit.plots import power_figure
+    from toolkit.validation.power import Alternative, power_analysis
+
+    y = np.random.default_rng(0).normal(20, 3, 300)
+    res = power_analysis(y, Alternative("shift", 1.0), n_current=20, target=0.9,
+                         n_grid=(10, 20), n_sim=50)
+    fig = power_figure([res], n_current=20)
+    flat = [ln for ln in fig.axes[0].lines if len(set(ln.get_ydata())) == 1
+            and len(set(ln.get_xdata())) == 2 and list(ln.get_xdata()) == [0, 1]]
+    assert [ln.get_ydata()[0] for ln in flat] == [0.9]

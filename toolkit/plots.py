@@ -242,13 +242,16 @@ def torque_trend_figure(torque, amplitude, trend=None, *, title: str = "") -> Fi
 def power_figure(power_results: Sequence, *, n_current: int | None = None, title: str = "") -> Figure:
     """Simulated power of the CvM test against the number of trials, one line per alternative."""
     fig, ax = _fig(7.0, 3.0)
+    targets = set()
     for p in power_results:
         d = p.to_dict() if hasattr(p, "to_dict") else p
+        targets.add(float(d["target"]))
         ax.plot(d["n_grid"], d["power_curve"]["cvm"], "o-", ms=3, lw=1, label=f"CvM, {d['alternative']}")
         ax.plot(d["n_grid"], d["power_curve"]["ks"], ":", lw=1, color=ax.lines[-1].get_color())
     if n_current:
         ax.axvline(n_current, color=COLORS["measured"], lw=1, ls="--", label=f"this campaign (n = {n_current})")
-    ax.axhline(0.8, color=COLORS["grey"], lw=0.8, ls=":")
+    for t in sorted(targets):  # the power the criteria file asks for ([power] target)
+        ax.axhline(t, color=COLORS["grey"], lw=0.8, ls=":", label=f"target power {t:g}")
     ax.set_xscale("log")
     ax.set_ylim(0, 1.02)
     ax.set_xlabel("number of trials n")
