@@ -417,3 +417,20 @@ def test_paper_without_a_compare_rotor_exits_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"clutchbench paper: error: {bench}: no [compare] driving_rotor: the ledger "
                    "needs the sections the paper's rotor numbers refer to"]
+
+
+@pytest.mark.parametrize("name, edit, fragment", [
+    ("bench.toml", ("D_t = { value = 60.0,", "D_t = { value = [60.0, 70.0],"),
+     "parameter 'clutch.D_t' needs one number, not a list of 2"),
+    ("bench.toml", ("m_in = { value = 6.0,", "m_in = { value = [6.0, 7.0],"),
+     "parameter 'conditions.m_in' needs one number, not a list of 2"),
+    ("bench-driven.toml", ("J = { value = 31377.86,", "J = { value = [31377.86, 1.0],"),
+     "parameter 'driven.disks.clutch_driven.J' needs one number, not a list of 2"),
+])
+def test_a_list_where_one_number_is_needed_is_an_error(tmp_path, name, edit, fragment):
+    """A list value (the format allows lists, e.g. a damping ratio per mode) for a clutch
+    value, a condition or an inertia ended in a TypeError / ValueError traceback."""
+    bench = _bench_copy(tmp_path, **{("bench_edit" if name == "bench.toml" else "driven_edit"):
+                                     edit})
+    with pytest.raises(InputError, match=re.escape(f"{tmp_path / name}: {fragment}")):
+        load_bench_params(bench)

@@ -217,11 +217,11 @@ def load_bench_params(path: str | Path | ParameterSet | None = None) -> BenchPar
     opts = {k: ps.option(f"model.{k}") for k in ("referral", "spline_torque", "load_law",
                                                  "lockup") if f"model.{k}" in ps.options}
     if "model.lockup_duration" in ps.parameters:
-        opts["lockup_duration"] = ps.si("model.lockup_duration", "s")
-    values = {k: ps.si(f"clutch.{k}", CLUTCH_UNITS[k]) for k in CLUTCH_KEYS}
+        opts["lockup_duration"] = ps.si("model.lockup_duration", "s", scalar=True)
+    values = {k: ps.si(f"clutch.{k}", CLUTCH_UNITS[k], scalar=True) for k in CLUTCH_KEYS}
     try:
         clutch = clutch_from_lines(values, driving, driven,
-                                   omega_0=ps.si("conditions.n0", "rad/s"), j_in=j_in, **opts)
+                                   omega_0=ps.si("conditions.n0", "rad/s", scalar=True), j_in=j_in, **opts)
         clutch.check()
     except InputError as exc:
         where = str(ps.path)
@@ -239,8 +239,8 @@ def load_bench_params(path: str | Path | ParameterSet | None = None) -> BenchPar
         if name not in sections:
             raise InputError(f"{ps.path}: [compare] {role} = {name!r} is not a section of the "
                              f"shaft lines; sections: {', '.join(sections)}")
-    conditions = {"m_in": ps.si("conditions.m_in", "N*m"), "m_t": ps.si("conditions.m_t", "N*m"),
-                  "tail": (ps.si("conditions.tail", "s") if "conditions.tail" in ps.parameters
+    conditions = {"m_in": ps.si("conditions.m_in", "N*m", scalar=True), "m_t": ps.si("conditions.m_t", "N*m", scalar=True),
+                  "tail": (ps.si("conditions.tail", "s", scalar=True) if "conditions.tail" in ps.parameters
                            else 0.5)}
     # as the command line takes them: without an engaging torque the clutch does not mesh; a
     # window ending at t2 or before it cuts off the response to the impact

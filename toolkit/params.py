@@ -262,13 +262,15 @@ class ParameterSet:
     def _where(self) -> str:
         return str(self.path) if self.path is not None else "<parameters>"
 
-    def get(self, key: str, unit: str | None = None) -> Parameter:
+    def get(self, key: str, unit: str | None = None, *, scalar: bool = False) -> Parameter:
         """The :class:`Parameter` at dotted ``key``; InputError naming file and key if absent.
 
         ``unit``, when given, is a unit of the dimension the caller needs (``"m"``,
         ``"kg*m^2"``, ``"1"``): a parameter written in a unit of another dimension (``kg`` for
         a diameter) is an InputError, not a number in the wrong unit. Pint counts the radian as
-        dimensionless, so an angle and a pure number, or rad/s and 1/s, cannot be told apart.
+        dimensionless, so an angle and a pure number cannot be told apart; a rotational speed
+        is told from a frequency (:func:`has_angle`). ``scalar``: the value must be one number,
+        not a list.
         """
         try:
             p = self.parameters[key]
@@ -289,12 +291,15 @@ class ParameterSet:
                                  "frequency without an angle, which pint would read as rad/s "
                                  "(2π too small for revolutions per second); a rotational "
                                  f"speed needs rpm, rev/s or rad/s (such as {unit!r})")
+        if scalar and np.ndim(p.value_si) != 0:
+            raise InputError(f"{self._where()}: parameter {key!r} needs one number, not a list "
+                             f"of {np.size(p.value_si)}")
         return p
 
-    def si(self, key: str, unit: str | None = None) -> Any:
+    def si(self, key: str, unit: str | None = None, *, scalar: bool = False) -> Any:
         """Value of parameter ``key`` in SI units (float, or ndarray for a list value); ``unit``
-        checks its dimension (:meth:`get`)."""
-        return self.get(key, unit).value_si
+        checks its dimension, ``scalar`` that it is one number (:meth:`get`)."""
+        return self.get(key, unit, scalar=scalar).value_si
 
     def option(self, key: str, default: Any = ...) -> Any:
         """Plain option at ``key``; ``default`` if given and absent, else InputError."""

@@ -433,7 +433,7 @@ def _shaft_line_from_params(ps: ParameterSet, side: str | None, damping: Damping
     ps.check_known(LINE_KEYS, pre, what=f"shaft line {side or 'of the file'!r}")
     disks = []
     for n in _names_under(ps, pre + "disks"):
-        p = ps.get(f"{pre}disks.{n}.J", "kg*m^2")
+        p = ps.get(f"{pre}disks.{n}.J", "kg*m^2", scalar=True)
         disks.append(Disk(n, p.value_si, 1.0, -1, p.source))
     sections = []
     for n in _names_under(ps, pre + "sections"):
@@ -443,9 +443,9 @@ def _shaft_line_from_params(ps: ParameterSet, side: str | None, damping: Damping
         except InputError:
             raise InputError(f"{where}: section {base!r} needs from = \"<disk>\" and "
                              "to = \"<disk>\"") from None
-        kp = ps.get(base + ".k", "N*m/rad")
-        c = ps.si(base + ".c", "N*m*s/rad") if base + ".c" in ps.parameters else 0.0
-        eta = ps.si(base + ".eta", "1") if base + ".eta" in ps.parameters else None
+        kp = ps.get(base + ".k", "N*m/rad", scalar=True)
+        c = ps.si(base + ".c", "N*m*s/rad", scalar=True) if base + ".c" in ps.parameters else 0.0
+        eta = ps.si(base + ".eta", "1", scalar=True) if base + ".eta" in ps.parameters else None
         sections.append(Section(n, a, b, kp.value_si, c, eta, 1.0, kp.source))
     meshes = []
     for n in _names_under(ps, pre + "meshes"):
@@ -454,14 +454,14 @@ def _shaft_line_from_params(ps: ParameterSet, side: str | None, damping: Damping
             a, b = ps.option(base + ".a"), ps.option(base + ".b")
         except InputError:
             raise InputError(f"{where}: mesh {base!r} needs a = \"<disk>\" and b = \"<disk>\"") from None
-        rp = ps.get(base + ".ratio", "1")
+        rp = ps.get(base + ".ratio", "1", scalar=True)
         meshes.append(Mesh(n, a, b, rp.value_si, rp.source))
     if damping is None:
         model = ps.option(pre + "damping.model", "none")
         zeta = ps.si(pre + "damping.zeta", "1") if pre + "damping.zeta" in ps.parameters else None
         f_ref = None
         if pre + "damping.f_ref" in ps.parameters:
-            fp = ps.get(pre + "damping.f_ref", "Hz")
+            fp = ps.get(pre + "damping.f_ref", "Hz", scalar=True)
             # a frequency (Hz) is 2 pi f; an angular frequency (rad/s, rpm) already is omega,
             # though pint gives both one dimensionality
             f_ref = fp.value_si if has_angle(fp.unit) else 2 * math.pi * fp.value_si
