@@ -453,3 +453,32 @@ def test_the_power_figure_draws_the_target_the_criteria_ask_for():
     flat = [ln for ln in fig.axes[0].lines if len(set(ln.get_ydata())) == 1
             and len(set(ln.get_xdata())) == 2 and list(ln.get_xdata()) == [0, 1]]
     assert [ln.get_ydata()[0] for ln in flat] == [0.9]
+
+
+@pytest.mark.parametrize("metric, threshold, words", [
+    ("vv20.relative_error_bound", "true", "it is a number"),
+    ("vv20.contains_zero", "0.5", "it is true or false"),
+    ("verdict", "1", "it is text"),
+])
+def test_a_threshold_of_another_kind_than_its_metric_is_an_error(lists, tmp_path, capsys,
+                                                                 metric, threshold, words):
+    """A number compared with 'true' (or a yes/no with a number) was never evaluated: the
+    criterion 'not evaluated', the verdict INCONCLUSIVE, and no word why."""
+    p = tmp_path / "kinds.toml"
+    p.write_text(f'[criteria.a]\nmetric = "{metric}"\ncomparison = "=="\n'
+                 f"threshold = {threshold}\n", encoding="utf-8")
+    rc = main(["validate", "--measured", str(lists / "m.json"), "--predicted",
+               str(lists / "p.json"), "--criteria", str(p)])
+    assert rc == 2
+    _one_error_line(capsys.readouterr().err, str(p), "'a'", words)
+
+
+def test_a_yes_no_criterion_against_true_is_evaluated(lists, tmp_path, capsys):
+    p = tmp_path / "zero.toml"
+    p.write_text('[criteria.a]\nmetric = "vv20.contains_zero"\ncomparison = "=="\n'
+                 "threshold = true\n", encoding="utf-8")
+    rc = main(["validate", "--measured", str(lists / "m.json"), "--predicted",
+               str(lists / "p.json"), "--criteria", str(p), "--json"])
+    assert rc == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["criteria"]["outcomes"][0]["passed"] is r["vv20"]["contains_zero"]

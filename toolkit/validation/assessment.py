@@ -150,45 +150,65 @@ def _keys(tp) -> dict:
     return keys
 
 
-def metric_path_problem(metric: str) -> str | None:
-    """Why the dotted ``metric`` names no single value of a validation result (None when it
-    names one). Checked against the result classes' fields, so a misspelled criterion is an
-    error before any work, not a criterion 'not evaluated' and a verdict INCONCLUSIVE. Below a
-    plain dict or list (the bootstrap, the power list, the settings) the path is not checked."""
+def _unwrap(tp):
+    options = [a for a in typing.get_args(tp) if a is not type(None)]
+    return options[0] if isinstance(tp, types.UnionType) and len(options) == 1 else tp
+
+
+def _resolve(metric: str) -> tuple[str | None, typing.Any]:
+    """(why ``metric`` names no single value, or None; the type of the value it names, or None
+    where the path goes below a plain dict or list and is not checked)."""
     tp: typing.Any = ValidationResult
     done: list[str] = []
     for part in metric.split("."):
-        options = [a for a in typing.get_args(tp) if a is not type(None)]
-        if isinstance(tp, types.UnionType) and len(options) == 1:
-            tp = options[0]
+        tp = _unwrap(tp)
         here = ".".join(done) or "the results"
         if dataclasses.is_dataclass(tp):
             keys = _keys(tp)
             if part not in keys:
                 near = difflib.get_close_matches(part, keys, n=1)
                 hint = f"; did you mean {'.'.join([*done, near[0]])!r}?" if near else ""
-                return f"there is no {part!r} in {here} (it has {', '.join(keys)}){hint}"
+                return f"there is no {part!r} in {here} (it has {', '.join(keys)}){hint}", None
             tp = keys[part]
         elif tp in (list, tuple) or typing.get_origin(tp) in (list, tuple):
             if not part.lstrip("-").isdigit():
-                return f"{here} is a list: index it by position (0, 1, ...), not {part!r}"
-            return None
+                return f"{here} is a list: index it by position (0, 1, ...), not {part!r}", None
+            return None, None
         elif tp is dict or typing.get_origin(tp) is dict:
-            return None
+            return None, None
         else:
-            return f"{here} is a single value: it has no {part!r}"
+            return f"{here} is a single value: it has no {part!r}", None
         done.append(part)
+    tp = _unwrap(tp)
     if dataclasses.is_dataclass(tp) or tp in (dict, list, tuple) or \
             typing.get_origin(tp) in (dict, list, tuple):
-        return f"{metric!r} is a group of values, not one value to compare"
-    return None
+        return f"{metric!r} is a group of values, not one value to compare", None
+    return None, tp
+
+
+def metric_path_problem(metric: str) -> str | None:
+    """Why the dotted ``metric`` names no single value of a validation result (None when it
+    names one). Checked against the result classes' fields, so a misspelled criterion is an
+    error before any work, not a criterion 'not evaluated' and a verdict INCONCLUSIVE. Below a
+    plain dict or list (the bootstrap, the power list, the settings) the path is not checked."""
+    return _resolve(metric)[0]
 
 
 def check_metric_paths(crit: Criteria) -> None:
     """An :class:`InputError` naming the criteria file and the criterion whose metric names no
-    value of a validation result (:func:`metric_path_problem`)."""
+    value of a validation result (:func:`metric_path_problem`), or a value of another kind than
+    its threshold (a number against ``true``, a yes/no against a number, text): such a
+    criterion could never be evaluated."""
     for c in crit.criteria:
-        problem = metric_path_problem(c.metric)
+        problem, kind = _resolve(c.metric)
+        if problem is None and kind is not None:
+            if kind is str:
+                problem = "it is text, which no threshold compares with"
+            elif kind is bool and not isinstance(c.threshold, bool):
+                problem = (f"it is true or false: compare it with threshold = true or false, not "
+                           f"{c.threshold!r}")
+            elif kind in (int, float) and isinstance(c.threshold, bool):
+                problem = f"it is a number: compare it with a number, not {c.threshold!r}"
         if problem:
             raise InputError(f"{crit.path}: criterion {c.id!r} metric {c.metric!r}: {problem}")
 
