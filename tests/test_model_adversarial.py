@@ -434,3 +434,18 @@ def test_a_list_where_one_number_is_needed_is_an_error(tmp_path, name, edit, fra
                                      edit})
     with pytest.raises(InputError, match=re.escape(f"{tmp_path / name}: {fragment}")):
         load_bench_params(bench)
+
+
+@pytest.mark.parametrize("damping, fragment", [
+    ('model = "loss_factor"\nreference_mode = "one"', "reference_mode = 'one': give the number"),
+    ('model = "loss_factor"\nreference_mode = 1.5', "reference_mode = 1.5: give the number"),
+    ('model = "rayleigh"\nzeta = { value = 0.05, unit = "1", provenance = "assumed", '
+     'reason = "test" }\nrayleigh_modes = [1]', "rayleigh_modes = [1]: give two"),
+])
+def test_bad_damping_mode_numbers_are_an_error_naming_the_file(damping, fragment):
+    """reference_mode = "one" and rayleigh_modes = [1] were ValueError tracebacks, and
+    reference_mode = 1.5 was taken as mode 1 without a word."""
+    extra = 'eta = { value = 0.1, unit = "1", provenance = "assumed", reason = "test" }'
+    ps = loads_params(_sdof_text(damping, extra), path="modes.toml")
+    with pytest.raises(InputError, match=r"^modes\.toml: line\.damping\." + re.escape(fragment)):
+        load_shaft_line(ps, "line")

@@ -466,10 +466,20 @@ def _shaft_line_from_params(ps: ParameterSet, side: str | None, damping: Damping
             # though pint gives both one dimensionality
             f_ref = fp.value_si if has_angle(fp.unit) else 2 * math.pi * fp.value_si
         src = ps.get(pre + "damping.zeta").source if zeta is not None else ""
-        damping = Damping(model=model, zeta=zeta, omega_ref=f_ref,
-                          reference_mode=int(ps.option(pre + "damping.reference_mode", 1)),
-                          rayleigh_modes=tuple(ps.option(pre + "damping.rayleigh_modes", [1, 2])),
-                          source=src)
+
+        def whole(v):
+            return isinstance(v, int) and not isinstance(v, bool)
+
+        ref_mode = ps.option(pre + "damping.reference_mode", 1)
+        if not whole(ref_mode):
+            raise InputError(f"{where}: {pre}damping.reference_mode = {ref_mode!r}: give the "
+                             "number of an elastic mode (1 = the first)")
+        pair = ps.option(pre + "damping.rayleigh_modes", [1, 2])
+        if not (isinstance(pair, list) and len(pair) == 2 and all(whole(v) for v in pair)):
+            raise InputError(f"{where}: {pre}damping.rayleigh_modes = {pair!r}: give two "
+                             "elastic mode numbers, e.g. [1, 2]")
+        damping = Damping(model=model, zeta=zeta, omega_ref=f_ref, reference_mode=ref_mode,
+                          rayleigh_modes=tuple(pair), source=src)
     try:
         inp = ps.option(pre + "input")
     except InputError:
