@@ -6,6 +6,7 @@ silently wrong number or a misleading verdict."""
 from __future__ import annotations
 
 import json
+import re
 import os
 import warnings
 from pathlib import Path
@@ -482,3 +483,51 @@ def test_a_yes_no_criterion_against_true_is_evaluated(lists, tmp_path, capsys):
     assert rc == 0
     r = json.loads(capsys.readouterr().out)
     assert r["criteria"]["outcomes"][0]["passed"] is r["vv20"]["contains_zero"]
+
+
+# ---------------------------------------------------------------------------- report vs JSON
+@pytest.fixture(scope="module")
+def small_report():
+    from toolkit.report import build_report
+
+    return build_report([PAPER / f"run-00{i}.csv" for i in range(5)], n_mc=40, seed=3,
+                        band_points=15, command="pytest",
+                        validate_options={"n_reference": 200, "n_resamples": 99,
+                                          "n_bootstrap": 499, "n_power_sim": 50,
+                                          "power_grid": (5, 10)})
+
+
+def test_the_report_prints_the_numbers_of_its_results(small_report):
+    """Every criterion row, extreme row and area row of report.md and report.html shows the
+    value results.json holds for it (formatted as the report formats numbers), and no cell
+    shows nan or None."""
+    import html as html_lib
+
+    from toolkit.report import _num, render
+
+    r = small_report.results
+    md, page = render(small_report, "md"), html_lib.unescape(render(small_report, "html"))
+    for sec in ("like_with_like", "paper"):
+        v = r["conditions"][0][sec]
+        for o in v["criteria"]["outcomes"]:
+            rows = [ln for ln in md.splitlines() if ln.startswith(f"| {o['id']} |")]
+            assert len(rows) == 1, o["id"]
+            cells = [c.strip() for c in rows[0].split("|")[1:-1]]
+            assert cells[2].split(" ")[0] == _num(o["value"]) and o["state"] in cells[4]
+            assert f"<td>{o['id']}</td><td><code>{o['metric']}</code></td><td>" \
+                   f"{_num(o['value'])}" in page
+        for key in ("maximum", "minimum"):
+            e, dev = v["order_statistics"][key], v["deviations"][key]
+            want = (f"| {key} | {_num(dev['measured'])} | {_num(dev['theory'])} | "
+                    f"{dev['relative_to_theory']:+.2f}% | {dev['relative_to_measured']:+.2f}% | "
+                    f"{_num(e['expected'])} | [{_num(e['interval'][0])}, "
+                    f"{_num(e['interval'][1])}] | {_num(e['p_two_sided'], 3)}")
+            assert want in md, want
+        a = v["area"]
+        assert (f"| area metric d | {_num(a['d'])} N·m | perfect model: mean "
+                f"{_num(a['reference_mean'])}, 95th pct {_num(a['reference_q95'])}; p = "
+                f"{_num(a['p_value'], 3)} |") in md
+    assert f"**Verdict: {r['verdict']}**" in md
+    for text in (md, page):
+        words = set(re.findall(r"[A-Za-z]+", text))
+        assert not {"nan", "NaN", "None", "inf"} & words
