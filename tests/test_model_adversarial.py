@@ -449,3 +449,18 @@ def test_bad_damping_mode_numbers_are_an_error_naming_the_file(damping, fragment
     ps = loads_params(_sdof_text(damping, extra), path="modes.toml")
     with pytest.raises(InputError, match=r"^modes\.toml: line\.damping\." + re.escape(fragment)):
         load_shaft_line(ps, "line")
+
+
+@pytest.mark.parametrize("value, fragment", [
+    ("5", "[shafting] driving = 5: give the shaft-line file's name"),
+    ('"nope.toml"', "[shafting] driving = 'nope.toml': no such file"),
+])
+def test_a_bad_shaft_line_file_name_is_an_error_naming_the_bench_file(tmp_path, value,
+                                                                      fragment):
+    """[shafting] driving = 5 was a TypeError traceback; a missing file was reported by its bare
+    name ('nope.toml: No such file or directory'), without the bench file that named it or the
+    folder it was looked for in."""
+    bench = _bench_copy(tmp_path, bench_edit=('driving = "bench-driving.toml"',
+                                              f"driving = {value}"))
+    with pytest.raises(InputError, match=re.escape(f"{bench}: {fragment}")):
+        load_bench_params(bench)

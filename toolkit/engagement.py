@@ -199,8 +199,17 @@ def load_bench_params(path: str | Path | ParameterSet | None = None) -> BenchPar
 
     def line(side):
         name = ps.option(f"shafting.{side}")
+        if not isinstance(name, str):
+            raise InputError(f"{ps.path}: [shafting] {side} = {name!r}: give the shaft-line "
+                             "file's name, relative to this file")
         p = Path(name)
-        return load_shaft_line(p if p.is_absolute() else base / p, side)
+        full = p if p.is_absolute() else base / p
+        if not full.is_file():
+            raise InputError(f"{ps.path}: [shafting] {side} = {name!r}: "
+                             f"{'no such file' if not full.exists() else 'not a file'} {full}"
+                             + ("" if p.is_absolute() else " (names are relative to the bench "
+                                "file)"))
+        return load_shaft_line(full, side)
 
     driving, driven = line("driving"), line("driven")
     if ps.has_group("shafting.damping"):
