@@ -531,3 +531,14 @@ def test_the_report_prints_the_numbers_of_its_results(small_report):
     for text in (md, page):
         words = set(re.findall(r"[A-Za-z]+", text))
         assert not {"nan", "NaN", "None", "inf"} & words
+
+
+def test_a_t_test_that_does_not_apply_is_not_called_more_than_1000_trials():
+    """n_required['t_mean'] is None when the alternative leaves the mean alone (or the
+    prediction has no spread); the summary printed it as '> 1000' trials, the grid's end."""
+    from toolkit.validation.power import Alternative, power_analysis
+
+    y = np.random.default_rng(0).normal(20, 3, 300)
+    res = power_analysis(y, Alternative("shift", 0.0), n_current=20, n_grid=(10, 20), n_sim=50)
+    assert res.n_required["t_mean"] is None
+    assert "t_mean -" in res.summary() and "t_mean >" not in res.summary()

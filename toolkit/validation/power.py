@@ -132,7 +132,10 @@ class PowerResult(Result):
     seed: int
 
     def summary(self) -> str:
-        need = ", ".join(f"{k} {v if v is not None else '>' + str(self.n_grid[-1])}"
+        # None: no n of the grid reaches the target; for the t-test, the alternative does not
+        # move the mean (or the prediction has no spread), so the t-test does not apply
+        beyond = f">{self.n_grid[-1]}"
+        need = ", ".join(f"{k} {v if v is not None else '-' if k == 't_mean' else beyond}"
                          for k, v in self.n_required.items())
         now = ", ".join(f"{k} {fmt(v, 2)}" for k, v in self.power_current.items())
         return (f"against {self.alternative}: power at n = {self.n_current}: {now}; trials for "
