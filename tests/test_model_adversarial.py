@@ -464,3 +464,17 @@ def test_a_bad_shaft_line_file_name_is_an_error_naming_the_bench_file(tmp_path, 
                                               f"driving = {value}"))
     with pytest.raises(InputError, match=re.escape(f"{bench}: {fragment}")):
         load_bench_params(bench)
+
+
+def test_explicit_damping_without_any_dashpot_is_an_error(capsys):
+    """--damping explicit on a line whose sections give no c (the bundled ones) ran undamped and
+    printed 'damping explicit', since c defaults to 0; a line with a dashpot keeps it."""
+    assert main(["modes", "--side", "driven", "--damping", "explicit"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "explicit damping: no section has a dashpot c > 0" in err[0]
+    prov = 'provenance = "assumed", reason = "test"'
+    text = _sdof_text('model = "explicit"', f'c = {{ value = 20.0, unit = "N*m*s/rad", {prov} }}')
+    line = load_shaft_line(loads_params(text, path="c.toml"), "line")
+    # one disk on a grounded spring and dashpot: zeta = c / (2 sqrt(k J))
+    assert line.modes().damping_ratio[0] == pytest.approx(20.0 / (2 * np.sqrt(8e3 * 2.0)),
+                                                          rel=1e-12)

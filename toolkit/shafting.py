@@ -480,6 +480,10 @@ def _shaft_line_from_params(ps: ParameterSet, side: str | None, damping: Damping
                              "elastic mode numbers, e.g. [1, 2]")
         damping = Damping(model=model, zeta=zeta, omega_ref=f_ref, reference_mode=ref_mode,
                           rayleigh_modes=tuple(pair), source=src)
+    if damping.model == "explicit" and not any(s.c > 0 for s in sections):
+        # c defaults to 0: a file's line was asked for dashpots it does not have
+        raise InputError(f"{where}: explicit damping: no section has a dashpot c > 0 (give c "
+                         "in N*m*s/rad per section, or use model 'none' for no damping)")
     try:
         inp = ps.option(pre + "input")
     except InputError:
