@@ -542,3 +542,15 @@ def test_a_t_test_that_does_not_apply_is_not_called_more_than_1000_trials():
     res = power_analysis(y, Alternative("shift", 0.0), n_current=20, n_grid=(10, 20), n_sim=50)
     assert res.n_required["t_mean"] is None
     assert "t_mean -" in res.summary() and "t_mean >" not in res.summary()
+
+
+@pytest.mark.parametrize("band", [(30.0, 10.0), (10.0, float("nan"))])
+def test_a_reversed_or_missing_band_is_an_error(band):
+    """validate(band=(hi, lo)) counted every trial outside the band and compared the measured
+    maximum with the band's low end, without a word."""
+    from toolkit.errors import InputError
+    from toolkit.validation import validate
+
+    rng = np.random.default_rng(0)
+    with pytest.raises(InputError, match="low <= high"):
+        validate(rng.normal(20, 3, 10), rng.normal(20, 3, 100), band=band, power=False)

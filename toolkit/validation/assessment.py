@@ -314,6 +314,8 @@ def validate(measured, predicted, *, n_trials: int | None = None, criteria=None,
     crit = _criteria(criteria)
     n = int(n_trials or x.size)
     band = (float(y[0]), float(y[-1])) if band is None else (float(band[0]), float(band[1]))
+    if not (np.isfinite(band).all() and band[0] <= band[1]):  # reversed: every trial 'outside'
+        raise InputError(f"band {band}: must be two finite numbers (low, high), low <= high")
     mu = measurement_uncertainty(crit, fs=fs)
     u_num = crit.uncertainty("u_num_rel", 0.0) if crit else 0.0
     u_input = crit.uncertainty("u_input_rel", 0.0) if crit else 0.0
