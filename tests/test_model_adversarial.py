@@ -478,3 +478,11 @@ def test_explicit_damping_without_any_dashpot_is_an_error(capsys):
     # one disk on a grounded spring and dashpot: zeta = c / (2 sqrt(k J))
     assert line.modes().damping_ratio[0] == pytest.approx(20.0 / (2 * np.sqrt(8e3 * 2.0)),
                                                           rel=1e-12)
+
+
+def test_a_zero_ratchet_or_dashpot_travel_is_refused_on_loading(tmp_path):
+    """L_p = 0 passed ClutchParams.check (which asked L_p, L_R >= 0) and the bench file loaded;
+    the solver then refused it ('L_p and L_R must be > 0') without naming the file."""
+    bench = _bench_copy(tmp_path, bench_edit=("L_p = { value = 0.69384,", "L_p = { value = 0.0,"))
+    with pytest.raises(InputError, match=re.escape(f"{bench}: clutch parameter L_p must be > 0")):
+        load_bench_params(bench)

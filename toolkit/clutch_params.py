@@ -178,12 +178,14 @@ class ClutchParams:
         for name in NUMERIC_FIELDS:  # NaN passes every comparison below
             if not np.all(np.isfinite(np.asarray(getattr(self, name), dtype=float))):
                 raise InputError(f"clutch parameter {name} must be finite")
-        positive = ("J_in", "J_s", "m_s", "J_out", "i", "D_t", "D_p", "D_g", "L", "c", "b",
-                    "z_p", "omega_0")
+        # L_p, L_R > 0: meshing starts on the ratchet-pawl, without the dashpot
+        # (toolkit.clutch.solve_meshing integrates from that contact)
+        positive = ("J_in", "J_s", "m_s", "J_out", "i", "D_t", "D_p", "D_g", "L_p", "L_R", "L",
+                    "c", "b", "z_p", "omega_0")
         for name in positive:
             if np.any(np.asarray(getattr(self, name)) <= 0):
                 raise InputError(f"clutch parameter {name} must be > 0")
-        for name in ("J_front", "J_rear", "f_h", "f_p", "f_g", "L_p", "L_R"):
+        for name in ("J_front", "J_rear", "f_h", "f_p", "f_g"):
             if np.any(np.asarray(getattr(self, name)) < 0):
                 raise InputError(f"clutch parameter {name} must be >= 0")
         if self.lockup == "pulse" and not 0 < self.lockup_duration < np.inf:
