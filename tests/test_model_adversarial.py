@@ -486,3 +486,13 @@ def test_a_zero_ratchet_or_dashpot_travel_is_refused_on_loading(tmp_path):
     bench = _bench_copy(tmp_path, bench_edit=("L_p = { value = 0.69384,", "L_p = { value = 0.0,"))
     with pytest.raises(InputError, match=re.escape(f"{bench}: clutch parameter L_p must be > 0")):
         load_bench_params(bench)
+
+
+def test_cli_shafting_reads_a_load_by_its_content(capsys):
+    """--load with an MCAP recording was handed to the CSV reader: a _csv.Error traceback, exit
+    1. The load is now read by ingest.read (format by content); this recording's clock jitters,
+    so it is refused as a load with a non-uniform step, one line, exit 2."""
+    mcap = bundled("bench", "paper-20", "run-000.mcap")
+    assert main(["shafting", "--side", "driven", "--load", str(mcap)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{mcap}: time step is not uniform" in err[0], err

@@ -79,9 +79,10 @@ def register(subparsers) -> None:
 
 
 def read_load(path, **options) -> tuple[np.ndarray, np.ndarray]:
-    """Time (s) and torque (N·m) from a load CSV (``options`` as :func:`ingest.read_csv`
-    takes them); the time step must be uniform."""
-    rec = ingest.read_csv(path, **options)
+    """Time (s) and torque (N·m) from a load file (``options`` as :func:`ingest.read` takes
+    them): a CSV, or any recording ingest recognises by its content (an MCAP file handed to the
+    CSV reader was a traceback); the time step must be uniform."""
+    rec = ingest.read(path, **options)
     t, torque = np.asarray(rec.time, dtype=float), np.asarray(rec.torque, dtype=float)
     if t.size < 2:
         raise InputError(f"{path}: a load needs at least two samples")
