@@ -554,3 +554,19 @@ def test_a_reversed_or_missing_band_is_an_error(band):
     rng = np.random.default_rng(0)
     with pytest.raises(InputError, match="low <= high"):
         validate(rng.normal(20, 3, 10), rng.normal(20, 3, 100), band=band, power=False)
+
+
+def test_report_says_which_torques_its_verdict_leaves_out(tmp_path, capsys):
+    """Three trials at 6 N·m and one at 7.5: the verdict is over 6 N·m only, and 'report'
+    printed the verdict without saying that 7.5 N·m was not assessed (validate said it)."""
+    import shutil
+
+    for i in range(4):
+        shutil.copy(PAPER / f"run-00{i}.csv", tmp_path)
+    (tmp_path / "manifest.json").write_text(json.dumps({"engagements": [
+        {"file": f"run-00{i}.csv", "m_in_set": t} for i, t in enumerate([6, 6, 6, 7.5])]}),
+        encoding="utf-8")
+    rc = main(["report", str(tmp_path), "--n-mc", "10", "--out", str(tmp_path / "out")])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "not assessed: M_in = 7.5 N·m, 1 trial(s) (fewer than 3 trials)" in out

@@ -115,6 +115,10 @@ def run(args: argparse.Namespace) -> int:
             print("SIMULATED DATA: the trials are simulated, not measurements")
         print(f"verdict: {r['verdict']} ({r['verdict_basis']})")
         print(f"paper's comparison (rotor band vs torque meter): {r['paper_comparison_verdict']}")
+        for c in r["conditions"]:  # the verdict is over the assessed torques only
+            if "skipped" in c:
+                print(f"not assessed: M_in = {c['m_in']:g} N·m, {c['n']} trial(s) "
+                      f"({c['skipped']})")
         print_unresolved(r)
         for c in (r["paper"]["maximum"], r["paper"]["minimum"]):
             state = "reproduces" if c["reproduces"] else "does NOT reproduce"
