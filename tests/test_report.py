@@ -68,7 +68,7 @@ def recomputed(report):
     band = engagement.band(bp, m_in=m_in, n=BAND_POINTS, definition=bp.definition)
     section = bp.compare["torque_meter"]
     paper_section = bp.compare["driven_rotor"]
-    fs = float(np.median([r.rate for r in recs]))
+    fs = float(min(r.rate for r in recs))  # the lowest rate, as the report takes it
     # the labels are text the report writes (they also key the u-pooling); the numbers are not
     labels = {k: report.results["conditions"][0][k]["label"] for k in ("like_with_like", "paper")}
     like = validate(amps, mc.samples[section].to_numpy(), band=band.range(section),

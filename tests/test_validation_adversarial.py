@@ -570,3 +570,21 @@ def test_report_says_which_torques_its_verdict_leaves_out(tmp_path, capsys):
     assert rc == 0
     out = capsys.readouterr().out
     assert "not assessed: M_in = 7.5 N·m, 1 trial(s) (fewer than 3 trials)" in out
+
+
+def test_a_campaign_of_mixed_rates_takes_the_sampling_uncertainty_at_the_lowest(tmp_path,
+                                                                                capsys):
+    """Three runs at 1 kHz and three at 250 Hz: the peak under-read of u_D was computed at the
+    median rate, 625 Hz, which no recording has; at 250 Hz a 50 Hz peak is under-read by up to
+    29 %, not 5 %. The lowest rate bounds every recording's under-read."""
+    plain = [0, 3, 6, 9, 12, 15]  # the runs written in the plain CSV dialect: one header row
+    for k, i in enumerate(plain):
+        lines = (PAPER / f"run-{i:03d}.csv").read_text(encoding="utf-8").splitlines()
+        keep = lines if k < 3 else lines[:1] + lines[1::4]
+        (tmp_path / f"run-{i:03d}.csv").write_text("\n".join(keep) + "\n", encoding="utf-8")
+    rc = main(["validate", *(str(tmp_path / f"run-{i:03d}.csv") for i in plain), "--n-mc", "10",
+               "--m-in", "6", "--json"])
+    assert rc == 0
+    r = json.loads(capsys.readouterr().out)
+    fs = r["conditions"][0]["like_with_like"]["settings"]["measurement"]["fs"]
+    assert 245 < fs < 255

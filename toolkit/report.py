@@ -314,7 +314,9 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
     lap("simulate")
 
     vopts = {"seed": seed, **(validate_options or {})}
-    fs = float(np.median([r.rate for r in recs.values() if r.rate])) if any(
+    # the lowest rate: a peak sampled at it is under-read the most, so u_D holds for every
+    # recording of a campaign of mixed rates (the median held for none of them)
+    fs = float(min(r.rate for r in recs.values() if r.rate)) if any(
         r.rate for r in recs.values()) else None
     amps = events["amplitude"].to_numpy(dtype=np.float64)
     conditions = []

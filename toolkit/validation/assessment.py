@@ -240,7 +240,8 @@ def measurement_uncertainty(crit: Criteria | None, *, fs: float | None = None) -
     prov = {"meter_rating": "paper: Table 3, torque meter rated torque (data/paper/reported.toml)",
             "fs": "paper: Table 3, sampling rate (data/paper/reported.toml)"}
     if fs is not None:
-        rate, prov["fs"] = float(fs), "recording: sample rate of the measured campaign"
+        rate, prov["fs"] = float(fs), ("recording: sample rate of the measured campaign (the "
+                                       "lowest, if its recordings differ)")
     if crit is not None and crit.uncertainty("frequency_max", 0.0) >= rate / 2.0:
         # the under-read of a peak sampled at fs is defined below the Nyquist frequency only
         raise InputError(f"{crit.path}: uncertainty.frequency_max "
