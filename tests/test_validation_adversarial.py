@@ -576,7 +576,7 @@ def test_a_campaign_of_mixed_rates_takes_the_sampling_uncertainty_at_the_lowest(
                                                                                 capsys):
     """Three runs at 1 kHz and three at 250 Hz: the peak under-read of u_D was computed at the
     median rate, 625 Hz, which no recording has; at 250 Hz a 50 Hz peak is under-read by up to
-    29 %, not 5 %. The lowest rate bounds every recording's under-read."""
+    18 %, not 3 % (vv20.peak_underread). The lowest rate bounds every recording's under-read."""
     plain = [0, 3, 6, 9, 12, 15]  # the runs written in the plain CSV dialect: one header row
     for k, i in enumerate(plain):
         lines = (PAPER / f"run-{i:03d}.csv").read_text(encoding="utf-8").splitlines()
