@@ -496,3 +496,13 @@ def test_cli_shafting_reads_a_load_by_its_content(capsys):
     assert main(["shafting", "--side", "driven", "--load", str(mcap)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"{mcap}: time step is not uniform" in err[0], err
+
+
+def test_a_meshing_solution_that_is_not_finite_is_never_returned(bp):
+    """The fast solver returned NaN for t2 and the peak without a word when its steps were too
+    coarse (it was the stiff dashpot, now fixed); it now raises instead of returning NaN."""
+    cp = replace(bp.clutch, c=bp.clutch.c * 30)
+    # one RK4 step over the dashpot's first 40 e-folds of decay: far past RK4's stability
+    with pytest.raises(RuntimeError, match="trial 0 .* is not finite"):
+        with np.errstate(all="ignore"):
+            cl.solve_meshing(cp, 0.0, M_IN, M_T, n_decay=1, decay_step=1e3)

@@ -132,10 +132,14 @@ def model_outputs(bp: BenchParams, targets: Sequence[Target], dt: float = 1e-4) 
         # clutch only: the shaft lines do not enter these targets. The peak is the t1+ value,
         # set by the smooth motion before the dashpot acts: 60 RK4 steps per segment give it to
         # 1e-15 relative (t2, after the dashpot's decay, to ~1e-4)
-        with np.errstate(over="ignore", invalid="ignore"):
-            mb = solve_meshing(bp.clutch, ends, bp.m_in, bp.m_t, tail=0.0, n_lock=2,
-                               **CLUTCH_ONLY_STEPS)
-        if not (np.all(np.isfinite(mb.node_torque())) and np.all(np.isfinite(mb.t2))):
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):
+                mb = solve_meshing(bp.clutch, ends, bp.m_in, bp.m_t, tail=0.0, n_lock=2,
+                                   **CLUTCH_ONLY_STEPS)
+        except RuntimeError:  # solve_meshing refuses a solution that is not finite
+            mb = None
+        if mb is None or not (np.all(np.isfinite(mb.node_torque()))
+                              and np.all(np.isfinite(mb.t2))):
             # a stiff dashpot decay that 60 steps cannot follow: the full step counts
             mb = solve_meshing(bp.clutch, ends, bp.m_in, bp.m_t, tail=0.0, n_lock=2)
         res = {"spline_peak": mb.peak, "t2": mb.t2}

@@ -238,6 +238,14 @@ def solve_meshing(cp: ClutchParams, omega_r, m_in, m_t, *, t_end=None, tail: flo
     t_p = np.where(Lp <= LR, t_b1, t_b2)
     t_1 = np.where(LR < Lp, t_b1, t_b2)
     t_p = np.where(Lp >= L, np.nan, t_p)
+    bad = ~(np.isfinite(t2) & np.all(np.isfinite(u_all), axis=1)
+            & np.all(np.isfinite(ws_all), axis=1))
+    if np.any(bad):
+        # never hand on NaN as a result (a stiff dashpot once did): say which trial it was
+        k = int(np.flatnonzero(bad)[0])
+        raise RuntimeError(f"the meshing solution of trial {k} (omega_r = {w_r[k]:g} rad/s, c = "
+                           f"{P['c'][k]:g} kg/m) is not finite: RK4 steps too coarse for it; "
+                           "simulate_meshing(..., method='ivp') is the reference solver")
     # lock-up: momentum-conserving rigid impact, then the locked clutch (row 3 -> a = s)
     y2 = np.sqrt(u_all[:, -1])
     w_s2 = ws_all[:, -1]
