@@ -588,3 +588,24 @@ def test_a_campaign_of_mixed_rates_takes_the_sampling_uncertainty_at_the_lowest(
     r = json.loads(capsys.readouterr().out)
     fs = r["conditions"][0]["like_with_like"]["settings"]["measurement"]["fs"]
     assert 245 < fs < 255
+
+
+def test_an_out_folder_that_is_not_writable_fails_before_any_work(tmp_path, capsys,
+                                                                  monkeypatch):
+    """An --out that cannot be written was found by the first write, after the whole chain, as
+    a PermissionError traceback. (Run as root, every folder is writable: os.access is made to
+    say what it says to a user without the right.)"""
+    import os as os_module
+
+    import toolkit.report
+
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    real = os_module.access
+    monkeypatch.setattr(toolkit.report.os, "access",
+                        lambda p, mode: False if Path(p) == locked else real(p, mode))
+    monkeypatch.setattr(toolkit.report, "build_report",
+                        lambda *a, **k: pytest.fail("built before --out was checked"))
+    rc = main(["report", str(PAPER / "run-000.csv"), "--out", str(locked / "rep")])
+    assert rc == 2
+    _one_error_line(capsys.readouterr().err, str(locked), "not writable")

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import importlib.metadata
+import os
 import platform
 import shlex
 import shutil
@@ -554,11 +555,15 @@ def write_report(report: Report, out: str | Path, *, force: bool = False) -> dic
 
 def check_out_dir(out: Path) -> None:
     """A NotADirectoryError naming the file when ``out``, or a folder it would be made in, is a
-    file (found before any work by the CLI, which calls this first)."""
+    file, and an InputError when that folder is not writable (found before any work by the
+    CLI, which calls this first)."""
     for p in (out, *out.parents):
         if p.exists():
             if not p.is_dir():
                 raise NotADirectoryError(20, "Not a directory (the report folder "
                                          f"{str(out)!r} would lie in it)" if p != out else
                                          "Not a directory (--out must be a directory)", str(p))
+            if not os.access(p, os.W_OK | os.X_OK):  # found now, not after the whole chain
+                raise InputError(f"{p}: not writable, so the report cannot be written "
+                                 f"{'there' if p == out else f'to {out}'}; give --out DIR")
             return
