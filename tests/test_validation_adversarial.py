@@ -609,3 +609,19 @@ def test_an_out_folder_that_is_not_writable_fails_before_any_work(tmp_path, caps
     rc = main(["report", str(PAPER / "run-000.csv"), "--out", str(locked / "rep")])
     assert rc == 2
     _one_error_line(capsys.readouterr().err, str(locked), "not writable")
+
+
+def test_a_file_the_user_may_not_read_is_one_line_not_a_traceback(lists, tmp_path, capsys,
+                                                                    monkeypatch):
+    """A PermissionError (a criteria file or recording without read permission, a folder
+    without write permission) was not among the CLI's bad-input errors: a traceback, exit 1."""
+    import toolkit.criteria
+
+    def denied(path):
+        raise PermissionError(13, "Permission denied", str(path))
+
+    monkeypatch.setattr(toolkit.criteria, "load_params", denied)
+    rc = main(["validate", "--measured", str(lists / "m.json"), "--predicted",
+               str(lists / "p.json"), "--criteria", str(tmp_path / "c.toml")])
+    assert rc == 2
+    _one_error_line(capsys.readouterr().err, "c.toml", "Permission denied")

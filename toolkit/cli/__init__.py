@@ -38,7 +38,7 @@ def subcommands() -> list[str]:
 
 #: Errors that mean "the input is bad": exit 2 with one line.
 BAD_INPUT = (IngestError, InputError, UnitError, FileNotFoundError, FileExistsError,
-             IsADirectoryError, NotADirectoryError)
+             IsADirectoryError, NotADirectoryError, PermissionError)
 
 
 def build_parser() -> argparse.ArgumentParser:
