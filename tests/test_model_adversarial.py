@@ -506,3 +506,16 @@ def test_a_meshing_solution_that_is_not_finite_is_never_returned(bp):
     with pytest.raises(RuntimeError, match="trial 0 .* is not finite"):
         with np.errstate(all="ignore"):
             cl.solve_meshing(cp, 0.0, M_IN, M_T, n_decay=1, decay_step=1e3)
+
+
+def test_calibrate_t2_max_nan_is_an_error(bp, capsys):
+    """--t2-max nan ran the scan with the meshing-time constraint switched off (max(0, nan) is 0
+    in the cost's wall term, so every candidate was 'feasible') and wrote 'nan' into the file's
+    reproduce-with line."""
+    assert main(["calibrate", "--z-p", "48", "--t2-max", "nan"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["clutchbench calibrate: error: --t2-max nan: the limit on the meshing time "
+                   "must be > 0 s"]
+    from toolkit.bench_calibration import calibrate_bench
+    with pytest.raises(InputError, match="t2_max = nan s"):
+        calibrate_bench(bp, [48], t2_max=float("nan"))

@@ -155,6 +155,9 @@ def calibrate_bench(bp: BenchParams | None = None,
     progress : callable, optional
         Called with each candidate's row (dict) as it is done.
     """
+    if not t2_max > 0:  # NaN would pass every candidate: max(0, nan) is 0 in _cost
+        raise InputError(f"t2_max = {t2_max} s: the limit on the meshing time must be > 0 "
+                         "(Sec. 2.2: 'less than 1 s')")
     bp = bp or load_bench_params()
     spline = paper_targets(bp, keys=SPLINE_KEYS, values=values)
     rows, fitted = [], []

@@ -129,6 +129,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--z-p {args.z_p!r}: not a comma-separated list of numbers") from exc
     if not z_p or any(v < 1 or v != int(v) for v in z_p):
         raise InputError(f"--z-p {args.z_p!r}: tooth counts must be whole numbers >= 1")
+    if not args.t2_max > 0:
+        raise InputError(f"--t2-max {args.t2_max}: the limit on the meshing time must be > 0 s")
     out = Path(args.out) if args.out else None
     overrides = {k: v for k, v in (("referral", args.referral), ("j_in", args.j_in),
                                    ("zeta", args.zeta)) if v is not None}
