@@ -80,6 +80,11 @@ def _criteria_variant(tmp_path, old: str, new: str) -> Path:
     ("threshold = 0.05", "threshold = 0", ["'max_of_n' threshold 0", "(0, 1)"]),
     ("threshold = 0.95", "threshold = 95", ["'band_coverage' threshold 95", "[0, 1]"]),
     ("threshold = 0.05", "threshold = nan", ["'max_of_n' threshold must be a finite number"]),
+    # 'p <= 0.05' passed exactly the models the test rejects: the verdict inverted
+    ('comparison = ">="\nthreshold = 0.05\nsection = "like_with_like"\nrequired = true\n'
+     'description = "the measured maximum', 'comparison = "<="\nthreshold = 0.05\n'
+     'section = "like_with_like"\nrequired = true\ndescription = "the measured maximum',
+     ["'max_of_n' passes when", "comparison = '>='"]),
     # a power target that is not a number was a ValueError traceback
     ("target = 0.8", 'target = "high"', ["power.target = 'high'", "(0, 1)"]),
     ("scale = { value = 0.10", "scale = { value = 10", ["power.scale = 10"]),

@@ -288,6 +288,15 @@ def load_criteria(path: str | Path | None = None) -> Criteria:
                 raise InputError(f"{p}: criterion {cid!r} threshold {thr:g} for "
                                  f"{opts['metric']!r} must be in "
                                  f"{_interval(0.0, 1.0, lo_in, lo_in)} ({why}; 5 % is 0.05)")
+        leaf = opts["metric"].rsplit(".", 1)[-1]
+        if opts["comparison"] in ("<=", "<", "==") and (leaf in ("p_value", "p_two_sided")
+                                                        or leaf.endswith("_p_value")):
+            # a criterion says when the model passes; a test's p-value is small when the data
+            # speak against the model, so 'p <= 0.05' would pass the models the test rejects
+            raise InputError(f"{p}: criterion {cid!r} passes when {opts['metric']} "
+                             f"{opts['comparison']} {thr!r}, that is when the test rejects the "
+                             "model; a p-value criterion passes when the p-value is large: "
+                             "comparison = '>='")
         family = opts.get("family")
         if family is not None and (not isinstance(family, str) or not family.strip()):
             raise InputError(f"{p}: criterion {cid!r} family must be a non-empty name")
