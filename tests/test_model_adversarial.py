@@ -519,3 +519,15 @@ def test_calibrate_t2_max_nan_is_an_error(bp, capsys):
     from toolkit.bench_calibration import calibrate_bench
     with pytest.raises(InputError, match="t2_max = nan s"):
         calibrate_bench(bp, [48], t2_max=float("nan"))
+
+
+def test_cli_modes_fixing_every_dof_names_the_file(capsys):
+    """modes --fixed on every DOF said only 'every DOF is fixed', naming neither the file nor
+    the option."""
+    driving = bundled("params", "bench-driving.toml")
+    argv = ["modes", "--params", str(driving), "--fixed", "engaging_rotor", "--fixed",
+            "inertia_disk", "--fixed", "clutch_driving"]
+    assert main(argv) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        f"clutchbench modes: error: {driving}: --fixed engaging_rotor inertia_disk "
+        "clutch_driving: every DOF is fixed"]

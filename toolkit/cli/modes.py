@@ -13,6 +13,7 @@ import numpy as np
 
 from toolkit.cli.output import print_json, print_table
 from toolkit.cli.shafting import add_line_arguments, line_from_args
+from toolkit.errors import InputError
 
 
 def register(subparsers) -> None:
@@ -28,7 +29,10 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     path, line = line_from_args(args)
-    m = line.modes(fixed=args.fixed)
+    try:
+        m = line.modes(fixed=args.fixed)
+    except InputError as exc:
+        raise InputError(f"{path}: --fixed {' '.join(args.fixed)}: {exc}") from None
     decay = m.decay_time(0.1) if m.damping_ratio is not None else np.full(m.omega.shape, np.nan)
     if args.json:
         print_json({"params": str(path), "sha256": line.source.get("sha256"), "side": args.side,
