@@ -531,3 +531,18 @@ def test_cli_modes_fixing_every_dof_names_the_file(capsys):
     assert capsys.readouterr().err.strip().splitlines() == [
         f"clutchbench modes: error: {driving}: --fixed engaging_rotor inertia_disk "
         "clutch_driving: every DOF is fixed"]
+
+
+def test_bench_damping_override_without_zeta_for_a_model_that_needs_none(tmp_path):
+    """[shafting.damping] model = "none" (or loss_factor) was refused with 'no parameter
+    shafting.damping.zeta', a ratio those models do not take; modal without one still says so."""
+    bench = _bench_copy(tmp_path, bench_edit=("[shafting]\n",
+                                              '[shafting.damping]\nmodel = "none"\n\n[shafting]\n'))
+    bp = load_bench_params(bench)
+    assert bp.driving.damping.model == bp.driven.damping.model == "none"
+    assert not np.any(bp.driven.C)
+    bench.write_text(bench.read_text(encoding="utf-8").replace('model = "none"',
+                                                               'model = "modal"'),
+                     encoding="utf-8")
+    with pytest.raises(InputError, match="needs a damping ratio zeta"):
+        load_bench_params(bench)

@@ -214,9 +214,11 @@ def load_bench_params(path: str | Path | ParameterSet | None = None) -> BenchPar
     driving, driven = line("driving"), line("driven")
     if ps.has_group("shafting.damping"):
         try:
+            # zeta only where the model takes one ("none" or "loss_factor" need none)
+            given = "shafting.damping.zeta" in ps.parameters
             d = Damping(model=ps.option("shafting.damping.model", "modal"),
-                        zeta=ps.si("shafting.damping.zeta", "1"),
-                        source=ps.get("shafting.damping.zeta").source)
+                        zeta=ps.si("shafting.damping.zeta", "1") if given else None,
+                        source=ps.get("shafting.damping.zeta").source if given else "")
             driving, driven = driving.with_damping(d), driven.with_damping(d)
         except InputError as exc:
             where = str(ps.path)
