@@ -533,6 +533,8 @@ def test_the_report_prints_the_numbers_of_its_results(small_report):
                 f"{_num(a['reference_mean'])}, 95th pct {_num(a['reference_q95'])}; p = "
                 f"{_num(a['p_value'], 3)} |") in md
     assert f"**Verdict: {r['verdict']}**" in md
+    # the model's table is at one engaging torque, and says which (the Markdown did not)
+    assert f"At M_in = {_num(r['main_m_in'])} N·m" in md.split("## The model", 1)[1]
     for text in (md, page):
         words = set(re.findall(r"[A-Za-z]+", text))
         assert not {"nan", "NaN", "None", "inf"} & words
