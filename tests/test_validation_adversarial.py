@@ -632,3 +632,37 @@ def test_a_file_the_user_may_not_read_is_one_line_not_a_traceback(lists, tmp_pat
                str(lists / "p.json"), "--criteria", str(tmp_path / "c.toml")])
     assert rc == 2
     _one_error_line(capsys.readouterr().err, "c.toml", "Permission denied")
+
+
+# ---------------------------------------------------------------------------- coverage by simulation
+def test_the_extremes_intervals_cover_the_extremes_of_the_predicted_distribution():
+    """The 95 % intervals of the minimum and maximum of n = 20 trials (ECDF reading of m = 200
+    samples) contain the extremes of 20 draws from those samples in at least 95 % of 4000
+    simulated campaigns, less 3 binomial standard errors (0.0103): found 0.975 and 0.973 here.
+    The ECDF is discrete, so the coverage may exceed 95 %, never fall short of it."""
+    from toolkit.validation.orderstats import order_statistic
+
+    rng = np.random.default_rng(11)
+    y = rng.gamma(9.0, 2.0, 200)
+    draws = rng.choice(y, size=(4000, 20))
+    for which, v in (("max", draws.max(axis=1)), ("min", draws.min(axis=1))):
+        lo, hi = order_statistic(y, 20, which).interval
+        assert np.mean((v >= lo) & (v <= hi)) >= 0.95 - 3 * np.sqrt(0.95 * 0.05 / 4000)
+
+
+def test_the_band_fraction_interval_covers_the_true_fraction():
+    """Clopper-Pearson at 95 % (band_fraction) covers the true fraction of trials inside a band
+    in at least 95 % of 4000 simulated campaigns of 20 (less 3 standard errors), at three true
+    fractions; it is conservative by construction."""
+    from scipy import stats
+
+    from toolkit.validation.twosample import band_fraction
+
+    rng = np.random.default_rng(12)
+    for p_in in (0.5, 0.9, 0.97):
+        lo, hi = stats.norm.ppf([(1 - p_in) / 2, (1 + p_in) / 2])  # true fraction p_in
+        hits = 0
+        for _ in range(4000):
+            ci = band_fraction(rng.standard_normal(20), (lo, hi)).ci
+            hits += ci[0] <= p_in <= ci[1]
+        assert hits / 4000 >= 0.95 - 3 * np.sqrt(0.95 * 0.05 / 4000), p_in
