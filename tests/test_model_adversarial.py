@@ -546,3 +546,26 @@ def test_bench_damping_override_without_zeta_for_a_model_that_needs_none(tmp_pat
                      encoding="utf-8")
     with pytest.raises(InputError, match="needs a damping ratio zeta"):
         load_bench_params(bench)
+
+
+def test_cli_shafting_takes_a_load_whose_times_are_rounded_in_print(tmp_path, capsys):
+    """A 3 kHz load written with whole microseconds (steps of 333 and 334 us) was refused as
+    'time step is not uniform ... resample the load'. The samples lie within 1 % of a step of a
+    uniform grid, which is now the load's time; a jittery clock is still refused (the MCAP
+    test above)."""
+    import json
+
+    dt = 1.0 / 3000.0
+    t = dt * np.arange(900)
+    torque = np.where(t < 5e-3, 230.0 * np.sin(np.pi * t / 5e-3), 0.0)
+    load = tmp_path / "load_3khz.csv"
+    load.write_text("time [s],torque [N*m]\n" + "".join(f"{a:.6f},{b:.6f}\n"
+                                                         for a, b in zip(t, torque)))
+    assert main(["shafting", "--side", "driven", "--load", str(load), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["dt"] == pytest.approx(dt, rel=1e-5)   # the last time is rounded to 1 us
+    driven = load_shaft_line(bundled("params", "bench-driven.toml"), "driven")
+    printed = np.round(torque, 6)
+    ref = newmark(driven, -printed, dt)
+    for i, row in enumerate(out["sections"]):
+        assert row["peak"] == pytest.approx(ref.peak[0, i], rel=1e-5)

@@ -78,19 +78,36 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+#: Largest distance of a load sample from its uniform grid, in steps: 1 % of a step moves the
+#: load by far less than the Newmark step's own error, and a jittery clock (a bench logger's
+#: +-10 % of a step) is still refused.
+GRID_TOLERANCE = 0.01
+
+
 def read_load(path, **options) -> tuple[np.ndarray, np.ndarray]:
     """Time (s) and torque (N·m) from a load file (``options`` as :func:`ingest.read` takes
     them): a CSV, or any recording ingest recognises by its content (an MCAP file handed to the
-    CSV reader was a traceback); the time step must be uniform."""
+    CSV reader was a traceback); the time step must be uniform.
+
+    Uniform means every sample within :data:`GRID_TOLERANCE` of a step of the straight line
+    through the first and the last: a time column printed to a fixed number of decimals (3 kHz
+    written in whole microseconds) is uniform, and its step is that line's, not the rounded
+    difference of two printed times. The returned time is then that grid.
+    """
     rec = ingest.read(path, **options)
     t, torque = np.asarray(rec.time, dtype=float), np.asarray(rec.torque, dtype=float)
     if t.size < 2:
         raise InputError(f"{path}: a load needs at least two samples")
     steps = np.diff(t)
     dt = float(np.median(steps))
-    if not dt > 0 or np.abs(steps - dt).max() > 1e-6 * dt + 1e-12:
-        raise InputError(f"{path}: time step is not uniform (from {steps.min():.6g} to "
-                         f"{steps.max():.6g} s); resample the load to a fixed step")
+    if not dt > 0:
+        raise InputError(f"{path}: time does not increase")
+    if np.abs(steps - dt).max() > 1e-6 * dt + 1e-12:  # not exactly uniform: rounded times?
+        dt = float((t[-1] - t[0]) / (t.size - 1))
+        t = t[0] + dt * np.arange(t.size)
+        if np.abs(np.asarray(rec.time, dtype=float) - t).max() > GRID_TOLERANCE * dt:
+            raise InputError(f"{path}: time step is not uniform (from {steps.min():.6g} to "
+                             f"{steps.max():.6g} s); resample the load to a fixed step")
     if not np.all(np.isfinite(torque)):
         raise InputError(f"{path}: torque has missing values")
     return t, torque
