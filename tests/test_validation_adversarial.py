@@ -666,3 +666,28 @@ def test_the_band_fraction_interval_covers_the_true_fraction():
             ci = band_fraction(rng.standard_normal(20), (lo, hi)).ci
             hits += ci[0] <= p_in <= ci[1]
         assert hits / 4000 >= 0.95 - 3 * np.sqrt(0.95 * 0.05 / 4000), p_in
+
+
+def test_a_csv_preamble_states_the_engaging_torque_as_text(tmp_path, capsys):
+    """A CSV preamble's values are text ('m_in_set: 9.0'); the torque was read from numbers
+    only, so a bench CSV without a manifest was validated at the bench file's 6 N·m whatever
+    its preamble said. Text is read now, with its unit ('9 N·m', '0,009 kN·m'), and text that
+    is not a torque is an error naming the file."""
+    src = (PAPER / "run-002.csv").read_text(encoding="utf-8")  # the 'header' dialect
+    assert "m_in_set: 6.0\n" in src
+    names = []
+    for k, stated in enumerate(["9.0", "9 N·m", "0,009 kN·m"]):
+        f = tmp_path / f"run-{k}.csv"
+        f.write_text(src.replace("m_in_set: 6.0\n", f"m_in_set: {stated}\n"), encoding="utf-8")
+        names.append(str(f))
+    rc = main(["validate", *names, "--n-mc", "10", "--json"])
+    assert rc == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["m_in_source"] == "recording header"
+    assert [c["m_in"] for c in r["conditions"]] == [9.0]
+    bad = tmp_path / "bad.csv"
+    bad.write_text(src.replace("m_in_set: 6.0\n", "m_in_set: 9 rpm\n"), encoding="utf-8")
+    rc = main(["validate", *names, str(bad), "--n-mc", "10"])
+    assert rc == 2
+    _one_error_line(capsys.readouterr().err, "bad.csv (header)", "m_in_set = '9 rpm'",
+                    "not a unit of torque")

@@ -12,12 +12,14 @@ bench file (:func:`engaging_torques`). Paths under the checkout are shown relati
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from ingest.units import UnitError, si_factor
 from toolkit.errors import InputError
 from toolkit.resources import bundled
 
@@ -144,13 +146,31 @@ def expand_recordings(items: Sequence[str | Path] | None) -> list[Path]:
 _M_IN_KEYS = ("m_in_set", "m_in", "engaging_torque", "M_in")
 
 
-def _torque_from(entry: dict) -> float | None:
+_NUMBER_AND_UNIT = re.compile(r"^\s*([-+]?(?:\d+(?:[.,]\d*)?|[.,]\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+
+
+def _torque_from(entry: dict, where: str = "") -> float | None:
+    """The engaging torque (N·m) an entry states under one of :data:`_M_IN_KEYS`: a number, a
+    ``{"value": ...}`` table, or text as a CSV preamble holds it (``"6.0"``, ``"6 N·m"``,
+    ``"0,006 kN·m"``; a unit is converted). Text that is not a torque is an error naming
+    ``where``: a preamble line 'm_in: 6.0' was once ignored for not being a number, and the
+    bench file's torque used in its place."""
     for k in _M_IN_KEYS:
         v = entry.get(k)
         if isinstance(v, dict):
             v = v.get("value")
         if isinstance(v, (int, float)) and not isinstance(v, bool):
             return float(v)
+        if isinstance(v, str) and v.strip():
+            m = _NUMBER_AND_UNIT.match(v)
+            try:
+                if m is None:
+                    raise UnitError("not a number")
+                factor = si_factor(m.group(2), "torque") if m.group(2) else 1.0
+            except UnitError as exc:
+                raise InputError(f"{where}: {k} = {v!r} is not an engaging torque ({exc})") \
+                    from None
+            return float(m.group(1).replace(",", ".")) * factor
     return None
 
 
@@ -172,18 +192,19 @@ def engaging_torques(events: pd.DataFrame, recordings: dict, default: float,
         p = Path(str(ev["file"]))
         if p.parent not in manifests:
             manifests[p.parent] = _manifest_entries(p.parent) if p.parent.is_dir() else []
+        where = f"{p.parent / 'manifest.json'} (engagement of {p.name})"
         cands = [e for e in manifests[p.parent]
                  if p.name in ([e.get("file")] + list(e.get("files") or []))
-                 and _torque_from(e) is not None]
+                 and _torque_from(e, where) is not None]
         if cands:
             onset = float(ev.get("onset_time", 0.0))
             best = min(cands, key=lambda e: abs(float(e.get("onset_time", onset)) - onset))
-            out[i] = _torque_from(best)
+            out[i] = _torque_from(best, where)
             sources.add("manifest.json")
             continue
         rec = recordings.get(str(ev["file"]))
         header = rec.meta.get("header") if rec is not None else None
-        v = _torque_from(header) if isinstance(header, dict) else None
+        v = _torque_from(header, f"{p} (header)") if isinstance(header, dict) else None
         if v is not None:
             out[i] = v
             sources.add("recording header")
