@@ -85,6 +85,9 @@ def _criteria_variant(tmp_path, old: str, new: str) -> Path:
      'description = "the measured maximum', 'comparison = "<="\nthreshold = 0.05\n'
      'section = "like_with_like"\nrequired = true\ndescription = "the measured maximum',
      ["'max_of_n' passes when", "comparison = '>='"]),
+    # multiplicity = "holm" without a family adjusted nothing, silently
+    ('[meta]\nname = "default"', '[meta]\nname = "default"\nmultiplicity = "holm"',
+     ["multiplicity is 'holm' but no criterion has a family"]),
     # a power target that is not a number was a ValueError traceback
     ("target = 0.8", 'target = "high"', ["power.target = 'high'", "(0, 1)"]),
     ("scale = { value = 0.10", "scale = { value = 10", ["power.scale = 10"]),

@@ -325,6 +325,10 @@ def load_criteria(path: str | Path | None = None) -> Criteria:
     if families and multiplicity == "none":
         raise InputError(f"{p}: criteria have families but [meta] multiplicity is 'none'; set "
                          "'holm' or 'bonferroni', or drop the family fields")
+    if not families and multiplicity != "none":  # it would adjust nothing, without a word
+        raise InputError(f"{p}: [meta] multiplicity is {multiplicity!r} but no criterion has a "
+                         "family; put the p-value criteria to adjust together into one "
+                         "(family = \"<name>\")")
     return Criteria(tuple(crits), ps, p, ps.sha256, str(ps.option("meta.name", p.stem)),
                     multiplicity)
 
