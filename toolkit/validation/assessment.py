@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import types
 import typing
 from collections.abc import Mapping
@@ -140,6 +141,7 @@ _DERIVED_KEYS = {"ExtremeDistribution": {"inside": bool}, "VV20": {"contains_zer
                  "ValidationResult": {"verdict": str}}
 
 
+@functools.lru_cache(maxsize=None)
 def _keys(tp) -> dict:
     """Key -> type of the dict a result class turns into (as :func:`criteria_metrics` gives it
     for :class:`ValidationResult`)."""
