@@ -694,3 +694,20 @@ def test_a_csv_preamble_states_the_engaging_torque_as_text(tmp_path, capsys):
     assert rc == 2
     _one_error_line(capsys.readouterr().err, "bad.csv (header)", "m_in_set = '9 rpm'",
                     "not a unit of torque")
+
+
+def test_recordings_of_one_name_in_two_folders_keep_their_data_issues_apart(tmp_path, capsys):
+    """run-000.csv of two campaigns: the provenance's data issues and ingest processing were
+    keyed by file name, so the second recording's overwrote the first's."""
+    import shutil
+
+    dirs = [tmp_path / "a", tmp_path / "b"]
+    for d, runs in zip(dirs, ((0, 1), (2,))):
+        d.mkdir()
+        for k, i in enumerate(runs):
+            shutil.copy(PAPER / f"run-00{i}.csv", d / f"run-00{k}.csv")
+    rc = main(["validate", *(str(d) for d in dirs), "--n-mc", "10", "--m-in", "6", "--json"])
+    assert rc == 0
+    prov = json.loads(capsys.readouterr().out)["provenance"]
+    assert len(prov["data_issues"]) == len(prov["ingest_processing"]) == 3
+    assert "run-001.csv" in prov["data_issues"]  # a name of its own stays a name

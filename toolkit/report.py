@@ -410,6 +410,10 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
     pfiles.append({"path": shown_path(crit.path), "sha256": crit.sha256})
     rp = bundled("paper", "reported.toml")
     pfiles.append({"path": shown_path(rp), "sha256": file_sha256(rp)})
+    # by file name, unless two recordings share one (run-000.csv of two campaigns): then by
+    # path, so that neither's data issues overwrite the other's
+    names = [Path(k).name for k in recs]
+    label = {k: (Path(k).name if names.count(Path(k).name) == 1 else shown_path(k)) for k in recs}
     results["provenance"] = {
         "inputs": inputs, "parameter_files": pfiles, "seed": int(seed), "n_mc": int(n_mc),
         "read_options": dict(read_options or {}),
@@ -417,8 +421,8 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
         "command": command if command is not None else " ".join(shlex.quote(a) for a in sys.argv),
         "created_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "clutchbench": __version__, "platform": f"{platform.system()} {platform.machine()}",
-        "ingest_processing": {Path(k).name: r.meta.get("processing") for k, r in recs.items()},
-        "data_issues": {Path(k).name: r.meta.get("issues") for k, r in recs.items()},
+        "ingest_processing": {label[k]: r.meta.get("processing") for k, r in recs.items()},
+        "data_issues": {label[k]: r.meta.get("issues") for k, r in recs.items()},
         "uncertainty_inputs": crit.provenance(),
         "ingest_version": getattr(ingest, "__version__", __version__),
     }
