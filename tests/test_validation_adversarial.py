@@ -711,3 +711,16 @@ def test_recordings_of_one_name_in_two_folders_keep_their_data_issues_apart(tmp_
     prov = json.loads(capsys.readouterr().out)["provenance"]
     assert len(prov["data_issues"]) == len(prov["ingest_processing"]) == 3
     assert "run-001.csv" in prov["data_issues"]  # a name of its own stays a name
+
+
+def test_a_simulated_recording_is_said_so_beside_a_measured_one_of_the_same_name():
+    """data_origin keyed each header's statement by file name: a measured run-000.csv read
+    after a simulated one of the same name hid it, and the report said no file was simulated."""
+    from types import SimpleNamespace
+
+    from toolkit.report_inputs import data_origin
+
+    recs = {"/x/a/run-000.csv": SimpleNamespace(meta={"header": {"data": "SIMULATED by synth"}}),
+            "/x/b/run-000.csv": SimpleNamespace(meta={"header": {"data": "bench 3, 2026-05"}})}
+    got = data_origin([Path(k) for k in recs], recs)
+    assert got["simulated"] and len(got["sources"]) == 2

@@ -233,10 +233,13 @@ def data_origin(paths: Sequence[Path], recordings: dict) -> dict:
         m = _manifest(d)
         if isinstance(m, dict) and isinstance(m.get("data"), str):
             sources[shown_path(d / "manifest.json")] = m["data"]
+    names = [Path(k).name for k in recordings]
     for k, rec in recordings.items():
         header = rec.meta.get("header")
         if isinstance(header, dict) and isinstance(header.get("data"), str):
-            sources[Path(k).name] = header["data"]
+            # a name two recordings share is keyed by path: neither statement may hide the other
+            sources[Path(k).name if names.count(Path(k).name) == 1 else shown_path(k)] = \
+                header["data"]
     simulated = [k for k, v in sources.items() if v.strip().upper().startswith("SIMULATED")]
     if simulated:
         first = simulated[0]
