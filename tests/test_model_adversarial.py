@@ -586,3 +586,19 @@ def test_a_small_relative_speed_at_contact_matches_the_reference_solver(bp, w):
     assert fast.peak == pytest.approx(ref.peak, rel=1e-9)
     if w <= 1e-6:  # the solution is continuous in omega_r
         assert fast.t1 == pytest.approx(at_zero.t1, rel=1e-5)
+
+
+def test_a_conditionally_stable_newmark_past_its_limit_is_an_error():
+    """beta = 0 (central difference) at omega dt = 2.1 ran and returned a response growing by
+    orders of magnitude per period, as numbers; the limit omega dt < 1/sqrt(gamma/2 - beta) is
+    now checked (2 for central difference, sqrt(12) for linear acceleration)."""
+    J, k = 2.0, 8.0e4
+    omega = np.sqrt(k / J)
+    line = build_shaft_line({"a": J}, [Section("s", "a", "ground", k)], input="a")
+    for beta, limit in ((0.0, 2.0), (1 / 6, np.sqrt(12.0))):
+        with pytest.raises(InputError, match="stable only for omega dt <"):
+            newmark(line, np.ones(50), 1.05 * limit / omega, beta=beta)
+        ok = newmark(line, np.ones(400), 0.95 * limit / omega, beta=beta, outputs=("theta",))
+        # a unit step on a spring: the exact twist swings between 0 and 2/k, and a stable
+        # scheme keeps that bound (its discrete rotation has modulus 1)
+        assert np.abs(ok.theta).max() <= 2.0 / k * (1 + 1e-6)

@@ -151,6 +151,17 @@ class NewmarkSolver:
             raise InputError(f"method must be auto, modal or step, got {method!r}")
         if gamma < 0.5 or beta < 0:
             raise InputError(f"Newmark needs gamma >= 1/2 and beta >= 0 (got {beta}, {gamma})")
+        if 2 * beta < gamma:
+            # conditionally stable (central difference, Fox-Goodwin, linear acceleration): past
+            # omega dt = 1/sqrt(gamma/2 - beta) (undamped limit, Hughes 1987, 9.1) the response
+            # grows without bound
+            w_max = float(line.modes().omega.max())
+            limit = 1.0 / math.sqrt(gamma / 2 - beta)
+            if w_max * dt >= limit:
+                raise InputError(f"Newmark beta = {beta:g}, gamma = {gamma:g} is stable only for "
+                                 f"omega dt < {limit:.4g}; the line's highest mode "
+                                 f"({w_max / (2 * math.pi):.4g} Hz) needs dt < "
+                                 f"{limit / w_max:.3g} s (got {dt:g})")
         self.line, self.dt, self.beta, self.gamma = line, float(dt), float(beta), float(gamma)
         self._step = None
         self._modal = None
