@@ -724,3 +724,12 @@ def test_a_simulated_recording_is_said_so_beside_a_measured_one_of_the_same_name
             "/x/b/run-000.csv": SimpleNamespace(meta={"header": {"data": "bench 3, 2026-05"}})}
     got = data_origin([Path(k) for k in recs], recs)
     assert got["simulated"] and len(got["sources"]) == 2
+
+
+def test_validate_lists_say_which_options_they_do_not_use(lists, capsys):
+    """validate --measured/--predicted --m-in 9 --n-mc 5000 ran, ignoring both: the lists are
+    validated as given, no model is run and no torque chosen."""
+    rc = main(["validate", "--measured", str(lists / "m.json"), "--predicted",
+               str(lists / "p.json"), "--m-in", "9", "--n-mc", "5000"])
+    assert rc == 2
+    _one_error_line(capsys.readouterr().err, "--n-mc, --m-in", "drop them")

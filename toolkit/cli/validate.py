@@ -18,6 +18,7 @@ import pandas as pd
 
 from ingest.channels import split_name_unit
 from ingest.units import UnitError, si_factor
+from toolkit.cli.arguments import reading_options
 from toolkit.cli.output import print_json
 from toolkit.cli.report import add_campaign_arguments, build, print_unresolved
 from toolkit.errors import InputError
@@ -99,6 +100,17 @@ def run(args: argparse.Namespace) -> int:
     if args.measured is not None:
         if args.recordings:
             raise InputError("--measured/--predicted validate two lists; do not give recordings too")
+        # options of the recording chain have nothing to act on here: said, not ignored
+        unused = [flag for flag, given in (
+            ("--params", args.params is not None), ("--n-mc", args.n_mc != 2000),
+            ("--m-in", args.m_in is not None), ("--section", args.section is not None),
+            ("--paper-section", args.paper_section is not None),
+            ("--definition", args.definition is not None), ("--uncertain", bool(args.uncertain)),
+            ("--keep-flagged", args.keep_flagged),
+            ("the reading options", bool(reading_options(args)))) if given]
+        if unused:
+            raise InputError(f"{', '.join(unused)} act on recordings and the model, which "
+                             "--measured/--predicted do not use; drop them")
         from toolkit.validation import validate
 
         res = validate(read_values(args.measured, "measured amplitudes"),
