@@ -602,3 +602,18 @@ def test_a_conditionally_stable_newmark_past_its_limit_is_an_error():
         # a unit step on a spring: the exact twist swings between 0 and 2/k, and a stable
         # scheme keeps that bound (its discrete rotation has modulus 1)
         assert np.abs(ok.theta).max() <= 2.0 / k * (1 + 1e-6)
+
+
+def test_band_in_chunks_equals_one_batch(bp, monkeypatch):
+    """band solved every omega_r point in one batch: ~0.3 MB per point on the bench, so the
+    100,000 points `clutchbench band --n` allows needed ~30 GB. It now runs in chunks
+    (engagement.BAND_CHUNK); a chunked band equals the one-batch band."""
+    from toolkit import engagement
+
+    whole = engagement.band(bp, n=7)
+    monkeypatch.setattr(engagement, "BAND_CHUNK", 3)
+    chunked = engagement.band(bp, n=7)
+    np.testing.assert_allclose(chunked.spline_peak, whole.spline_peak, rtol=1e-12)
+    np.testing.assert_allclose(chunked.t2, whole.t2, rtol=1e-12)
+    for k, v in whole.amplitudes.items():
+        np.testing.assert_allclose(chunked.amplitudes[k], v, rtol=1e-9)

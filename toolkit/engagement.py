@@ -425,6 +425,8 @@ def simulate(params=None, omega_r: float = 0.0, m_in: float | None = None,
 
 #: Trials whose full section-torque histories are held at once ('overshoot' amplitudes).
 _HISTORY_BLOCK = 64
+#: ω_r points of a band solved at once (memory bounded as toolkit.montecarlo.MC_CHUNK bounds it).
+BAND_CHUNK = 1000
 
 
 def _loads(bp: BenchParams, cp: ClutchParams, omega_r: np.ndarray, m_in, m_t, dt: float):
@@ -535,9 +537,20 @@ def band(params=None, m_in: float | None = None, n: int = 200, *, m_t: float | N
     d = definition or bp.definition
     wmax = bp.omega_r_max(m_in)
     w = np.linspace(0.0, wmax, n)
-    out = _batch(bp, bp.clutch, w, m_in, m_t, dt, d)
-    return BandResult(omega_r=w, spline_peak=out["spline_peak"], t1=out["t1"], t2=out["t2"],
-                      amplitudes=out["amplitudes"], omega_r_max=wmax, m_in=m_in, definition=d)
+    # in chunks, as the Monte Carlo runs: memory grows by ~0.3 MB per point on the bench, so
+    # the 100,000 points the command line allows took ~30 GB in one batch
+    solvers = {"driving": SectionPeaks(bp.driving, dt), "driven": SectionPeaks(bp.driven, dt)}
+    parts = [_batch(bp, bp.clutch, w[lo:lo + BAND_CHUNK], m_in, m_t, dt, d, solvers=solvers)
+             for lo in range(0, n, BAND_CHUNK)]
+
+    def joined(key):
+        return np.concatenate([p[key] for p in parts])
+
+    amplitudes = {k: np.concatenate([p["amplitudes"][k] for p in parts])
+                  for k in parts[0]["amplitudes"]}
+    return BandResult(omega_r=w, spline_peak=joined("spline_peak"), t1=joined("t1"),
+                      t2=joined("t2"), amplitudes=amplitudes, omega_r_max=wmax, m_in=m_in,
+                      definition=d)
 
 
 #: Names of :mod:`toolkit.montecarlo` offered here too (``engagement.montecarlo(...)``); loaded
