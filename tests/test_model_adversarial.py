@@ -617,3 +617,24 @@ def test_band_in_chunks_equals_one_batch(bp, monkeypatch):
     np.testing.assert_allclose(chunked.t2, whole.t2, rtol=1e-12)
     for k, v in whole.amplitudes.items():
         np.testing.assert_allclose(chunked.amplitudes[k], v, rtol=1e-9)
+
+
+def test_cli_modes_of_a_bench_set_take_its_lines_and_damping(tmp_path, capsys):
+    """modes / shafting --params bench.toml said 'holds no side(s)' (the bench set names its two
+    line files rather than holding them); they now take the set's line, with the set's
+    [shafting.damping] override, and ask for --side."""
+    import json
+
+    override = ('[shafting.damping]\nmodel = "modal"\nzeta = { value = 0.1, unit = "1", '
+                'provenance = "assumed", reason = "test" }\n\n[shafting]\n')
+    bench = _bench_copy(tmp_path, bench_edit=("[shafting]\n", override))
+    assert main(["modes", "--params", str(bench)]) == 2
+    assert "choose one with --side" in capsys.readouterr().err
+    assert main(["modes", "--params", str(bench), "--side", "driven", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    zeta = out["modes"]["damping_ratio"]
+    assert zeta[0] is None and zeta[1:] == pytest.approx([0.1] * 4, rel=1e-9)
+    assert main(["modes", "--params", str(tmp_path / "bench-driven.toml"), "--json"]) == 0
+    alone = json.loads(capsys.readouterr().out)
+    assert out["modes"]["frequencies_hz"] == pytest.approx(alone["modes"]["frequencies_hz"],
+                                                           rel=1e-12)

@@ -17,6 +17,7 @@ import ingest
 from toolkit.cli.arguments import add_reading_arguments, reading_options
 from toolkit.cli.output import print_json, print_table
 from toolkit.errors import InputError
+from toolkit.engagement import load_bench_params
 from toolkit.newmark import check_step, newmark
 from toolkit.params import load_params
 from toolkit.resources import bundled
@@ -37,13 +38,21 @@ def add_line_arguments(p: argparse.ArgumentParser) -> None:
 
 def line_from_args(args: argparse.Namespace):
     """(path, ShaftLine) from --params / --side / --damping / --zeta; sets ``args.side``."""
+    bench = None
     if args.params is None:
         args.side = args.side or "driven"
         path = bundled("params", f"bench-{args.side}.toml")
     else:
         path = args.params
-        if args.side is None:
-            ps = load_params(path)
+        ps = load_params(path)
+        if any(isinstance(ps.options.get(f"shafting.{s}"), str) for s in ("driving", "driven")):
+            # a bench set names its two line files: its lines, with its damping override
+            # (it said 'holds no side(s)')
+            if args.side is None:
+                raise InputError(f"{path}: a bench set holds the driving and the driven side; "
+                                 "choose one with --side driving|driven")
+            bench = load_bench_params(ps)
+        elif args.side is None:
             sides = [s for s in ("driving", "driven")
                      if ps.has_group(f"{s}.disks") or ps.has_group(f"shafting.{s}.disks")]
             if len(sides) != 1:
@@ -59,6 +68,9 @@ def line_from_args(args: argparse.Namespace):
             raise InputError(f"--damping {args.damping}{given}: {exc}") from None
     elif args.zeta is not None:
         raise InputError("--zeta needs --damping modal or rayleigh")
+    if bench is not None:
+        line = bench.driving if args.side == "driving" else bench.driven
+        return path, line if damping is None else line.with_damping(damping)
     return path, load_shaft_line(path, args.side, damping=damping)
 
 
