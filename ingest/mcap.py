@@ -341,7 +341,11 @@ def _log_window(first, state, path, start, end, units, rate, axis, summary, coun
     exact = col.layout.mode == "block" or (col.layout.time_kind == "log" and same_kind)
     base = 1_000 if exact else WINDOW_SLACK_S * _NS
     lo_slack = base + (0 if col.layout.mode == "scalar" else 2 * spacing)
-    lo = None if s is None else max(0, int(message.log_time + (s - a0) * _NS - lo_slack))
+    # without a spacing (one message on the topic: write_mcap's default block is 33 s at
+    # 1 kHz; or no statistics) how far a message reaches back is unknown: read from the start
+    reach_unknown = col.layout.mode != "scalar" and spacing <= 0
+    lo = None if s is None or reach_unknown else \
+        max(0, int(message.log_time + (s - a0) * _NS - lo_slack))
     hi = None if e is None else max(0, int(message.log_time + (e - a0) * _NS + base))
     if lo is not None and hi is not None and hi <= lo:
         hi = lo + 1

@@ -886,3 +886,22 @@ def test_two_topics_on_different_clocks_are_an_error_saying_what_was_counted(tmp
     assert "'/torque' (1000 samples)" in str(err.value) or window
     rec = ingest.read(path, progress=False, topics=["/torque"], **window)
     assert len(rec.data) == (100 if window else 1000)
+
+
+@pytest.mark.parametrize("time_form", ["explicit", "regular"])
+def test_a_window_of_a_file_with_one_block_message(tmp_path, time_form):
+    """write_mcap's default block (32 768 samples, 33 s at 1 kHz) makes a short recording one
+    message; with no spacing between messages to go by, the window's lower bound did not reach
+    back to that message's start, and start= found 'no samples in the window' (every bundled
+    MCAP file: 'convert run-000.mcap x.csv --start 2.0 --end 3.3')."""
+    n = 5000
+    t = np.arange(n) / 1000.0
+    if time_form == "explicit":
+        t = t + np.random.default_rng(2).uniform(0, 2e-5, n)
+    rec = ingest.Recording(pd.DataFrame({"torque": np.arange(n, dtype=float)},
+                                 index=pd.Index(t, name="time")),
+                    {"nominal_rate": 1000.0, "channels": {"torque": {"si_unit": "N·m"}}})
+    p = ingest.write_mcap(rec, tmp_path / "one.mcap")
+    part = ingest.read(p, progress=False, start=2.0, end=3.3)
+    pd.testing.assert_frame_equal(part.data, rec.data[(t >= 2.0) & (t < 3.3)], check_exact=True)
+    assert len(ingest.read(p, progress=False, start=2.0).data) == int((t >= 2.0).sum())
