@@ -733,3 +733,19 @@ def test_validate_lists_say_which_options_they_do_not_use(lists, capsys):
                str(lists / "p.json"), "--m-in", "9", "--n-mc", "5000"])
     assert rc == 2
     _one_error_line(capsys.readouterr().err, "--n-mc, --m-in", "drop them")
+
+
+def test_an_unresolved_reference_p_value_is_not_called_an_extreme(small_report):
+    """The report's unresolved sentence said 'the measured extreme lies beyond all of them' of
+    every criterion at its floor, also of an area metric or AD p-value at 1/(1 + references)."""
+    import copy
+
+    from toolkit.report import Report, render
+
+    results = copy.deepcopy(small_report.results)
+    results["unresolved"] = [{"m_in": 6.0, "section": "like_with_like", "criterion": "area_metric",
+                              "metric": "area.p_value", "value": 0.1, "floor": 0.1,
+                              "floor_needed": 0.05, "n_mc": 40, "n_mc_needed": None}]
+    md = render(Report(results, small_report.figures), "md")
+    line = next(ln for ln in md.splitlines() if ln.startswith("Unresolved at"))
+    assert "reference simulations" in line and "measured extreme" not in line
