@@ -749,3 +749,20 @@ def test_an_unresolved_reference_p_value_is_not_called_an_extreme(small_report):
     md = render(Report(results, small_report.figures), "md")
     line = next(ln for ln in md.splitlines() if ln.startswith("Unresolved at"))
     assert "reference simulations" in line and "measured extreme" not in line
+
+
+def test_a_recording_without_a_detected_engagement_is_named(tmp_path, capsys):
+    """Of four recordings one held no engagement the detector found (a quiet run): the
+    campaign was validated on three with only '3 engagements in 4 recordings' to show it."""
+    rng = np.random.default_rng(0)
+    quiet = tmp_path / "quiet.csv"
+    rows = "".join(f"{i / 1000:.3f},{v:.4f}\n" for i, v in enumerate(0.1 * rng.standard_normal(3000)))
+    quiet.write_text("time [s],torque [N·m]\n" + rows, encoding="utf-8")
+    runs = [str(PAPER / f"run-00{i}.csv") for i in range(3)]
+    rc = main(["report", *runs, str(quiet), "--n-mc", "10", "--out", str(tmp_path / "out")])
+    assert rc == 0
+    assert f"no engagement detected in: {quiet}" in capsys.readouterr().out
+    r = json.loads((tmp_path / "out" / "results.json").read_text(encoding="utf-8"))
+    assert r["recordings_without_events"] == [str(quiet)]
+    assert "No engagement was detected in 1 recording(s)" in (
+        tmp_path / "out" / "report.md").read_text(encoding="utf-8")

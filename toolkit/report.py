@@ -254,6 +254,8 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
     # detect_campaign names Recording objects by meta["source"]; map back to the paths given
     by_source = {str(r.meta.get("source")): k for k, r in recs.items()}
     events["file"] = [by_source.get(str(f), str(f)) for f in events["file"]]
+    # a run whose engagement the detector missed drops out of n; say which, not just how many
+    silent = [shown_path(k) for k in recs if k not in set(events["file"].astype(str))]
     flags = [f for f in exclude_flags if f in events.columns]
     flagged = events[flags].fillna(False).astype(bool).to_numpy() if flags else \
         np.zeros((len(events), 0), dtype=bool)
@@ -372,6 +374,7 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
         "m_in_source": torque_source,
         "n_events": int(len(events)),
         "n_recordings": len(paths),
+        "recordings_without_events": silent,
         "paper": paper_deviations(reported).to_dict(),
         "conditions": [{k: (v.to_dict() if hasattr(v, "to_dict") else v) for k, v in c.items()}
                        for c in conditions],

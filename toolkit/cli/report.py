@@ -119,6 +119,8 @@ def run(args: argparse.Namespace) -> int:
             if "skipped" in c:
                 print(f"not assessed: M_in = {c['m_in']:g} N·m, {c['n']} trial(s) "
                       f"({c['skipped']})")
+        if r["recordings_without_events"]:
+            print(f"no engagement detected in: {', '.join(r['recordings_without_events'])}")
         print_unresolved(r)
         for c in (r["paper"]["maximum"], r["paper"]["minimum"]):
             state = "reproduces" if c["reproduces"] else "does NOT reproduce"

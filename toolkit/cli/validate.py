@@ -166,5 +166,7 @@ def run(args: argparse.Namespace) -> int:
             why = (f": at its Monte Carlo floor {o['floor']:.3g}; a floor below "
                    f"{o['floor_needed']:.3g} decides" if o["unresolved"] else "")
             print(f"    [{o['state']}] {o['id']}{'' if o['required'] else ' (advisory)'}{why}")
+    if r["recordings_without_events"]:
+        print(f"no engagement detected in: {', '.join(r['recordings_without_events'])}")
     print_unresolved(r)
     return 0
