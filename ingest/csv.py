@@ -156,6 +156,18 @@ def read_csv(
                 sum(headers[j].strip() == headers[k].strip() for j in keep) == 1:
             names[k] = headers[k].strip()
 
+    # units= names a column by its bare name or its header text, the time column too; a name
+    # that is no column is an error (a mistyped one was skipped without a word, and the unit
+    # it was to correct stood: 1000 x for kN·m, or ms read as s for the time)
+    for key, unit in given.items():
+        hit = [k for k in keep if names[k] == str(key) or headers[k].strip() == str(key)]
+        if not hit:
+            raise IngestError(path, f"units= names {str(key)!r} (command line: --unit "
+                              f"'{key}=...'), which is not a column; columns found: "
+                              + ", ".join(repr(names[k]) for k in keep))
+        for k in hit:
+            units[k] = None if unit is None or str(unit).strip() == "" else str(unit)
+
     header_rate = _rate_from_header(lay.header, path, lay.decimal) or \
         _rate_from_header(lay.lvm.get("segment", {}), path, lay.decimal)
     nominal = float(rate) if rate else header_rate

@@ -177,7 +177,7 @@ def _build(path, state, sha256, fingerprint, *, channels, start, end, sort, unit
                  "rows_by_index": bool(state.get("rows_by_index", False))},
     }
     if stored is not None:
-        _restore(meta, stored, channels, (s, e))
+        _restore(meta, stored, channels, (s, e), units)
     params: dict[str, Any] = {"topics": sorted(sources), "start": s, "end": e, "sort": sort}
     if any(c.layout.fields and ".torque." in c.layout.fields[0][0] for c in cols):
         params["axis"] = axis
@@ -187,12 +187,14 @@ def _build(path, state, sha256, fingerprint, *, channels, start, end, sort, unit
     return Recording(data, meta)
 
 
-def _restore(meta, stored, channels, window) -> None:
+def _restore(meta, stored, channels, window, units=None) -> None:
     """A file written by :func:`write_mcap`: give back the Recording's own metadata.
 
     ``source`` / ``format`` / ``sha256`` describe the MCAP file; those of the file the
     Recording was first read from move to ``meta["derived_from"]``. Stored issues are kept
     (within the window, if one was read) and new ones added; the processing trail continues.
+    A channel whose unit the caller overrode (``units=``) keeps the entry of this read, which
+    says the unit and factor applied (the stored one would say its values are as written).
     """
     for key, value in stored.items():
         if key not in ("source", "format", "sha256", "fingerprint", "measured_rate", "issues",
@@ -202,7 +204,9 @@ def _restore(meta, stored, channels, window) -> None:
         k: stored.get(k) for k in ("source", "format", "sha256")}
     if channels is None:
         stored_ch = stored.get("channels") or {}
-        meta["channels"] = {name: stored_ch.get(name, entry)
+        overridden = set(units or ())
+        meta["channels"] = {name: entry if entry.get("source") in overridden
+                            else stored_ch.get(name, entry)
                             for name, entry in meta["channels"].items()}
     s, e = window
     kept = []

@@ -905,3 +905,40 @@ def test_a_window_of_a_file_with_one_block_message(tmp_path, time_form):
     part = ingest.read(p, progress=False, start=2.0, end=3.3)
     pd.testing.assert_frame_equal(part.data, rec.data[(t >= 2.0) & (t < 3.3)], check_exact=True)
     assert len(ingest.read(p, progress=False, start=2.0).data) == int((t >= 2.0).sum())
+
+
+def test_units_override_reaches_the_time_column_and_names_only_columns(tmp_path):
+    """--unit Zeit=ms on a file whose time column gives no unit (or says s) was skipped: the
+    time was read as seconds (a 5 ms record 'lasting' 4 s at 1 Hz); a units= key that names no
+    column (a typo, 'Momnet') was skipped too, and the unit it was to correct stood."""
+    bare = tmp_path / "bare.csv"
+    bare.write_text("Zeit;Moment\n0;1\n1;2\n2;3\n3;4\n4;5\n", encoding="utf-8")
+    rec = ingest.read(bare, units={"Moment": "kN*m", "Zeit": "ms"})
+    np.testing.assert_allclose(rec.data.index, np.arange(5) / 1000.0, rtol=0, atol=1e-15)
+    assert rec.meta["measured_rate"] == pytest.approx(1000.0)
+    np.testing.assert_allclose(rec.data["torque"], 1000.0 * np.arange(1, 6))
+    said = tmp_path / "said.csv"
+    said.write_text("Zeit [s];Moment [N·m]\n0;1\n1;2\n2;3\n3;4\n4;5\n", encoding="utf-8")
+    assert ingest.read(said, units={"Zeit": "ms"}).meta["measured_rate"] == pytest.approx(1000)
+    # the header text names the column as well as its bare name
+    back = ingest.read(said, units={"Moment [N·m]": "kN*m"})
+    np.testing.assert_allclose(back.data["torque"], 1000.0 * np.arange(1, 6))
+    with pytest.raises(IngestError, match=r"units= names 'Momnet' .*--unit.*not a column; "
+                                          r"columns found: 'Zeit', 'Moment'"):
+        ingest.read(said, units={"Momnet": "kN*m"})
+
+
+def test_a_unit_override_on_a_clutchbench_mcap_is_said_in_its_channel_entry(tmp_path):
+    """units={'torque': 'kN*m'} on a write_mcap file scaled the values by 1000 but the channel
+    entry, restored from the file, still said N·m: 'info' showed the override as ignored."""
+    n = 100
+    rec = ingest.Recording(pd.DataFrame({"torque": np.ones(n)},
+                                        index=pd.Index(np.arange(n) / 1000.0, name="time")),
+                           {"nominal_rate": 1000.0, "channels": {"torque": {"si_unit": "N·m"}}})
+    p = ingest.write_mcap(rec, tmp_path / "r.mcap")
+    back = ingest.read(p, progress=False, units={"torque": "kN*m"})
+    assert back.data["torque"].iloc[0] == 1000.0
+    entry = back.meta["channels"]["torque"]
+    assert entry["unit"] == "kN*m" and entry["factor"] == 1000.0
+    # without the override, the Recording's own entry as written
+    assert ingest.read(p, progress=False).meta["channels"]["torque"] == {"si_unit": "N·m"}
