@@ -621,3 +621,24 @@ def test_cli_modes_of_a_bench_set_take_its_lines_and_damping(tmp_path, capsys):
     alone = json.loads(capsys.readouterr().out)
     assert out["modes"]["frequencies_hz"] == pytest.approx(alone["modes"]["frequencies_hz"],
                                                            rel=1e-12)
+
+
+def test_calibrate_out_into_another_folder_writes_a_set_that_loads(tmp_path, capsys):
+    """calibrate --out elsewhere/bench.toml copied [shafting] driving = "bench-driving.toml",
+    a name relative to the bench file, so the written set named files that were not beside it
+    and could not be loaded ('no such file'). The names are now rewritten to resolve from the
+    new folder."""
+    src = tmp_path / "src"
+    src.mkdir()
+    bench = _bench_copy(src)
+    out = tmp_path / "elsewhere" / "bench.toml"
+    out.parent.mkdir()
+    assert main(["calibrate", "--params", str(bench), "--z-p", "48", "--driven-rotor",
+                 "driven.load_rotor", "--dt", "5e-4", "--dt-verify", "5e-4",
+                 "--out", str(out)]) == 0, capsys.readouterr().err
+    capsys.readouterr()
+    written = load_bench_params(out)
+    assert written.params.option("shafting.driving") == "../src/bench-driving.toml"
+    original = load_bench_params(bench)
+    np.testing.assert_allclose(written.driven.J, original.driven.J, rtol=1e-15)
+    assert written.clutch.c == pytest.approx(original.clutch.c, rel=1e-5)

@@ -12,6 +12,7 @@ residuals of the chosen one; with --out, writes the parameter file with those va
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -111,6 +112,21 @@ def _readings(bp, args) -> int:
     return 0
 
 
+def _line_files_from(ps, out: Path) -> dict[str, str]:
+    """[shafting] driving / driven as they must read in ``out``: the shaft-line file names are
+    relative to the bench file, so a set written into another folder would name files that are
+    not there (it then failed to load)."""
+    src, dst = Path(ps.path).resolve().parent, out.resolve().parent
+    if src == dst:
+        return {}
+    moved = {}
+    for side in ("driving", "driven"):
+        name = Path(ps.option(f"shafting.{side}"))
+        if not name.is_absolute():
+            moved[f"shafting.{side}"] = Path(os.path.relpath(src / name, dst)).as_posix()
+    return moved
+
+
 def _command(args) -> str:
     parts = ["clutchbench calibrate"]
     if args.params:
@@ -181,8 +197,9 @@ def run(args: argparse.Namespace) -> int:
                   f"{cal.best.compare['driven_rotor']}; residuals at dt = {cal.dt_verify:g} s: "
                   + ", ".join(f"{r.key.split('.', 1)[1]} {r.error_percent:+.2f}%"
                               for r in cal.verify.itertuples())]
-        new = rewrite_params_text(text, ps, updates, header,
-                                  {"compare.driven_rotor": cal.best.compare["driven_rotor"]})
+        options = {"compare.driven_rotor": cal.best.compare["driven_rotor"]}
+        options.update(_line_files_from(ps, out))
+        new = rewrite_params_text(text, ps, updates, header, options)
         write_atomic(out, lambda p: Path(p).write_text(new, encoding="utf-8"), args.force)
     if args.json:
         d = cal.to_dict()
