@@ -308,7 +308,8 @@ def map_channels(
         if len(cands) > 1:
             raise IngestError(
                 path, f"ambiguous torque channel: {_describe((n, unit_of[n]) for n in cands)} "
-                f"could each be it; say which with channels={{'torque': {cands[0]!r}}}. "
+                f"could each be it; say which with channels={{'torque': {cands[0]!r}}} "
+                f"(command line: --channel 'torque={cands[0]}'). "
                 f"Columns found: {_describe(cols)}")
         if cands:
             chosen["torque"] = cands[0]
@@ -317,7 +318,7 @@ def map_channels(
         raise IngestError(path, "no torque channel (a column named like 'Torque' / "
                           "'Drehmoment' or with a torque unit such as N·m); columns found: "
                           f"{_describe(cols) or 'none'}; say which with "
-                          "channels={'torque': NAME}")
+                          "channels={'torque': NAME} (command line: --channel torque=NAME)")
 
     for canon in ("speed_drive", "speed_driven"):
         if canon in chosen or canon in explicit:

@@ -97,12 +97,7 @@ def _check_time_axis(time, values, *, path, locate, sort):
     if (step < 0).any():
         i = int(np.flatnonzero(step < 0)[0]) + 1
         if not sort:
-            raise IngestError(
-                path,
-                f"time goes backwards ({time[i - 1]:.6g} s then {time[i]:.6g} s); "
-                "pass sort=True to reorder",
-                where=locate(i),
-            )
+            raise IngestError(path, _backwards_message(time, step, i), where=locate(i))
         n_back = int((step < 0).sum())
         issues.append(
             DataIssue("backwards_time", f"time went backwards {n_back} time(s); rows were sorted",
@@ -132,7 +127,7 @@ def _check_time_axis(time, values, *, path, locate, sort):
                 raise IngestError(
                     path,
                     f"time {time[conflicting[0]]:.6g} s is repeated with different values; "
-                    "pass sort=True to keep the first and go on",
+                    "pass sort=True (command line: --sort) to keep the first and go on",
                     where=locate(first),
                 )
             issues.append(DataIssue(
@@ -143,6 +138,20 @@ def _check_time_axis(time, values, *, path, locate, sort):
         keep[same] = False
         time, values = time[keep], values[keep]
     return time, values, issues, None
+
+
+def _backwards_message(time: np.ndarray, step: np.ndarray, i: int) -> str:
+    """Why time goes backwards at row ``i``, and what to do. A time that starts again at
+    about the first one after more than a hundred steps is two recordings written one after
+    the other (a logger that restarts its clock, files appended): sorting would interleave
+    them, so the advice is to split the file; otherwise sort=True reorders."""
+    dt = float(np.median(step[:i - 1])) if i > 2 and np.all(step[:i - 1] > 0) else None
+    text = f"time goes backwards ({time[i - 1]:.6g} s then {time[i]:.6g} s)"
+    if dt and i > 100 and abs(float(time[i]) - float(time[0])) <= 10 * dt:
+        return (text + f": it starts again at about the first time after {i} samples, as two "
+                "recordings one after the other do (a restarted logger, appended files); "
+                "split the file there (sort=True would interleave the two)")
+    return text + "; pass sort=True (command line: --sort) to reorder"
 
 
 def check_and_scan(time, values, channel_names, *, path, locate, sort=False,

@@ -942,3 +942,23 @@ def test_a_unit_override_on_a_clutchbench_mcap_is_said_in_its_channel_entry(tmp_
     assert entry["unit"] == "kN*m" and entry["factor"] == 1000.0
     # without the override, the Recording's own entry as written
     assert ingest.read(p, progress=False).meta["channels"]["torque"] == {"si_unit": "N·m"}
+
+
+def test_a_file_holding_two_recordings_one_after_the_other_says_so(tmp_path):
+    """Two runs appended (or a logger restarting its clock): the time starts again at about
+    the first one. The error said 'pass sort=True to reorder', which interleaves the two runs
+    into one trace of neither (a new-user walkthrough measured 70.61 N·m for runs of 87.91 and
+    91.14, flagged only 'overlap'); it now says what it looks like and to split the file. An
+    ordinary step back keeps the sort advice, with its command-line form."""
+    t = np.arange(500) / 1000.0
+    rows = "\n".join(f"{x:.3f},{k % 5}" for k, x in enumerate(np.concatenate([t, t])))
+    two = tmp_path / "two.csv"
+    two.write_text("time [s],torque [N·m]\n" + rows + "\n", encoding="utf-8")
+    with pytest.raises(IngestError, match=r"starts again at about the first time after 500 "
+                                          r"samples.*split the file"):
+        ingest.read(two)
+    rows = "\n".join(f"{x:.3f},{k % 5}" for k, x in enumerate(np.r_[t[:300], t[250:260]]))
+    back = tmp_path / "back.csv"
+    back.write_text("time [s],torque [N·m]\n" + rows + "\n", encoding="utf-8")
+    with pytest.raises(IngestError, match=r"pass sort=True \(command line: --sort\)"):
+        ingest.read(back)
