@@ -20,6 +20,7 @@ from toolkit.modal import Damping
 from toolkit.newmark import newmark, period_elongation
 from toolkit.params import loads_params
 from toolkit.resources import bundled
+from toolkit.sectionpeaks import SectionPeaks
 from toolkit.shafting import Mesh, Section, build_shaft_line, load_shaft_line
 
 M_IN, M_T = 6.0, 12.0
@@ -581,6 +582,8 @@ def test_a_conditionally_stable_newmark_past_its_limit_is_an_error():
     for beta, limit in ((0.0, 2.0), (1 / 6, np.sqrt(12.0))):
         with pytest.raises(InputError, match="stable only for omega dt <"):
             newmark(line, np.ones(50), 1.05 * limit / omega, beta=beta)
+        with pytest.raises(InputError, match="stable only for omega dt <"):
+            SectionPeaks(line, 1.05 * limit / omega, beta=beta)
         ok = newmark(line, np.ones(400), 0.95 * limit / omega, beta=beta, outputs=("theta",))
         # a unit step on a spring: the exact twist swings between 0 and 2/k, and a stable
         # scheme keeps that bound (its discrete rotation has modulus 1)

@@ -151,17 +151,7 @@ class NewmarkSolver:
             raise InputError(f"method must be auto, modal or step, got {method!r}")
         if gamma < 0.5 or beta < 0:
             raise InputError(f"Newmark needs gamma >= 1/2 and beta >= 0 (got {beta}, {gamma})")
-        if 2 * beta < gamma:
-            # conditionally stable (central difference, Fox-Goodwin, linear acceleration): past
-            # omega dt = 1/sqrt(gamma/2 - beta) (undamped limit, Hughes 1987, 9.1) the response
-            # grows without bound
-            w_max = float(line.modes().omega.max())
-            limit = 1.0 / math.sqrt(gamma / 2 - beta)
-            if w_max * dt >= limit:
-                raise InputError(f"Newmark beta = {beta:g}, gamma = {gamma:g} is stable only for "
-                                 f"omega dt < {limit:.4g}; the line's highest mode "
-                                 f"({w_max / (2 * math.pi):.4g} Hz) needs dt < "
-                                 f"{limit / w_max:.3g} s (got {dt:g})")
+        check_stable(line, dt, beta, gamma)
         self.line, self.dt, self.beta, self.gamma = line, float(dt), float(beta), float(gamma)
         self._step = None
         self._modal = None
@@ -346,6 +336,24 @@ def newmark(line: ShaftLine, load, dt: float = DEFAULT_DT, *, beta: float = 0.25
         damping_torque=damping_torque)
 
 
+def check_stable(line: ShaftLine, dt: float, beta: float, gamma: float) -> None:
+    """InputError if Newmark (``beta``, ``gamma``) is unstable at ``dt`` on ``line``.
+
+    Conditionally stable members (2 beta < gamma: central difference, Fox-Goodwin, linear
+    acceleration) grow without bound past omega dt = 1/sqrt(gamma/2 - beta) (the undamped
+    limit, Hughes 1987, Sec. 9.1, the conservative one); the others are stable at any step.
+    """
+    if 2 * beta >= gamma:
+        return
+    w_max = float(line.modes().omega.max())
+    limit = 1.0 / math.sqrt(gamma / 2 - beta)
+    if w_max * dt >= limit:
+        raise InputError(f"Newmark beta = {beta:g}, gamma = {gamma:g} is stable only for "
+                         f"omega dt < {limit:.4g}; the line's highest mode "
+                         f"({w_max / (2 * math.pi):.4g} Hz) needs dt < {limit / w_max:.3g} s "
+                         f"(got {dt:g})")
+
+
 def period_elongation(omega: float | np.ndarray, dt: float) -> float | np.ndarray:
     """Relative period error of a mode of ``omega`` rad/s under average-acceleration Newmark.
 
@@ -415,5 +423,6 @@ def decay_time(line: ShaftLine, section: str, *, fraction: float = 0.1, pulse: f
     return float(t[ipk + below[0]] - t[ipk]) if below.size else float("nan")
 
 
-__all__ = ["DEFAULT_DT", "MAX_PERIOD_ERROR", "NewmarkResult", "NewmarkSolver", "check_step",
-           "decay_time", "jump_correct", "newmark", "period_elongation", "step_matrices"]
+__all__ = ["DEFAULT_DT", "MAX_PERIOD_ERROR", "NewmarkResult", "NewmarkSolver", "check_stable",
+           "check_step", "decay_time", "jump_correct", "newmark", "period_elongation",
+           "step_matrices"]

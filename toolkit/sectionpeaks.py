@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from toolkit.errors import InputError
-from toolkit.newmark import NewmarkSolver
+from toolkit.newmark import NewmarkSolver, check_stable
 from toolkit.newmark_modal import modal_split
 from toolkit.shafting import ShaftLine
 
@@ -41,6 +41,7 @@ class SectionPeaks:
 
     def __init__(self, line: ShaftLine, dt: float, *, beta: float = 0.25, gamma: float = 0.5):
         self.line, self.dt = line, float(dt)
+        check_stable(line, self.dt, beta, gamma)
         self.fallback = None
         split = modal_split(line, self.dt, beta, gamma)
         if split is None:
