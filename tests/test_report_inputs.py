@@ -91,3 +91,24 @@ def test_engaging_torque_precedence_override_manifest_header_default(tmp_path):
     got, source = engaging_torques(events, recs, default=4.0, override=3.0)
     np.testing.assert_array_equal(got, [3.0] * 4)
     assert source == "command line (--m-in)"
+
+
+def test_the_same_samples_under_two_names_are_one_run_given_twice(tmp_path):
+    """A byte copy under another name, and a run's MCAP conversion under another stem, passed
+    the path-and-stem check and each engagement counted twice (a new-user walkthrough: 10
+    events for 8 runs, one amplitude three times). The report and validate now refuse them
+    after reading, naming both files; distinct runs pass."""
+    import shutil
+
+    from toolkit.cli import main
+
+    src = bundled("bench", "paper-20")
+    for name in ("run-000.csv", "run-001.csv", "run-002.csv"):
+        shutil.copy(src / name, tmp_path / name)
+    shutil.copy(src / "run-001.mcap", tmp_path / "extra.mcap")  # run-001 in the other format
+    assert main(["validate", str(tmp_path), "--n-mc", "20"]) == 2
+    (tmp_path / "extra.mcap").unlink()
+    shutil.copy(src / "run-002.csv", tmp_path / "run-002 (copy).csv")
+    with pytest.raises(InputError, match=r"run-002 \(copy\)\.csv.*the same samples"):
+        from toolkit.report import build_report
+        build_report([tmp_path], n_mc=20)

@@ -681,7 +681,10 @@ def test_a_csv_preamble_states_the_engaging_torque_as_text(tmp_path, capsys):
     names = []
     for k, stated in enumerate(["9.0", "9 N·m", "0,009 kN·m"]):
         f = tmp_path / f"run-{k}.csv"
-        f.write_text(src.replace("m_in_set: 6.0\n", f"m_in_set: {stated}\n"), encoding="utf-8")
+        # each copy ends a sample earlier: the same samples in two files are one run given
+        # twice, which the report refuses (check_distinct_runs)
+        body = src.rstrip("\n").rsplit("\n", k + 1)[0] + "\n"
+        f.write_text(body.replace("m_in_set: 6.0\n", f"m_in_set: {stated}\n"), encoding="utf-8")
         names.append(str(f))
     rc = main(["validate", *names, "--n-mc", "10", "--json"])
     assert rc == 0

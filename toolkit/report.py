@@ -40,8 +40,8 @@ from ingest.recording import file_sha256
 from toolkit import __version__
 from toolkit.criteria import load_criteria
 from toolkit.errors import InputError
-from toolkit.report_inputs import (ROOT, data_origin, engaging_torques, expand_recordings,
-                                   shown_path)
+from toolkit.report_inputs import (ROOT, check_distinct_runs, data_origin, engaging_torques,
+                                   expand_recordings, shown_path)
 from toolkit.resources import bundled
 from toolkit.validation import (paper_deviations, validate, validate_campaign)
 from toolkit.validation.assessment import check_metric_paths
@@ -249,6 +249,7 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
     for p in paths:
         rec = read(p, **(read_options or {}))
         recs[str(p)] = rec
+    check_distinct_runs(recs)
     lap("read")
     events = detect_campaign(list(recs.values()), definition=definition)
     # detect_campaign names Recording objects by meta["source"]; map back to the paths given

@@ -13,13 +13,15 @@ from __future__ import annotations
 
 import json
 import re
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from ingest.recording import Recording
 from ingest.units import UnitError, si_factor
+from toolkit.daq import data_sha256
 from toolkit.errors import InputError
 from toolkit.resources import bundled
 
@@ -141,6 +143,22 @@ def expand_recordings(items: Sequence[str | Path] | None) -> list[Path]:
                                  "once")
             seen[key] = p
     return out
+
+
+def check_distinct_runs(recordings: Mapping[str, Recording]) -> None:
+    """InputError if two of the recordings hold the same samples: a copy under another name, or
+    a run converted to the other format under another stem (which :func:`expand_recordings`,
+    going by paths and stems, cannot tell). Each of its engagements would count twice, as for
+    a run given twice. Compared by :func:`toolkit.daq.data_sha256` (time and every channel,
+    bit for bit), which a CSV and its MCAP conversion share."""
+    seen: dict[str, str] = {}
+    for name, rec in recordings.items():
+        key = data_sha256(rec)
+        if key in seen:
+            raise InputError(f"{shown_path(seen[key])} and {shown_path(name)}: the same samples "
+                             "(a copy, or one run in two formats); each engagement would count "
+                             "twice. Give each run once")
+        seen[key] = name
 
 
 _M_IN_KEYS = ("m_in_set", "m_in", "engaging_torque", "M_in")
