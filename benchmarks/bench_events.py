@@ -35,7 +35,7 @@ import engagement_traces as et  # noqa: E402
 
 from ingest import Recording, detect_events  # noqa: E402
 
-from results_md import replace_section  # benchmarks/ is sys.path[0] when run as a script
+from results_md import cpu_model, replace_section  # benchmarks/ is sys.path[0] as a script
 
 SECTION_TITLE = "## Events (`bench_events.py`, issue 5)"
 
@@ -112,7 +112,7 @@ def main() -> int:
         SECTION_TITLE,
         "",
         f"{dt.date.today().isoformat()}, {platform.node() or 'sandbox'} "
-        f"({os.cpu_count()} cores, {platform.python_implementation()} "
+        f"({cpu_model()}, {os.cpu_count()} cores, {platform.python_implementation()} "
         f"{platform.python_version()}, numpy {np.__version__}); "
         f"`python benchmarks/bench_events.py --repeats {args.repeats}`.",
         f"One hour at 1 kHz ({n:,} samples), 20 engagements, 0.3 N·m noise, hum, drift, 50 "

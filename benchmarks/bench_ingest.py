@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from results_md import replace_section  # benchmarks/ is sys.path[0] when run as a script
+from results_md import cpu_model, replace_section  # benchmarks/ is sys.path[0] as a script
 
 HERE = Path(__file__).resolve().parent
 
@@ -145,19 +145,6 @@ def decompress_all(path: Path) -> int:
                 buf = bytearray(chunk.uncompressed_size)
             n += len(_zstd_chunk_into(chunk, buf, True))
     return n
-
-
-def cpu_model() -> str:
-    """The CPU's model name (/proc/cpuinfo): the ratios depend on it (numpy.load is memory
-    bandwidth, zstd is not)."""
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def loadavg() -> str:
@@ -441,9 +428,10 @@ its time in turn with the reads is in the notes column. (Until the fix of 2026-1
 several times slower there: a reference cycle in the MCAP collector kept each read's 115 MB
 alive until the cyclic garbage collector ran, so the next allocation, the reader's or
 `numpy.load`'s, got pages the kernel had to map and zero afresh, which is slow on this VM.)
-(2) The SHA-256: this CPU has no SHA instructions, so hashing the file alone costs about the
-whole 1.5 target for CSV and more than the whole 3x target for MCAP (notes column). The read
-therefore takes only an XXH3-128 fingerprint of the bytes it uses (several GB/s) and
+(2) The SHA-256: on a CPU without SHA instructions (the Xeon of the runs before 2026-12-18)
+hashing the file alone costs about the whole 1.5 target for CSV and more than the whole 3x
+target for MCAP; with them (SHA-NI) still more than the MCAP read itself (notes column). The
+read therefore takes only an XXH3-128 fingerprint of the bytes it uses (several GB/s) and
 `meta["sha256"]` is computed on first access, from the file read again and checked against
 that fingerprint; the *read + sha256* columns show what a caller who asks for the hash pays.
 (3) CSV: beyond the baseline parse, `ingest.read` sniffs the head, fingerprints the bytes the

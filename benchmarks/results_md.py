@@ -6,9 +6,23 @@ run at different times do not overwrite each other's figures.
 
 from __future__ import annotations
 
+import platform
 from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / "RESULTS.md"
+
+
+def cpu_model() -> str:
+    """The CPU's model name (/proc/cpuinfo): ratios depend on it (numpy.load is memory
+    bandwidth, zstd is not), and the project's machine has changed between runs."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
 
 
 def replace_section(heading: str, section: str, path: Path = RESULTS) -> None:
