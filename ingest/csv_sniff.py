@@ -200,8 +200,9 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=Fal
                         "e.g. tt.Time = seconds(tt.Time) before writetable",
                         where=f"line {k + 1}")
         if any(not _blank(ln) for ln in lines):
-            raise IngestError(path, "no data rows: the file has header text but no numbers "
-                              "(header only?)")
+            raise IngestError(path, "no data rows: the file has text but no rows of numbers "
+                              "(a header only, or not a bench recording at all: notes, a "
+                              "script, a table of other things)")
         raise IngestError(path, "file is empty (blank lines and delimiters only)"
                           if any(ln.strip() for ln in lines) else "file is empty")
     d, _, nf, start = best

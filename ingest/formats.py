@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
 import re
 from collections.abc import Callable
 from pathlib import Path
@@ -100,6 +101,22 @@ def _is_text_table(fh: IO[bytes]) -> bool:
     return _text_head(fh) is not None  # the CSV reader names what is wrong with the text
 
 
+def _is_json_document(fh: IO[bytes]) -> bool:
+    """Whether a text file is one JSON object (a campaign's manifest.json, given with the
+    recordings as in 'detect folder/*'): read as a table it said 'no data rows', which sent the
+    user looking at its header. Only a text starting with '{' is parsed (a preamble may start
+    with an INI-like '[section]'), and only up to 64 MiB."""
+    text = _text_head(fh)
+    if text is None or not text.lstrip().startswith("{"):
+        return False
+    fh.seek(0)
+    data = fh.read(1 << 26)
+    try:
+        return isinstance(json.loads(data), dict)
+    except ValueError:
+        return False
+
+
 #: The registry, tried in order (the most specific check first).
 FORMATS: list[Format] = [
     Format("mcap", _is_mcap, read_mcap, "MCAP (JSON, ROS 2, protobuf, clutchbench.block/1)"),
@@ -127,6 +144,10 @@ def sniff(path: str | Path) -> Format:
         fh.seek(0)
         for fmt in FORMATS:
             if fmt.check(fh):
+                if fmt.name == "csv" and _is_json_document(fh):
+                    raise IngestError(path, "a JSON document, not a bench recording (MCAP, "
+                                      "CSV, LVM or catman ASCII); a campaign's manifest.json "
+                                      "is read with its folder (give the folder)")
                 return fmt
     if first.startswith((b"\xff\xfe", b"\xfe\xff")):
         # Excel's "Unicode Text" and some Windows DAQ exports: text, but not one the readers

@@ -962,3 +962,22 @@ def test_a_file_holding_two_recordings_one_after_the_other_says_so(tmp_path):
     back.write_text("time [s],torque [N·m]\n" + rows + "\n", encoding="utf-8")
     with pytest.raises(IngestError, match=r"pass sort=True \(command line: --sort\)"):
         ingest.read(back)
+
+
+def test_a_json_document_or_notes_are_said_not_to_be_recordings(tmp_path):
+    """'detect folder/*' hands over the campaign's manifest.json, and a folder may hold notes:
+    both were 'no data rows ... (header only?)', which sent the user to the file's header."""
+    manifest = tmp_path / "manifest.json"
+    manifest.write_text('{"files": [{"run": 0, "names": ["run-000.csv"]}]}\n', encoding="utf-8")
+    with pytest.raises(IngestError, match="a JSON document, not a bench recording.*give the "
+                                          "folder"):
+        ingest.read(manifest)
+    notes = tmp_path / "notes.txt"
+    notes.write_text("Run 3 was aborted.\nSee the log book.\n", encoding="utf-8")
+    with pytest.raises(IngestError, match="no rows of numbers.*not a bench recording"):
+        ingest.read(notes)
+    # a preamble in INI style is not taken for JSON
+    ini = tmp_path / "ini.csv"
+    ini.write_text("[Measurement]\nrate: 1000 Hz\ntime [s],torque [N·m]\n0,1\n0.001,2\n0.002,3\n",
+                   encoding="utf-8")
+    assert len(ingest.read(ini).data) == 3
