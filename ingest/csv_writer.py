@@ -15,7 +15,7 @@ from ingest.csv_preamble import _DT_KEYS, _RATE_KEYS, _START_KEYS, _norm_key
 from ingest.recording import Recording
 
 
-DIALECTS = ("plain", "semicolon_decimal_comma", "header")
+DIALECTS = ("plain", "semicolon_decimal_comma", "header", "tab")
 
 
 def write_csv(recording: Recording, path: str | Path, *, dialect: str = "plain",
@@ -26,13 +26,14 @@ def write_csv(recording: Recording, path: str | Path, *, dialect: str = "plain",
     ----------
     recording : Recording
     path : str or Path
-    dialect : {"plain", "semicolon_decimal_comma", "header"}
+    dialect : {"plain", "semicolon_decimal_comma", "header", "tab"}
         ``plain``: comma-delimited, ``.`` decimal, units in the header (``torque [N·m]``),
         relative time in s, values to full float64 precision (shortest round-trip repr), so the
         read-back is exact. ``semicolon_decimal_comma``: ``;`` and decimal comma, units in a
         separate row (European exporter style), also exact. ``header``: like ``plain`` with a
         ``key: value`` metadata preamble (start time, sample rate, source, sha256 and the
-        recording's header), so start_time and nominal_rate come back too.
+        recording's header), so start_time and nominal_rate come back too. ``tab``: like
+        ``plain`` with tabs between the fields (a ``.tsv`` file).
     force : bool
         Overwrite an existing file; without it an existing file is a :class:`FileExistsError`.
 
@@ -50,7 +51,7 @@ def write_csv(recording: Recording, path: str | Path, *, dialect: str = "plain",
     names = ["time"] + [str(c) for c in data.columns]
     units = ["s"] + [(chan_meta.get(c, {}).get("si_unit") or _default_unit(c))
                      for c in data.columns]
-    delim = ";" if dialect == "semicolon_decimal_comma" else ","
+    delim = {"semicolon_decimal_comma": ";", "tab": "\t"}.get(dialect, ",")
     arrays = [pa.array(data.index.to_numpy(dtype=np.float64))] + \
         [pa.array(data[c].to_numpy(dtype=np.float64), from_pandas=True) for c in data.columns]
     table = pa.table(arrays, names=[f"c{k}" for k in range(len(arrays))])

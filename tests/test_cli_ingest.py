@@ -169,10 +169,15 @@ def test_convert_zstd_level(capsys, tmp_path):
 def test_convert_mcap_to_csv_dialects_and_window(capsys, tmp_path):
     src = DATA / "mcap" / "json_arrays.mcap"
     original = ingest.read(src, progress=False)
-    for dialect in ("plain", "semicolon_decimal_comma", "header"):
+    for dialect in ("plain", "semicolon_decimal_comma", "header", "tab"):
         out = tmp_path / f"{dialect}.csv"
         assert run(capsys, "convert", src, out, "--dialect", dialect)[0] == 0
         pd.testing.assert_frame_equal(ingest.read(out).data, original.data, check_exact=True)
+    # a .tsv is tab-separated without being told (it was written comma-separated)
+    out = tmp_path / "out.tsv"
+    assert run(capsys, "convert", src, out)[0] == 0
+    assert out.read_text(encoding="utf-8").splitlines()[0].count("\t") == 3
+    pd.testing.assert_frame_equal(ingest.read(out).data, original.data, check_exact=True)
     out = tmp_path / "window.mcap"
     assert run(capsys, "convert", src, out, "--start", "0.1", "--end", "0.2")[0] == 0
     rec = ingest.read(out, progress=False)

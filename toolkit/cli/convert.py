@@ -3,7 +3,7 @@
 IN is read with ``ingest.read`` (any format, recognised from its content). OUT ending in
 ``.mcap`` is written in clutchbench's batched schema (``ingest.write_mcap``: zstd, exact round
 trip, the Recording's metadata kept); ``.csv`` / ``.txt`` / ``.tsv`` with ``ingest.write_csv``
-(``--dialect``). An existing OUT is never replaced without ``--force``, and OUT is written to a
+(``--dialect``; a ``.tsv`` is tab-separated unless another dialect is asked for). An existing OUT is never replaced without ``--force``, and OUT is written to a
 temporary file in the same directory and renamed (``ingest.atomic.replace_atomically``, with
 the mode ``open()`` would give), so a failure never leaves half a file.
 """
@@ -15,6 +15,7 @@ from pathlib import Path
 
 from ingest.atomic import replace_atomically
 from ingest.csv import write_csv
+from ingest.csv_writer import DIALECTS as CSV_DIALECTS
 from ingest.formats import read
 from ingest.mcap import write_mcap
 from ingest.mcap_file import DEFAULT_ZSTD_LEVEL
@@ -29,16 +30,15 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("convert", help="convert a recording between CSV and MCAP",
                               description=__doc__.split("\n\n")[0].split(": ", 1)[1])
     p.add_argument("input", metavar="IN", help="recording to read (CSV, LVM, catman, MCAP)")
-    p.add_argument("output", metavar="OUT", help="file to write: .mcap or .csv")
+    p.add_argument("output", metavar="OUT", help="file to write: .mcap, or .csv / .txt / .tsv")
     p.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
     add_reading_arguments(p)
     add_topic_options(p)
     intermix(p)
     p.add_argument("--start", type=float, help="window start, s on the recording's axis (MCAP)")
     p.add_argument("--end", type=float, help="window end (exclusive), s (MCAP)")
-    p.add_argument("--dialect", default="plain",
-                   choices=["plain", "semicolon_decimal_comma", "header"],
-                   help="CSV dialect written (default plain)")
+    p.add_argument("--dialect", default=None, choices=list(CSV_DIALECTS),
+                   help="CSV dialect written (default: tab for a .tsv file, else plain)")
     p.add_argument("--zstd-level", type=int, default=DEFAULT_ZSTD_LEVEL, metavar="LEVEL",
                    help=f"zstd level of the MCAP chunks written (default {DEFAULT_ZSTD_LEVEL}: "
                         "fast to read; 3 or more for smaller archives, docs/formats.md)")
@@ -62,8 +62,8 @@ def run(args: argparse.Namespace) -> int:
         replace_atomically(out, lambda tmp: write_mcap(rec, tmp, force=True,
                                                        zstd_level=args.zstd_level))
     else:
-        replace_atomically(out, lambda tmp: write_csv(rec, tmp, dialect=args.dialect,
-                                                     force=True))
+        dialect = args.dialect or ("tab" if out.suffix.lower() == ".tsv" else "plain")
+        replace_atomically(out, lambda tmp: write_csv(rec, tmp, dialect=dialect, force=True))
     print(f"{src} ({rec.meta['format']}, {len(rec.data)} samples, "
           f"{len(rec.data.columns)} channels) -> {out} ({kind})")
     return 0
