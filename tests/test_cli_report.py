@@ -293,3 +293,19 @@ def test_report_prints_each_unresolved_criterion(tmp_path, capsys):
         assert ln.startswith(f"unresolved: {u['criterion']} ({u['section']}, ")
         assert ln.endswith(f"--n-mc {u['n_mc_needed']} or more decides it" if u["n_mc_needed"]
                            else "a larger reference simulation would decide it")
+
+
+def test_validate_says_loudly_when_the_torque_is_the_bench_files(tmp_path, capsys):
+    """A folder of recordings without manifest.json whose headers state no engaging torque is
+    validated at the bench file's M_in; the terminal said nothing of it (one line near the end
+    of the report did), so a campaign run at another torque passed for one at 6 N·m."""
+    import shutil
+
+    for run in (0, 3, 6):  # the 'plain' dialect: no preamble, so no torque in a header
+        shutil.copy(bundled("bench", "paper-20", f"run-{run:03d}.csv"), tmp_path)
+    assert main(["validate", str(tmp_path), "--n-mc", "20"]) == 0
+    out = capsys.readouterr().out
+    assert "engaging torque M_in = 6 N·m, from bench parameter set m_in (no manifest.json or " \
+           "recording header states it: check that it is the campaign's, or give --m-in)" in out
+    assert main(["validate", "--n-mc", "20"]) == 0  # the bundled campaign: its manifest says it
+    assert "engaging torque M_in = 6 N·m, from manifest.json\n" in capsys.readouterr().out

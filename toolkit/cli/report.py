@@ -72,6 +72,22 @@ def build(args: argparse.Namespace, *, figures: bool):
                         command=" ".join(shlex.quote(a) for a in ["clutchbench", *sys.argv[1:]]))
 
 
+def print_torque_source(results: dict) -> None:
+    """Where the engaging torque of the trials came from; said loudly when it is the bench
+    file's default (no manifest or recording header stated it): a campaign at another torque
+    would be validated at the wrong one, which nothing else on the terminal shows."""
+    levels = ", ".join(f"{c['m_in']:g}" for c in results.get("conditions") or [])
+    source = results.get("m_in_source") or ""
+    line = f"engaging torque M_in = {levels} N·m, from {source}"
+    if source == "bench parameter set m_in":
+        line += (" (no manifest.json or recording header states it: check that it is the "
+                 "campaign's, or give --m-in)")
+    elif "bench parameter set" in source:
+        line += (" (the bench file's for the trials whose manifest.json or recording header "
+                 "does not state it: check that it is theirs, or give --m-in)")
+    print(line)
+
+
 def print_unresolved(results: dict) -> None:
     """One line per required criterion that passed at its Monte Carlo floor (the verdict is then
     INCONCLUSIVE), with the --n-mc that decides an order statistic's."""
@@ -115,6 +131,7 @@ def run(args: argparse.Namespace) -> int:
             print("SIMULATED DATA: the trials are simulated, not measurements")
         print(f"verdict: {r['verdict']} ({r['verdict_basis']})")
         print(f"paper's comparison (rotor band vs torque meter): {r['paper_comparison_verdict']}")
+        print_torque_source(r)
         for c in r["conditions"]:  # the verdict is over the assessed torques only
             if "skipped" in c:
                 print(f"not assessed: M_in = {c['m_in']:g} N·m, {c['n']} trial(s) "

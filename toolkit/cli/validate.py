@@ -20,7 +20,8 @@ from ingest.channels import split_name_unit
 from ingest.units import UnitError, si_factor
 from toolkit.cli.arguments import reading_options
 from toolkit.cli.output import print_json
-from toolkit.cli.report import add_campaign_arguments, build, print_unresolved
+from toolkit.cli.report import (add_campaign_arguments, build, print_torque_source,
+                                print_unresolved)
 from toolkit.errors import InputError
 
 
@@ -131,6 +132,7 @@ def run(args: argparse.Namespace) -> int:
         print("SIMULATED DATA: the trials are simulated, not measurements")
     print(f"VERDICT: {r['verdict']} ({r['verdict_basis']})")
     print(f"paper's comparison (rotor band vs torque meter): {r['paper_comparison_verdict']}")
+    print_torque_source(r)
     for c in (r["paper"]["maximum"], r["paper"]["minimum"]):
         state = (f"reproduces ({c['reading']})" if c["reproduces"] else "does NOT reproduce")
         print(f"  paper {c['key']}: printed {c['printed']}%, recomputed "
