@@ -30,10 +30,16 @@ def test_a_folder_without_manifest_reads_each_run_once_mcap_first(tmp_path):
 
 
 def test_a_manifest_file_list_picks_the_first_name_present(tmp_path):
-    _touch(tmp_path, "b.mcap", "a.csv", "a.mcap", "stray.csv")
+    _touch(tmp_path, "b.mcap", "a.csv", "a.mcap")
     (tmp_path / "manifest.json").write_text(json.dumps({"files": [
         {"names": ["a.csv", "a.mcap"]}, {"names": ["b.csv", "b.mcap"]}]}), encoding="utf-8")
-    assert [p.name for p in expand_recordings([tmp_path])] == ["a.csv", "b.mcap"]  # no stray.csv
+    assert [p.name for p in expand_recordings([tmp_path])] == ["a.csv", "b.mcap"]
+    # a recording the manifest does not list was left out without a word (a new-user
+    # walkthrough: 8 of one's own runs in a folder a synth campaign was written into)
+    _touch(tmp_path, "stray.csv")
+    with pytest.raises(InputError, match=r"holds 1 recording\(s\) its manifest.json does not "
+                                         r"list: stray.csv"):
+        expand_recordings([tmp_path])
 
 
 def test_a_run_the_manifest_lists_but_the_folder_lacks_is_an_error(tmp_path):

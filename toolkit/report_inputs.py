@@ -100,6 +100,18 @@ def _campaign_files(directory: Path) -> list[Path]:
                              f"not in the folder: {', '.join(missing[:5])}"
                              f"{' ...' if len(missing) > 5 else ''}; restore them, or give the "
                              "recordings as files")
+        # and recordings it does not list would be left out without a word (one's own runs
+        # copied into a simulated campaign's folder, or a synth run into one's own folder)
+        listed = {n for f in m["files"] for n in (f.get("names") or
+                                                   ([f["name"]] if "name" in f else []))}
+        unlisted = sorted(f.name for f in directory.iterdir() if f.is_file() and
+                          f.suffix.lower() in RECORDING_SUFFIXES and f.name not in listed)
+        if unlisted:
+            raise InputError(f"{directory}: holds {len(unlisted)} recording(s) its manifest.json "
+                             f"does not list: {', '.join(unlisted[:5])}"
+                             f"{' ...' if len(unlisted) > 5 else ''}; a folder with a manifest "
+                             "is read as the manifest lists it: move them out, or give the "
+                             "recordings as files")
         if out:
             return out
     files = [f for f in directory.iterdir() if f.is_file() and f.suffix.lower() in RECORDING_SUFFIXES]
