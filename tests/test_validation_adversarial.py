@@ -769,3 +769,26 @@ def test_a_recording_without_a_detected_engagement_is_named(tmp_path, capsys):
     assert r["recordings_without_events"] == [str(quiet)]
     assert "No engagement was detected in 1 recording(s)" in (
         tmp_path / "out" / "report.md").read_text(encoding="utf-8")
+
+
+def test_validate_predicted_reads_a_montecarlo_out_file_by_section(tmp_path, capsys):
+    """'montecarlo --out mc.csv' writes a column per model section; 'validate --predicted
+    mc.csv' said '12 columns and none named amplitude' and --section was refused as unused.
+    --section now picks the column, and the error without it lists the columns."""
+    assert main(["montecarlo", "--n", "30", "--out", str(tmp_path / "mc.csv")]) == 0
+    measured = tmp_path / "measured.csv"
+    measured.write_text("amplitude\n50\n55\n60\n52\n58\n", encoding="utf-8")
+    capsys.readouterr()
+    assert main(["validate", "--measured", str(measured), "--predicted",
+                 str(tmp_path / "mc.csv")]) == 2
+    assert "pick one with --section NAME" in capsys.readouterr().err
+    assert main(["validate", "--measured", str(measured), "--predicted",
+                 str(tmp_path / "mc.csv"), "--section", "driven.torque_meter", "--json"]) == 0
+    import pandas as pd
+    expected = pd.read_csv(tmp_path / "mc.csv")["driven.torque_meter"]
+    r = json.loads(capsys.readouterr().out)
+    assert r["m"] == r["predicted"]["n"] == 30
+    assert r["predicted"]["mean"] == pytest.approx(float(expected.mean()), rel=1e-12)
+    assert main(["validate", "--measured", str(measured), "--predicted",
+                 str(tmp_path / "mc.csv"), "--section", "nope"]) == 2
+    assert "no column 'nope'" in capsys.readouterr().err

@@ -41,7 +41,9 @@ def add_campaign_arguments(p: argparse.ArgumentParser) -> None:
                    help="engaging torque of every event (default: manifest, header, bench file)")
     p.add_argument("--section", metavar="NAME",
                    help="model section measured by the torque meter (default [compare] "
-                        "torque_meter of the bench file)")
+                        "torque_meter of the bench file); with validate --predicted, the "
+                        "column of the predicted file (a montecarlo --out file has one per "
+                        "section)")
     p.add_argument("--paper-section", metavar="NAME",
                    help="section of the paper's own comparison (default [compare] driven_rotor)")
     p.add_argument("--definition", choices=("peak", "overshoot", "half_pp"),

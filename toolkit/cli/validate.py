@@ -44,10 +44,11 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def read_values(path: str | Path, what: str) -> np.ndarray:
-    """Amplitudes (N·m) from a JSON list (or {"amplitude": [...]}) or a CSV column: the one named
-    ``amplitude``, with its unit if the header gives one (``amplitude [kN·m]``), else the only
-    column."""
+def read_values(path: str | Path, what: str, column: str | None = None) -> np.ndarray:
+    """Amplitudes (N·m) from a JSON list (or {"amplitude": [...]}) or a CSV column: ``column``
+    if given (a model section of a ``clutchbench montecarlo --out`` file, picked with
+    ``--section``), else the one named ``amplitude``, with its unit if the header gives one
+    (``amplitude [kN·m]``), else the only column."""
     p = Path(path)
     if p.suffix.lower() == ".json":
         try:
@@ -71,7 +72,9 @@ def read_values(path: str | Path, what: str) -> np.ndarray:
             # no header: the first line is the first amplitude, not a column name to drop
             df = pd.read_csv(p, header=None, names=["amplitude"])
         # 'amplitude [kN·m]' is an amplitude in kN·m: converted, never taken as N·m
-        named = [c for c in df.columns if split_name_unit(str(c))[0] == "amplitude"]
+        named = [c for c in df.columns if split_name_unit(str(c))[0] == (column or "amplitude")]
+        if column is not None and not named:
+            raise InputError(f"{p}: no column {column!r}; columns: {', '.join(map(str, df.columns))}")
         if len(named) > 1:
             raise InputError(f"{p}: {len(named)} amplitude columns ({', '.join(named)}); keep one")
         if named:
@@ -79,7 +82,10 @@ def read_values(path: str | Path, what: str) -> np.ndarray:
         elif df.shape[1] == 1:
             col = df.iloc[:, 0]
         else:
-            raise InputError(f"{p}: {df.shape[1]} columns and none named 'amplitude'")
+            raise InputError(f"{p}: {df.shape[1]} columns and none named 'amplitude' "
+                             f"({', '.join(map(str, df.columns[:12]))}); pick one with "
+                             "--section NAME (a montecarlo --out file: e.g. "
+                             "driven.torque_meter)")
         unit = split_name_unit(str(col.name))[1]
         try:
             factor = 1.0 if unit is None else si_factor(unit, "torque")
@@ -104,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
         # options of the recording chain have nothing to act on here: said, not ignored
         unused = [flag for flag, given in (
             ("--params", args.params is not None), ("--n-mc", args.n_mc != 2000),
-            ("--m-in", args.m_in is not None), ("--section", args.section is not None),
+            ("--m-in", args.m_in is not None),
             ("--paper-section", args.paper_section is not None),
             ("--definition", args.definition is not None), ("--uncertain", bool(args.uncertain)),
             ("--keep-flagged", args.keep_flagged),
@@ -114,8 +120,10 @@ def run(args: argparse.Namespace) -> int:
                              "--measured/--predicted do not use; drop them")
         from toolkit.validation import validate
 
+        # --section picks the predicted file's column (a montecarlo --out file has one per
+        # model section); the measured list is one column of amplitudes
         res = validate(read_values(args.measured, "measured amplitudes"),
-                       read_values(args.predicted, "predicted amplitudes"),
+                       read_values(args.predicted, "predicted amplitudes", args.section),
                        criteria=args.criteria, seed=args.seed,
                        label=f"{args.measured} vs {args.predicted}")
         if args.json:
