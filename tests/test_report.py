@@ -257,7 +257,15 @@ def test_write_refuses_to_overwrite(report, tmp_path):
     with pytest.raises(FileExistsError, match="--force"):
         write_report(report, out)
     assert (out / "results.json").read_bytes() == before
+    # a figure of the report replaced that this one does not draw (a torque trend) was left
+    # beside the new pages; the report's own stale figures go, anything else stays
+    (out / "figures" / "torque_trend.svg").write_text("<svg/>", encoding="utf-8")
+    (out / "figures" / "my-notes.svg").write_text("<svg/>", encoding="utf-8")
+    assert "torque_trend" not in report.figures
     write_report(report, out, force=True)
+    assert not (out / "figures" / "torque_trend.svg").exists()
+    assert (out / "figures" / "my-notes.svg").exists()
+    assert {p.stem for p in (out / "figures").glob("*.svg")} == set(report.figures) | {"my-notes"}
     (tmp_path / "afile").write_text("x")
     with pytest.raises(NotADirectoryError):
         write_report(report, tmp_path / "afile", force=True)

@@ -442,6 +442,12 @@ def _provenance_counts(bp) -> dict:
     return out
 
 
+#: Every figure a report can have (``torque_trend`` only for a campaign at several torques):
+#: an overwritten report removes those of its folder it does not draw again.
+FIGURE_NAMES = ("trials", "spline_torque", "band", "cdf", "cdf_paper", "order_statistics",
+                "order_statistics_paper", "power", "torque_trend")
+
+
 def _figures(events, recs, sims, model, main, main_m_in, section, paper_section, torques, amps,
              campaign) -> dict[str, str]:
     from toolkit import plots
@@ -558,6 +564,13 @@ def write_report(report: Report, out: str | Path, *, force: bool = False) -> dic
         put(path, text)
     for kind in ("json", "md", "html"):  # the figures first: the pages refer to them
         put(paths[kind], texts[kind])
+    # a figure of the report this one replaces that it does not draw (the torque trend of a
+    # campaign at several torques) would stand beside the new pages as if it were theirs;
+    # only the report's own figure names are touched
+    for name in FIGURE_NAMES:
+        stale = out / "figures" / f"{name}.svg"
+        if name not in report.figures and stale.is_file():
+            stale.unlink()
     return paths
 
 
