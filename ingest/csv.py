@@ -25,6 +25,7 @@ The pieces, one idea each: :mod:`ingest.csv_sniff` (step 1), :mod:`ingest.csv_pr
 
 from __future__ import annotations
 
+import csv as _csv
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +46,7 @@ from ingest.csv_sniff import ERROR_MARKERS, SNIFF_BYTES, _DELIM_NAMES, _is_value
 from ingest.csv_table import _Locator, _drop_blank_rows, _float_block, _marker_issues, _parse
 from ingest.csv_writer import DIALECTS, write_csv
 from ingest.filehash import Fingerprint
-from ingest.mcap_layouts import EPOCH_THRESHOLD_S
+from ingest.mcap_layouts import EPOCH_THRESHOLD_S, MCAP_MAGIC
 from ingest.data_checks import check_and_scan
 from ingest.recording import DataIssue, IngestError, Recording, processing_step
 from ingest.units import kind_of, same_unit, si_factor
@@ -120,8 +121,19 @@ def read_csv(
     size = path.stat().st_size
     with open(path, "rb") as fh:
         head = fh.read(SNIFF_BYTES)
-    lay = _sniff(path, head, size <= SNIFF_BYTES, encoding=encoding, delimiter=delimiter,
-                 decimal=decimal)
+    # ingest.read sniffs the content first; read_csv called directly on a binary file (an
+    # MCAP, an executable) ended in the csv module's "new-line character seen in unquoted
+    # field" traceback
+    if head.startswith(MCAP_MAGIC):
+        raise IngestError(path, "an MCAP file, not CSV text: read it with ingest.read or "
+                          "ingest.read_mcap")
+    if encoding is None and b"\x00" in head and not head.startswith((b"\xff\xfe", b"\xfe\xff")):
+        raise IngestError(path, "binary content (NUL bytes), not CSV text")
+    try:
+        lay = _sniff(path, head, size <= SNIFF_BYTES, encoding=encoding, delimiter=delimiter,
+                     decimal=decimal)
+    except _csv.Error as exc:
+        raise IngestError(path, f"not delimited text ({exc})") from None
     markers = tuple(ERROR_MARKERS) + tuple(options.get("error_markers") or ())
     nf = lay.n_fields
     names = list(lay.names[:nf]) + [f"column {k + 1}" for k in range(len(lay.names), nf)]

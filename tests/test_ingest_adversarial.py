@@ -981,3 +981,15 @@ def test_a_json_document_or_notes_are_said_not_to_be_recordings(tmp_path):
     ini.write_text("[Measurement]\nrate: 1000 Hz\ntime [s],torque [N·m]\n0,1\n0.001,2\n0.002,3\n",
                    encoding="utf-8")
     assert len(ingest.read(ini).data) == 3
+
+
+def test_read_csv_on_a_binary_file_is_an_ingest_error(tmp_path):
+    """ingest.read sniffs the content first; read_csv called on an MCAP or a binary file ended
+    in the csv module's 'new-line character seen in unquoted field' traceback."""
+    binary = tmp_path / "data.bin"
+    binary.write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(IngestError, match="binary content"):
+        ingest.read_csv(binary)
+    mcap = Path(__file__).parent / "data" / "mcap" / "block.mcap"
+    with pytest.raises(IngestError, match="an MCAP file, not CSV text"):
+        ingest.read_csv(mcap)
