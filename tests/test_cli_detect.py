@@ -236,3 +236,22 @@ def test_reading_options_read_a_file_whose_header_gives_no_unit(files, capsys, t
             assert a["onset_time"] == pytest.approx(b["onset_time"], abs=1e-12)
     code = main(["detect", str(bare), "--unit", "MD1 Torque"])
     assert code == 2 and "--unit 'MD1 Torque': expected SOURCE=UNIT" in capsys.readouterr().err
+
+
+def test_detect_and_info_take_a_folder_as_report_does(files, capsys):
+    """'detect DIR' and 'info DIR' said 'Is a directory' while report and validate read a
+    campaign folder; they now read it the same way (its recordings, one per stem, in name
+    order), with the same events as the files given one by one."""
+    folder = files["three.csv"][0].parent
+    names = sorted(str(p) for p, _ in files.values())
+    code, by_folder, _ = _json(capsys, ["detect", str(folder), "--json"])
+    assert code == 0
+    code, by_file, _ = _json(capsys, ["detect", *names, "--json"])
+    assert code == 0 and by_folder["events"] == by_file["events"]
+    assert sorted(by_folder["files"]) == names
+    code, summaries, _ = _json(capsys, ["info", str(folder), "--json"])
+    assert code == 0 and sorted(s["source"] for s in summaries) == names
+    empty = folder / "empty"
+    empty.mkdir()
+    assert main(["detect", str(empty)]) == 2
+    assert "holds no recordings" in capsys.readouterr().err

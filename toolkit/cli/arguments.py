@@ -119,3 +119,20 @@ def reading_options(args: argparse.Namespace) -> dict:
     if getattr(args, "topics", None):
         out["topics"] = args.topics
     return out
+
+
+def recording_files(names: list[str]) -> list[str]:
+    """The recordings named on the command line, a folder expanded as ``report`` and
+    ``validate`` expand it (its manifest's runs, one file each, or its recording files, one
+    per stem: :func:`toolkit.report_inputs.expand_recordings`); files as given, in order."""
+    from pathlib import Path
+
+    from toolkit.report_inputs import expand_recordings
+
+    out: list[str] = []
+    for name in names:
+        if Path(name).is_dir():
+            out.extend(str(p) for p in expand_recordings([name]))
+        else:
+            out.append(name)
+    return out

@@ -23,7 +23,8 @@ from ingest.atomic import replace_atomically
 from ingest.events import COLUMN_UNITS, METHODS, detect_events, validate_options
 from ingest.formats import read
 from toolkit.cli import BAD_INPUT, _one_line
-from toolkit.cli.arguments import add_reading_arguments, add_topic_options, reading_options
+from toolkit.cli.arguments import (add_reading_arguments, add_topic_options, reading_options,
+                                   recording_files)
 from toolkit.cli.output import print_json, print_table, refuse_overwrite
 from toolkit.errors import InputError
 
@@ -38,7 +39,9 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "detect", help="find the engagements in bench recordings and measure their amplitude",
         description=__doc__.split("\n\n")[0].split(": ", 1)[1])
-    p.add_argument("files", nargs="+", metavar="FILE", help="CSV / LVM / catman / MCAP files")
+    p.add_argument("files", nargs="+", metavar="FILE",
+                   help="CSV / LVM / catman / MCAP files, or folders of them (read as report "
+                        "reads a campaign folder)")
     p.add_argument("--definition", choices=DEFINITIONS, default="peak",
                    help="amplitude definition for the 'amplitude' column (docs/amplitude.md; "
                         "all three are always in --json / --csv); default peak")
@@ -85,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(str(exc)) from None
     reading = reading_options(args)
     frames, errors, files = [], [], {}
-    for name in args.files:
+    for name in recording_files(args.files):
         try:
             rec = read(name, **reading)
             df = detect_events(rec, definition=args.definition, method=args.method, **opts)

@@ -13,7 +13,8 @@ import sys
 
 from ingest.formats import read
 from toolkit.cli import BAD_INPUT, _one_line
-from toolkit.cli.arguments import add_reading_arguments, add_topic_options, intermix, reading_options
+from toolkit.cli.arguments import (add_reading_arguments, add_topic_options, intermix,
+                                   reading_options, recording_files)
 from toolkit.cli.output import format_value, print_json, print_table
 
 
@@ -21,7 +22,9 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "info", help="summarise bench recordings (format, channels, rate, duration, issues)",
         description=__doc__.split("\n\n")[0].split(": ", 1)[1])
-    p.add_argument("files", nargs="+", metavar="FILE", help="CSV / LVM / catman / MCAP files")
+    p.add_argument("files", nargs="+", metavar="FILE",
+                   help="CSV / LVM / catman / MCAP files, or folders of them (read as report "
+                        "reads a campaign folder)")
     p.add_argument("--json", action="store_true", help="machine-readable JSON (a list)")
     add_reading_arguments(p)
     add_topic_options(p)
@@ -32,7 +35,7 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     summaries, failed = [], 0
     reading = reading_options(args)
-    for name in args.files:
+    for name in recording_files(args.files):
         try:
             rec = read(name, **reading)
         except BAD_INPUT as exc:
