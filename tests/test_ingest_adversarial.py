@@ -194,9 +194,11 @@ def test_convert_into_a_missing_folder_or_onto_a_directory_names_out(small_mcap,
     assert ".x.csv." not in err and not out.parent.exists()
     folder = tmp_path / "d.csv"
     folder.mkdir()
-    assert main(["convert", str(small_mcap), str(folder), "--force"]) == 2
-    err = capsys.readouterr().err
-    assert f"{folder}: is a directory" in err and ".d.csv." not in err
+    # said at once, with or without --force (without, it first said 'exists; pass --force')
+    for force in ([], ["--force"]):
+        assert main(["convert", str(small_mcap), str(folder), *force]) == 2
+        err = capsys.readouterr().err
+        assert f"{folder} is a folder; OUT is the name of the file" in err and ".d.csv." not in err
     assert list(folder.iterdir()) == [] and sorted(p.name for p in tmp_path.iterdir()) == ["d.csv"]
 
 

@@ -53,6 +53,8 @@ def run(args: argparse.Namespace) -> int:
                          f"{out.suffix or '(none)'!r}; use one of {sorted(WRITERS)}")
     if out.exists() and src.exists() and out.resolve() == src.resolve():
         raise InputError(f"{out}: output is the input file")
+    if out.is_dir():  # refuse_overwrite would suggest --force, which cannot help
+        raise InputError(f"{out} is a folder; OUT is the name of the file to write")
     refuse_overwrite(out, args.force)
     rec = read(src, **reading_options(args), start=args.start, end=args.end)
     if kind == "mcap":
