@@ -65,8 +65,11 @@ def simulate_ivp(cp, omega_r, m_in, m_t, t_end, tail, rtol, atol, ivp_method):
             return yy[2] - x_next
         event.terminal = True
         event.direction = 1
-        sol = solve_ivp(rhs_fn((gear, dash)), (t0, t0 + 100.0), y, method=ivp_method,
-                        rtol=rtol, atol=atol, events=event, dense_output=True)
+        # a stiff dashpot (c 10x the bench's) makes the explicit default's trial stages
+        # overflow; the step control rejects them, so the warnings say nothing
+        with np.errstate(over="ignore", invalid="ignore"):
+            sol = solve_ivp(rhs_fn((gear, dash)), (t0, t0 + 100.0), y, method=ivp_method,
+                            rtol=rtol, atol=atol, events=event, dense_output=True)
         if sol.status != 1:
             raise InputError(f"meshing did not reach x_s = {x_next} m within 100 s")
         te = float(sol.t_events[0][0])
