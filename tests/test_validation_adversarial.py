@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from test_cli_report import _one_error_line  # tests/ is on sys.path, as for test_mcap
 from toolkit.cli import main
 from toolkit.resources import bundled
 from toolkit.validation.results import plain
@@ -30,14 +31,6 @@ def lists(tmp_path_factory):
     (d / "m.json").write_text(json.dumps(rng.normal(20, 3, 20).tolist()), encoding="utf-8")
     (d / "p.json").write_text(json.dumps(rng.normal(20, 3, 500).tolist()), encoding="utf-8")
     return d
-
-
-def _one_error_line(err: str, *needles: str) -> str:
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert len(lines) == 1, err
-    for n in needles:
-        assert n in lines[0], lines[0]
-    return lines[0]
 
 
 def test_no_torque_with_three_trials_is_a_one_line_error(tmp_path, capsys):
