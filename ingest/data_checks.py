@@ -244,11 +244,11 @@ def measured_rate(time: np.ndarray, step: np.ndarray | None = None, *,
     if 0 < lo and hi <= 1.5 * lo:
         return float((n - 1) / (float(time[-1]) - float(time[0])))
     med = median(step, nan_free=nan_free)
-    limit, _ = gap_step(step, med)
-    regular = step[step <= limit]
-    if not len(regular):  # only NaN steps: no rate to measure
+    limit, _ = gap_step(step, med, med)
+    kept = step[step <= limit]
+    if not len(kept):  # only NaN steps: no rate to measure
         return float(1.0 / med)
-    return float(len(regular) / np.add.reduce(regular))
+    return float(len(kept) / np.add.reduce(kept))
 
 
 def median(x: np.ndarray, *, nan_free: bool = False) -> float:
@@ -277,15 +277,17 @@ def median(x: np.ndarray, *, nan_free: bool = False) -> float:
 JITTER_SIGMAS = 6.0
 
 
-def gap_step(step: np.ndarray, dt: float) -> tuple[float, float]:
+def gap_step(step: np.ndarray, dt: float, med: float | None = None) -> tuple[float, float]:
     """The least step that counts as a gap, and the robust sigma of the steps (1.4826 MAD, s).
 
     1.5 sample steps ``dt`` where the steps agree (a regular clock: one missing sample shows);
     on a jittery clock (time stamps taken on arrival) the median step plus
     :data:`JITTER_SIGMAS` robust sigmas, when that is more, so that the scatter of the stamps is
     never read as missing samples. A missing sample inside the scatter cannot be told from it.
+    ``med``: the median step, when the caller has it.
     """
-    med = median(step)
+    if med is None:
+        med = median(step)
     sigma = 1.4826 * median(np.abs(step - med))
     return max(1.5 * dt, med + JITTER_SIGMAS * sigma), float(sigma)
 

@@ -86,13 +86,15 @@ def regular_clock(time: np.ndarray, rates) -> tuple[int, float] | None:
     n = len(time)
     if not n:
         return None
+    tried = set()
     for rate in rates:
         try:
             d = float(rate)
         except (TypeError, ValueError):
             continue
-        if not (0.0 < d < _EXACT_INTEGERS) or d != round(d):
-            continue
+        if not (0.0 < d < _EXACT_INTEGERS) or d != round(d) or d in tried:
+            continue  # (the stated and the measured rate are often the same: one pass)
+        tried.add(d)
         k0 = round(float(time[0]) * d)
         if abs(k0) + n > _EXACT_INTEGERS or abs(float(time[0]) * d - k0) > 1e-6:
             continue
