@@ -159,9 +159,10 @@ def si_factor(text: str, kind: str) -> float:
     unit = _speed_unit(text) if kind == "angular_speed" else parse_unit(text)
     target = UREG.parse_units(SI_UNITS[kind]) if SI_UNITS[kind] else UREG.dimensionless
     if kind in ANGLE_POWERS and angle_power(unit) != ANGLE_POWERS[kind]:
+        why = ("per radian or degree is a stiffness or damping, not a torque" if kind == "torque"
+               else "a stiffness or damping is per radian or degree")
         raise UnitError(f"unit {text!r} is not a unit of {kind.replace('_', ' ')} (expected "
-                        f"something convertible to {SI_UNITS[kind]}; per radian or degree "
-                        "is a stiffness or damping, not a torque)")
+                        f"something convertible to {SI_UNITS[kind]}; {why})")
     try:
         return float((1.0 * unit).to(target).magnitude)
     except pint.DimensionalityError as exc:
