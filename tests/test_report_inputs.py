@@ -36,6 +36,8 @@ def test_a_manifest_file_list_picks_the_first_name_present(tmp_path):
     assert [p.name for p in expand_recordings([tmp_path])] == ["a.csv", "b.mcap"]
     # a recording the manifest does not list was left out without a word (a new-user
     # walkthrough: 8 of one's own runs in a folder a synth campaign was written into)
+    _touch(tmp_path, "README.txt")  # of a kind the manifest does not list: not a recording
+    assert [p.name for p in expand_recordings([tmp_path])] == ["a.csv", "b.mcap"]
     _touch(tmp_path, "stray.csv")
     with pytest.raises(InputError, match=r"holds 1 recording\(s\) its manifest.json does not "
                                          r"list: stray.csv"):

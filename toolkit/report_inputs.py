@@ -104,8 +104,12 @@ def _campaign_files(directory: Path) -> list[Path]:
         # copied into a simulated campaign's folder, or a synth run into one's own folder)
         listed = {n for f in m["files"] for n in (f.get("names") or
                                                    ([f["name"]] if "name" in f else []))}
+        # of the kinds of file the manifest lists (.csv, .mcap): a README.txt beside them is
+        # no recording, though .txt may be one elsewhere
+        kinds = {Path(n).suffix.lower() for n in listed}
         unlisted = sorted(f.name for f in directory.iterdir() if f.is_file() and
-                          f.suffix.lower() in RECORDING_SUFFIXES and f.name not in listed)
+                          f.suffix.lower() in kinds & set(RECORDING_SUFFIXES) and
+                          f.name not in listed)
         if unlisted:
             raise InputError(f"{directory}: holds {len(unlisted)} recording(s) its manifest.json "
                              f"does not list: {', '.join(unlisted[:5])}"
