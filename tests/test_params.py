@@ -181,3 +181,20 @@ def test_a_bench_file_with_a_length_in_kg_is_an_error_not_sixty_metres(tmp_path)
                                     1), encoding="utf-8")
     with pytest.raises(InputError, match=r"bench-driven\.toml: parameter '.*\.k' is in 'kg\*m\^2'"):
         load_bench_params(bench)
+
+
+def test_a_frequency_written_as_an_angular_frequency_is_converted():
+    """criteria [uncertainty] frequency_max = 314.159 rad/s was read as 314.159 Hz (pint gives
+    rad/s and Hz one dimensionality), 2π too high, into u_D and the Nyquist check; asked for
+    in Hz it is now 50 Hz, and one written in Hz is as it was."""
+    import math
+
+    ps = loads_params('f = { value = 314.159265358979, unit = "rad/s", provenance = "assumed", '
+                      'reason = "test" }\n'
+                      'g = { value = 50, unit = "Hz", provenance = "assumed", reason = "test" }\n'
+                      'n = { value = 3000, unit = "rpm", provenance = "assumed", reason = "t" }\n')
+    assert ps.si("f", "Hz") == pytest.approx(50.0, rel=1e-12)
+    assert ps.si("g", "Hz") == pytest.approx(50.0, rel=1e-12)
+    assert ps.si("n", "Hz") == pytest.approx(50.0, rel=1e-12)
+    assert ps.si("n", "rad/s") == pytest.approx(3000 * 2 * math.pi / 60, rel=1e-12)
+    assert ps.si("f") == pytest.approx(314.159265358979)  # no unit asked: SI as written

@@ -298,8 +298,18 @@ class ParameterSet:
 
     def si(self, key: str, unit: str | None = None, *, scalar: bool = False) -> Any:
         """Value of parameter ``key`` in SI units (float, or ndarray for a list value); ``unit``
-        checks its dimension, ``scalar`` that it is one number (:meth:`get`)."""
-        return self.get(key, unit, scalar=scalar).value_si
+        checks its dimension, ``scalar`` that it is one number (:meth:`get`).
+
+        A frequency asked for (``unit`` without an angle, such as ``"Hz"``) and written as an
+        angular one (``rad/s``, ``rpm``) is converted by 1 / (2π): pint gives both one
+        dimensionality and would take 314.159 rad/s for 314.159 Hz. (The other way round,
+        a speed written in Hz, :meth:`get` refuses.)
+        """
+        p = self.get(key, unit, scalar=scalar)
+        if unit is not None and not has_angle(unit) and has_angle(p.unit) and \
+                parse_unit(unit).dimensionality == parse_unit("1/s").dimensionality:
+            return p.value_si / (2 * math.pi)
+        return p.value_si
 
     def option(self, key: str, default: Any = ...) -> Any:
         """Plain option at ``key``; ``default`` if given and absent, else InputError."""
