@@ -785,3 +785,23 @@ def test_validate_predicted_reads_a_montecarlo_out_file_by_section(tmp_path, cap
     assert main(["validate", "--measured", str(measured), "--predicted",
                  str(tmp_path / "mc.csv"), "--section", "nope"]) == 2
     assert "no column 'nope'" in capsys.readouterr().err
+
+
+def test_validate_lists_refuse_an_explicit_n_mc_and_a_section_for_a_json_list(tmp_path, capsys):
+    """The unused-option check compared --n-mc with its default, so '--n-mc 2000' passed
+    unsaid; and --section with a JSON list --predicted was ignored (a JSON list has no
+    columns)."""
+    m, p = tmp_path / "m.json", tmp_path / "p.json"
+    m.write_text(json.dumps([50.0, 55.0, 60.0, 52.0]), encoding="utf-8")
+    p.write_text(json.dumps([float(x) for x in range(40, 80)]), encoding="utf-8")
+    assert main(["validate", "--measured", str(m), "--predicted", str(p), "--n-mc", "2000"]) == 2
+    assert "--n-mc" in capsys.readouterr().err
+    assert main(["validate", "--measured", str(m), "--predicted", str(p), "--section",
+                 "driven.torque_meter"]) == 2
+    assert "a JSON list has no column 'driven.torque_meter'" in capsys.readouterr().err
+    keyed = tmp_path / "keyed.json"
+    keyed.write_text(json.dumps({"driven.torque_meter": [float(x) for x in range(40, 80)]}),
+                     encoding="utf-8")
+    assert main(["validate", "--measured", str(m), "--predicted", str(keyed), "--section",
+                 "driven.torque_meter", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["m"] == 40

@@ -22,6 +22,10 @@ from toolkit.cli.arguments import (add_reading_arguments, add_topic_options, rea
 from toolkit.cli.output import print_json
 from toolkit.errors import InputError
 
+#: Monte Carlo samples per engaging torque when --n-mc is not given (docs/validation.md Sec. 10
+#: says when more are needed; the report names the number that decides an unresolved criterion)
+DEFAULT_N_MC = 2000
+
 
 def add_campaign_arguments(p: argparse.ArgumentParser) -> None:
     """Options shared by ``report`` and ``validate``."""
@@ -33,8 +37,8 @@ def add_campaign_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--criteria", metavar="FILE", help="acceptance criteria: a file, or a bundled "
                    "name: 'default' (data/criteria/default.toml, the default) or 'familywise' "
                    "(Holm across the p-value criteria)")
-    p.add_argument("--n-mc", type=int, default=2000, metavar="N",
-                   help="Monte Carlo samples per engaging torque (default 2000)")
+    p.add_argument("--n-mc", type=int, default=None, metavar="N",
+                   help=f"Monte Carlo samples per engaging torque (default {DEFAULT_N_MC})")
     p.add_argument("--seed", type=seed, default=0, metavar="S",
                    help="seed of the Monte Carlo and every validation simulation (default 0)")
     p.add_argument("--m-in", type=float, metavar="N·m",
@@ -63,10 +67,11 @@ def build(args: argparse.Namespace, *, figures: bool):
     from toolkit.cli.montecarlo import parse_uncertain
     from toolkit.report import EXCLUDE_FLAGS, build_report
 
-    if args.n_mc < 10:
-        raise InputError(f"--n-mc {args.n_mc}: needs at least 10 samples")
+    n_mc = DEFAULT_N_MC if args.n_mc is None else args.n_mc
+    if n_mc < 10:
+        raise InputError(f"--n-mc {n_mc}: needs at least 10 samples")
     return build_report(args.recordings or None, params=args.params, criteria=args.criteria,
-                        n_mc=args.n_mc, seed=args.seed, m_in=args.m_in, section=args.section,
+                        n_mc=n_mc, seed=args.seed, m_in=args.m_in, section=args.section,
                         paper_section=args.paper_section, definition=args.definition,
                         figures=figures, exclude_flags=() if args.keep_flagged else EXCLUDE_FLAGS,
                         uncertain=parse_uncertain(args.uncertain),

@@ -56,7 +56,10 @@ def read_values(path: str | Path, what: str, column: str | None = None) -> np.nd
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise InputError(f"{p}: not valid JSON: {exc}") from exc
         if isinstance(data, dict):
-            data = data.get("amplitude")
+            data = data.get(column or "amplitude")
+        elif column is not None:  # a bare list has no columns to pick: said, not ignored
+            raise InputError(f"{p}: a JSON list has no column {column!r} to pick (--section "
+                             "picks a column of a CSV or a key of a JSON object)")
         if not isinstance(data, list):
             raise InputError(f"{p}: expected a JSON list of {what} (or {{\"amplitude\": [...]}})")
         try:
@@ -109,7 +112,8 @@ def run(args: argparse.Namespace) -> int:
             raise InputError("--measured/--predicted validate two lists; do not give recordings too")
         # options of the recording chain have nothing to act on here: said, not ignored
         unused = [flag for flag, given in (
-            ("--params", args.params is not None), ("--n-mc", args.n_mc != 2000),
+            ("--params", args.params is not None),
+            ("--n-mc", args.n_mc is not None),
             ("--m-in", args.m_in is not None),
             ("--paper-section", args.paper_section is not None),
             ("--definition", args.definition is not None), ("--uncertain", bool(args.uncertain)),
