@@ -645,3 +645,23 @@ def test_calibrate_out_into_another_folder_writes_a_set_that_loads(tmp_path, cap
     original = load_bench_params(bench)
     np.testing.assert_allclose(written.driven.J, original.driven.J, rtol=1e-15)
     assert written.clutch.c == pytest.approx(original.clutch.c, rel=1e-5)
+
+
+def test_explicit_damping_without_dashpots_is_refused_on_every_path(tmp_path):
+    """The check that a line asked for explicit damping has a dashpot ran only in the shaft-
+    line loader: a bench file's [shafting.damping] model = "explicit", and 'modes --params
+    bench.toml --side driven --damping explicit', ran the bundled lines (no c) undamped while
+    saying 'explicit'. It is now in ShaftLine.with_damping for lines read from a file; a line
+    built in code may still be explicit without dashpots."""
+    from toolkit.cli import main
+    from toolkit.shafting import Damping
+
+    bench = _bench_copy(tmp_path, bench_edit=("[shafting]\n", '[shafting.damping]\nmodel = '
+                                              '"explicit"\n\n[shafting]\n'))
+    with pytest.raises(InputError, match=r"explicit damping: no section has a dashpot"):
+        load_bench_params(bench)
+    assert main(["modes", "--params", str(bundled("params", "bench.toml")), "--side", "driven",
+                 "--damping", "explicit"]) == 2
+    line = load_bench_params(None).driven
+    coded = replace(line, source={})  # as built in code: no file behind it
+    assert coded.with_damping(Damping(model="explicit")).damping.model == "explicit"

@@ -236,7 +236,12 @@ class ShaftLine:
                               [n for n, k in zip(self.dof_names, keep) if k], names)
 
     def with_damping(self, damping: Damping) -> ShaftLine:
-        """The same line with another damping model (C and section dashpots rebuilt)."""
+        """The same line with another damping model (C and section dashpots rebuilt). For a
+        line read from a file, explicit damping needs the file's dashpots (a bench file's
+        ``[shafting.damping] model = "explicit"`` or ``--damping explicit`` on a line without
+        them ran undamped); a line built in code may be explicit with none."""
+        if damping.model == "explicit" and self.source.get("path"):
+            _require_dashpots(self.section_specs, str(self.source["path"]))
         rows = self.section_stiffness / np.array([s.k for s in self.section_specs])[:, None]
         C, c_sec = damping_matrix(self.J, self.K, damping, self.section_specs, rows)
         specs = tuple(replace(s, c=c) for s, c in zip(self.section_specs, c_sec))
@@ -256,6 +261,14 @@ class ShaftLine:
                         for k, v in vars(self.damping).items()},
             "source": dict(self.source),
         }
+
+
+def _require_dashpots(sections, where: str) -> None:
+    """InputError unless a section has a dashpot: ``c`` defaults to 0, so explicit damping of
+    a file's line without any ran undamped while saying 'explicit'."""
+    if not any(s.c > 0 for s in sections):
+        raise InputError(f"{where}: explicit damping: no section has a dashpot c > 0 (give c "
+                         "in N*m*s/rad per section, or use model 'none' for no damping)")
 
 
 def build_shaft_line(disks: Mapping[str, float] | Sequence[Disk], sections: Sequence[Section],
@@ -480,10 +493,8 @@ def _shaft_line_from_params(ps: ParameterSet, side: str | None, damping: Damping
                              "elastic mode numbers, e.g. [1, 2]")
         damping = Damping(model=model, zeta=zeta, omega_ref=f_ref, reference_mode=ref_mode,
                           rayleigh_modes=tuple(pair), source=src)
-    if damping.model == "explicit" and not any(s.c > 0 for s in sections):
-        # c defaults to 0: a file's line was asked for dashpots it does not have
-        raise InputError(f"{where}: explicit damping: no section has a dashpot c > 0 (give c "
-                         "in N*m*s/rad per section, or use model 'none' for no damping)")
+    if damping.model == "explicit":
+        _require_dashpots(sections, where)
     try:
         inp = ps.option(pre + "input")
     except InputError:
