@@ -348,7 +348,12 @@ def test_calibrate_out_that_cannot_be_written_is_refused_before_the_fit(tmp_path
                                  f"{tmp_path / 'nodir' / 'b.toml'}: directory "
                                  f"{tmp_path / 'nodir'} does not exist"),
                                 (tmp_path / "folder.toml", ["--force"],
-                                 f"{tmp_path / 'folder.toml'}: is a directory, not a file")):
+                                 f"{tmp_path / 'folder.toml'} is a folder; give the name of "
+                                 "the file to write"),
+                                # said first without --force too (it said 'pass --force')
+                                (tmp_path / "folder.toml", [],
+                                 f"{tmp_path / 'folder.toml'} is a folder; give the name of "
+                                 "the file to write")):
         assert main(["calibrate", "--z-p", "48", "--out", str(out), *extra]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert err == [f"clutchbench calibrate: error: {message}"]

@@ -14,7 +14,7 @@ from pathlib import Path
 import pandas as pd
 
 from toolkit import engagement
-from toolkit.cli.output import format_value, print_json, print_table, refuse_overwrite
+from toolkit.cli.output import check_output_file, format_value, print_json, print_table
 from toolkit.cli.simulate import add_bench_arguments, bench_from_args, check_m_in, write_atomic
 from toolkit.errors import InputError
 
@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None:
         if args.out.suffix.lower() != ".csv":
             raise InputError(f"--out {args.out}: write a .csv file")
-        refuse_overwrite(args.out, args.force)
+        check_output_file(args.out, args.force)  # before any work
     bands = [engagement.band(bp, m_in=lv, n=args.n, m_t=args.m_t, dt=args.dt,
                              definition=args.definition) for lv in levels]
     if args.out is not None:

@@ -19,7 +19,7 @@ from pathlib import Path
 from toolkit.bench_calibration import (DRIVEN_ROTOR_READINGS, calibrate_bench, compare_readings,
                                        rewrite_params_text, with_readings)
 from toolkit.calibrate import paper_targets, sensitivity
-from toolkit.cli.output import print_json, print_table, refuse_overwrite
+from toolkit.cli.output import check_output_file, print_json, print_table
 from toolkit.cli.simulate import check_bench_step, write_atomic
 from toolkit.engagement import load_bench_params
 from toolkit.errors import InputError
@@ -155,11 +155,7 @@ def run(args: argparse.Namespace) -> int:
                          "--zeta, --sensitivity or --readings")
     if out is not None:
         # before the fit, which takes minutes: a path it could not write to is known now
-        refuse_overwrite(out, args.force)
-        if out.is_dir():
-            raise InputError(f"{out}: is a directory, not a file")
-        if not out.parent.exists():
-            raise InputError(f"{out}: directory {out.parent} does not exist")
+        check_output_file(out, args.force)
     bp = with_readings(load_bench_params(args.params), **overrides)
     check_bench_step(bp, args.dt, "--dt", SCAN_DT)
     check_bench_step(bp, args.dt_verify, "--dt-verify", VERIFY_DT)

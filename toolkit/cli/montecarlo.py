@@ -15,7 +15,7 @@ from pathlib import Path
 
 from toolkit import engagement
 from toolkit.cli.arguments import seed
-from toolkit.cli.output import format_value, print_json, print_table, refuse_overwrite
+from toolkit.cli.output import check_output_file, format_value, print_json, print_table
 from toolkit.cli.simulate import add_bench_arguments, bench_from_args, check_m_in, write_atomic
 from toolkit.errors import InputError
 
@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
         fmt = FORMATS.get(args.out.suffix.lower())
         if fmt is None:
             raise InputError(f"--out {args.out}: write .parquet or .csv")
-        refuse_overwrite(args.out, args.force)
+        check_output_file(args.out, args.force)  # before any work
     mc = engagement.montecarlo(bp, n=args.n, seed=args.seed, m_in=m_in, m_t=args.m_t,
                                uncertain=unc, dt=args.dt, definition=args.definition,
                                progress=False if args.no_progress else None)

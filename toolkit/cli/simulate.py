@@ -16,7 +16,7 @@ from pathlib import Path
 from ingest.amplitude import DEFINITIONS
 from ingest.atomic import replace_atomically
 from toolkit import engagement
-from toolkit.cli.output import format_value, print_json, print_table, refuse_overwrite
+from toolkit.cli.output import check_output_file, format_value, print_json, print_table
 from toolkit.errors import InputError
 from toolkit.newmark import check_step
 
@@ -61,9 +61,7 @@ def check_m_in(value: float) -> float:
 def write_atomic(path: Path, write, force: bool) -> None:
     """Write via a temporary file in the same directory, then rename (never half a file)."""
     path = Path(path)
-    refuse_overwrite(path, force)
-    if not path.parent.exists():
-        raise InputError(f"{path}: directory {path.parent} does not exist")
+    check_output_file(path, force)
     replace_atomically(path, write)
 
 
@@ -93,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     if args.traces is not None:
         if args.traces.suffix.lower() != ".csv":
             raise InputError(f"--traces {args.traces}: write a .csv file")
-        refuse_overwrite(args.traces, args.force)
+        check_output_file(args.traces, args.force)
     w = wmax if args.omega_r_max else float(args.omega_r)
     if not 0.0 <= w <= wmax * (1 + 1e-12):
         raise InputError(f"--omega-r {w}: outside [0, ω_rmax = {wmax:.6g} rad/s] (Eq. (19) for "
