@@ -670,3 +670,20 @@ def test_explicit_damping_without_dashpots_is_refused_on_every_path(tmp_path):
     line = load_bench_params(None).driven
     coded = replace(line, source={})  # as built in code: no file behind it
     assert coded.with_damping(Damping(model="explicit")).damping.model == "explicit"
+
+
+def test_pure_mass_or_stiffness_proportional_rayleigh_ratios_are_taken():
+    """zeta_2 / zeta_1 = w_2 / w_1 is stiffness-proportional damping (alpha = 0), its inverse
+    mass-proportional (beta = 0); the solve gives the zero coefficient as +-1e-17 of rounding,
+    and the 'alpha < 0 or beta < 0' check refused 38 of 100 such valid pairs as negative
+    damping. Both modes get the ratios asked for."""
+    from toolkit.shafting import Damping
+
+    line = load_bench_params(None).driven
+    om = line.modes().omega[1:]
+    for a in np.linspace(0.01, 0.1, 50):
+        for z in ([a, a * om[1] / om[0]], [a, a * om[0] / om[1]]):
+            r = line.with_damping(Damping(model="rayleigh", zeta=z, rayleigh_modes=(1, 2)))
+            np.testing.assert_allclose(r.modes().damping_ratio[1:3], z, rtol=1e-9)
+    with pytest.raises(InputError, match="negative one is negative damping"):
+        line.with_damping(Damping(model="rayleigh", zeta=[0.05, 0.2], rayleigh_modes=(1, 2)))

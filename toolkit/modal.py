@@ -227,6 +227,13 @@ def damping_matrix(J: np.ndarray, K: np.ndarray, damping: Damping,
     wi, wj = om_e[i - 1], om_e[j - 1]
     # zeta_m = alpha/(2 w) + beta w/2 at both modes
     alpha, beta = np.linalg.solve([[1 / (2 * wi), wi / 2], [1 / (2 * wj), wj / 2]], zeta)
+    # pure mass- or stiffness-proportional ratios (zeta_j / zeta_i = w_i / w_j, or w_j / w_i)
+    # give the other coefficient as rounding, +-1e-17 of the damping: that is zero, not negative
+    tol = 1e-9 * float(np.max(np.abs(zeta)))
+    if abs(alpha / (2 * wi)) < tol:
+        alpha = 0.0
+    if abs(beta * wi / 2) < tol:
+        beta = 0.0
     if alpha < 0 or beta < 0:
         # then zeta(omega) = alpha/(2 omega) + beta omega/2 is negative for some frequencies
         raise InputError(f"rayleigh damping: ratios {zeta.tolist()} at modes {i} and {j} need "
