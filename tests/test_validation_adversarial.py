@@ -16,6 +16,7 @@ import pytest
 
 from test_cli_report import _one_error_line  # tests/ is on sys.path, as for test_mcap
 from toolkit.cli import main
+from toolkit.errors import InputError
 from toolkit.resources import bundled
 from toolkit.validation.results import plain
 
@@ -148,6 +149,22 @@ def test_a_transient_frequency_beyond_nyquist_names_the_criteria_file(lists, tmp
     assert rc == 2
     _one_error_line(capsys.readouterr().err, str(p), "frequency_max 600 Hz",
                     "half the sample rate")
+
+
+def test_a_campaign_sampled_below_twice_the_default_frequency_range_says_so():
+    """Without uncertainty.frequency_max the default range (10-50 Hz) was not checked against
+    the sample rate: a campaign at 80 Hz reached vv20's 'frequency 50.0 Hz must be in (0,
+    fs/2)', naming neither the file nor the default. A stated one below fs/2 passes."""
+    from toolkit.criteria import load_criteria
+    from toolkit.validation.assessment import measurement_uncertainty
+
+    with pytest.raises(InputError, match=r"the default transient frequency range's top, 50 Hz "
+                                         r"\(state uncertainty.frequency_max"):
+        measurement_uncertainty(None, fs=80.0)
+    crit = load_criteria(None)  # the bundled file states 50 Hz
+    with pytest.raises(InputError, match=r"default.toml: uncertainty.frequency_max 50 Hz"):
+        measurement_uncertainty(crit, fs=80.0)
+    assert measurement_uncertainty(None, fs=1000.0).frequency_range[1] == 50.0
 
 
 # ---------------------------------------------------------------------------- degenerate data

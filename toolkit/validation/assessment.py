@@ -244,11 +244,17 @@ def measurement_uncertainty(crit: Criteria | None, *, fs: float | None = None) -
     if fs is not None:
         rate, prov["fs"] = float(fs), ("recording: sample rate of the measured campaign (the "
                                        "lowest, if its recordings differ)")
-    if crit is not None and crit.uncertainty("frequency_max", 0.0) >= rate / 2.0:
-        # the under-read of a peak sampled at fs is defined below the Nyquist frequency only
-        raise InputError(f"{crit.path}: uncertainty.frequency_max "
-                         f"{crit.uncertainty('frequency_max'):g} Hz is not below half the "
-                         f"sample rate ({rate:g} Hz, {prov['fs'].split(':')[0]})")
+    # the under-read of a peak sampled at fs is defined below the Nyquist frequency only; the
+    # default range counts too (a campaign sampled at 80 Hz met vv20's error naming nothing)
+    stated = crit is not None and "uncertainty.frequency_max" in crit.params
+    f_max = crit.uncertainty("frequency_max") if stated else \
+        MeasurementUncertainty().frequency_range[1]
+    if f_max >= rate / 2.0:
+        where = (f"{crit.path}: uncertainty.frequency_max {f_max:g} Hz" if stated else
+                 f"the default transient frequency range's top, {f_max:g} Hz (state "
+                 "uncertainty.frequency_max in a criteria file),")
+        raise InputError(f"{where} is not below half the sample rate ({rate:g} Hz, "
+                         f"{prov['fs'].split(':')[0]})")
     if crit is None:
         mu = MeasurementUncertainty(meter_rating=rating, fs=rate)
         prov.update({k: "assumed: MeasurementUncertainty default" for k in
