@@ -178,6 +178,9 @@ def check_distinct_runs(recordings: Mapping[str, Recording]) -> None:
 
 
 _M_IN_KEYS = ("m_in_set", "m_in", "engaging_torque", "M_in")
+#: How :func:`engaging_torques` names the bench file's default torque among its sources (the
+#: CLI says it loudly when it was used)
+DEFAULT_TORQUE_SOURCE = "bench parameter set m_in"
 
 
 _NUMBER_AND_UNIT = re.compile(r"^\s*([-+]?(?:\d+(?:[.,]\d*)?|[.,]\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
@@ -244,7 +247,7 @@ def engaging_torques(events: pd.DataFrame, recordings: dict, default: float,
             sources.add("recording header")
     if np.isnan(out).any():
         out[np.isnan(out)] = default
-        sources.add("bench parameter set m_in")
+        sources.add(DEFAULT_TORQUE_SOURCE)
     return out, ", ".join(sorted(sources))
 
 

@@ -83,13 +83,16 @@ def print_torque_source(results: dict) -> None:
     """Where the engaging torque of the trials came from; said loudly when it is the bench
     file's default (no manifest or recording header stated it): a campaign at another torque
     would be validated at the wrong one, which nothing else on the terminal shows."""
+    from toolkit.report_inputs import DEFAULT_TORQUE_SOURCE
+
     levels = ", ".join(f"{c['m_in']:g}" for c in results.get("conditions") or [])
     source = results.get("m_in_source") or ""
+    sources = source.split(", ")  # engaging_torques joins its sources so
     line = f"engaging torque M_in = {levels} N·m, from {source}"
-    if source == "bench parameter set m_in":
+    if sources == [DEFAULT_TORQUE_SOURCE]:
         line += (" (no manifest.json or recording header states it: check that it is the "
                  "campaign's, or give --m-in)")
-    elif "bench parameter set" in source:
+    elif DEFAULT_TORQUE_SOURCE in sources:
         line += (" (the bench file's for the trials whose manifest.json or recording header "
                  "does not state it: check that it is theirs, or give --m-in)")
     print(line)
