@@ -687,3 +687,20 @@ def test_pure_mass_or_stiffness_proportional_rayleigh_ratios_are_taken():
             np.testing.assert_allclose(r.modes().damping_ratio[1:3], z, rtol=1e-9)
     with pytest.raises(InputError, match="negative one is negative damping"):
         line.with_damping(Damping(model="rayleigh", zeta=[0.05, 0.2], rayleigh_modes=(1, 2)))
+
+
+def test_a_bench_damping_override_takes_the_keys_of_a_line_damping_table(tmp_path):
+    """The bench file's [shafting.damping] was read by a cut-down copy of the shaft line's
+    [damping] reader: a Rayleigh override could not choose its modes (rayleigh_modes, refused
+    as an unknown key) and a loss-factor one not its reference. One reader now serves both."""
+    override = ('[shafting.damping]\nmodel = "rayleigh"\nrayleigh_modes = [2, 1]\n'
+                'zeta = { value = 0.05, unit = "1", provenance = "assumed", reason = "test" }\n'
+                '\n[shafting]\n')
+    bp = load_bench_params(_bench_copy(tmp_path, bench_edit=("[shafting]\n", override)))
+    for line in (bp.driving, bp.driven):
+        assert line.damping.model == "rayleigh" and line.damping.rayleigh_modes == (2, 1)
+        zeta = line.modes().damping_ratio
+        np.testing.assert_allclose(zeta[[1, 2]], 0.05, rtol=1e-9)  # at the two modes named
+    bad = '[shafting.damping]\nmodel = "rayleigh"\nrayleigh_modes = [1]\n\n[shafting]\n'
+    with pytest.raises(InputError, match=r"rayleigh_modes = \[1\]: give two"):
+        load_bench_params(_bench_copy(tmp_path, bench_edit=("[shafting]\n", bad)))

@@ -41,7 +41,7 @@ from toolkit.newmark import DEFAULT_DT, NewmarkSolver, jump_correct
 from toolkit.params import ParameterSet, load_params
 from toolkit.resources import bundled
 from toolkit.sectionpeaks import SectionPeaks
-from toolkit.shafting import Damping, ShaftLine, load_shaft_line
+from toolkit.shafting import Damping, ShaftLine, damping_from_params, load_shaft_line
 
 #: Clutch parameters read from ``[clutch]`` of the bench file (SI after loading).
 CLUTCH_KEYS = ("D_t", "beta", "alpha1", "f_h", "D_p", "alpha2", "f_p", "D_g", "alpha3", "f_g",
@@ -59,7 +59,8 @@ COMPARE_ROLES = ("driving_rotor", "driven_rotor", "torque_meter")
 #: The keys of a bench file (docs/model.md); any other is an error, since a misspelt one would
 #: be skipped and its default used.
 BENCH_KEYS = ("shafting.driving", "shafting.driven", "shafting.damping.model",
-              "shafting.damping.zeta", "model.referral", "model.spline_torque", "model.load_law",
+              "shafting.damping.zeta", "shafting.damping.f_ref", "shafting.damping.reference_mode",
+              "shafting.damping.rayleigh_modes", "model.referral", "model.spline_torque", "model.load_law",
               "model.lockup", "model.lockup_duration", "model.j_in", "model.load_sign",
               "model.amplitude", "conditions.m_in", "conditions.m_t", "conditions.n0",
               "conditions.tail", *(f"compare.{r}" for r in COMPARE_ROLES),
@@ -214,11 +215,8 @@ def load_bench_params(path: str | Path | ParameterSet | None = None) -> BenchPar
     driving, driven = line("driving"), line("driven")
     if ps.has_group("shafting.damping"):
         try:
-            # zeta only where the model takes one ("none" or "loss_factor" need none)
-            given = "shafting.damping.zeta" in ps.parameters
-            d = Damping(model=ps.option("shafting.damping.model", "modal"),
-                        zeta=ps.si("shafting.damping.zeta", "1") if given else None,
-                        source=ps.get("shafting.damping.zeta").source if given else "")
+            # the same keys and checks as a shaft line's own [damping] (shafting module)
+            d = damping_from_params(ps, "shafting.damping.", "modal")
             driving, driven = driving.with_damping(d), driven.with_damping(d)
         except InputError as exc:
             where = str(ps.path)

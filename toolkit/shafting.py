@@ -440,6 +440,37 @@ def shaft_line_from_params(ps: ParameterSet, side: str | None = None, *,
         raise InputError(f"{where}: {exc}") from None
 
 
+def damping_from_params(ps: ParameterSet, prefix: str, default_model: str) -> Damping:
+    """The damping model a parameter table states (``model``, ``zeta``, ``f_ref``,
+    ``reference_mode``, ``rayleigh_modes`` under ``prefix``): a shaft line's ``[damping]``
+    (default model ``"none"``) or a bench file's ``[shafting.damping]`` override (default
+    ``"modal"``), read by one piece of code so that both take the same keys and checks."""
+    where = str(ps.path)
+    model = ps.option(prefix + "model", default_model)
+    zeta = ps.si(prefix + "zeta", "1") if prefix + "zeta" in ps.parameters else None
+    f_ref = None
+    if prefix + "f_ref" in ps.parameters:
+        fp = ps.get(prefix + "f_ref", "Hz", scalar=True)
+        # a frequency (Hz) is 2 pi f; an angular frequency (rad/s, rpm) already is omega,
+        # though pint gives both one dimensionality
+        f_ref = fp.value_si if has_angle(fp.unit) else 2 * math.pi * fp.value_si
+    src = ps.get(prefix + "zeta").source if zeta is not None else ""
+
+    def whole(v):
+        return isinstance(v, int) and not isinstance(v, bool)
+
+    ref_mode = ps.option(prefix + "reference_mode", 1)
+    if not whole(ref_mode):
+        raise InputError(f"{where}: {prefix}reference_mode = {ref_mode!r}: give the "
+                         "number of an elastic mode (1 = the first)")
+    pair = ps.option(prefix + "rayleigh_modes", [1, 2])
+    if not (isinstance(pair, list) and len(pair) == 2 and all(whole(v) for v in pair)):
+        raise InputError(f"{where}: {prefix}rayleigh_modes = {pair!r}: give two "
+                         "elastic mode numbers, e.g. [1, 2]")
+    return Damping(model=model, zeta=zeta, omega_ref=f_ref, reference_mode=ref_mode,
+                   rayleigh_modes=tuple(pair), source=src)
+
+
 def _shaft_line_from_params(ps: ParameterSet, side: str | None, damping: Damping | None) -> ShaftLine:
     where = str(ps.path)
     pre = _side_prefix(ps, side)
@@ -470,29 +501,7 @@ def _shaft_line_from_params(ps: ParameterSet, side: str | None, damping: Damping
         rp = ps.get(base + ".ratio", "1", scalar=True)
         meshes.append(Mesh(n, a, b, rp.value_si, rp.source))
     if damping is None:
-        model = ps.option(pre + "damping.model", "none")
-        zeta = ps.si(pre + "damping.zeta", "1") if pre + "damping.zeta" in ps.parameters else None
-        f_ref = None
-        if pre + "damping.f_ref" in ps.parameters:
-            fp = ps.get(pre + "damping.f_ref", "Hz", scalar=True)
-            # a frequency (Hz) is 2 pi f; an angular frequency (rad/s, rpm) already is omega,
-            # though pint gives both one dimensionality
-            f_ref = fp.value_si if has_angle(fp.unit) else 2 * math.pi * fp.value_si
-        src = ps.get(pre + "damping.zeta").source if zeta is not None else ""
-
-        def whole(v):
-            return isinstance(v, int) and not isinstance(v, bool)
-
-        ref_mode = ps.option(pre + "damping.reference_mode", 1)
-        if not whole(ref_mode):
-            raise InputError(f"{where}: {pre}damping.reference_mode = {ref_mode!r}: give the "
-                             "number of an elastic mode (1 = the first)")
-        pair = ps.option(pre + "damping.rayleigh_modes", [1, 2])
-        if not (isinstance(pair, list) and len(pair) == 2 and all(whole(v) for v in pair)):
-            raise InputError(f"{where}: {pre}damping.rayleigh_modes = {pair!r}: give two "
-                             "elastic mode numbers, e.g. [1, 2]")
-        damping = Damping(model=model, zeta=zeta, omega_ref=f_ref, reference_mode=ref_mode,
-                          rayleigh_modes=tuple(pair), source=src)
+        damping = damping_from_params(ps, pre + "damping.", "none")
     if damping.model == "explicit":
         _require_dashpots(sections, where)
     try:
