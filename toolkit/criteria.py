@@ -219,10 +219,16 @@ def _check_inputs(ps: ParameterSet, p: Path) -> None:
                          "asked for)")
 
 
+def _is_test_p_value(metric: str) -> bool:
+    """Whether a metric path names a test's p-value (two-sided or of a test statistic: small
+    when the data speak against the model), as opposed to a one-sided tail ``p_le``/``p_ge``."""
+    leaf = metric.rsplit(".", 1)[-1]
+    return leaf in ("p_value", "p_two_sided") or leaf.endswith("_p_value")
+
+
 def _is_p_value(metric: str) -> bool:
     """Whether a metric path names a p-value of the validation results."""
-    leaf = metric.rsplit(".", 1)[-1]
-    return leaf in ("p_value", "p_le", "p_ge", "p_two_sided") or leaf.endswith("_p_value")
+    return _is_test_p_value(metric) or metric.rsplit(".", 1)[-1] in ("p_le", "p_ge")
 
 
 def _is_probability(metric: str) -> bool:
@@ -288,9 +294,7 @@ def load_criteria(path: str | Path | None = None) -> Criteria:
                 raise InputError(f"{p}: criterion {cid!r} threshold {thr:g} for "
                                  f"{opts['metric']!r} must be in "
                                  f"{_interval(0.0, 1.0, lo_in, lo_in)} ({why}; 5 % is 0.05)")
-        leaf = opts["metric"].rsplit(".", 1)[-1]
-        if opts["comparison"] in ("<=", "<", "==") and (leaf in ("p_value", "p_two_sided")
-                                                        or leaf.endswith("_p_value")):
+        if opts["comparison"] in ("<=", "<", "==") and _is_test_p_value(opts["metric"]):
             # a criterion says when the model passes; a test's p-value is small when the data
             # speak against the model, so 'p <= 0.05' would pass the models the test rejects
             raise InputError(f"{p}: criterion {cid!r} passes when {opts['metric']} "
