@@ -309,3 +309,20 @@ def test_validate_says_loudly_when_the_torque_is_the_bench_files(tmp_path, capsy
            "recording header states it: check that it is the campaign's, or give --m-in)" in out
     assert main(["validate", "--n-mc", "20"]) == 0  # the bundled campaign: its manifest says it
     assert "engaging torque M_in = 6 N·m, from manifest.json\n" in capsys.readouterr().out
+
+
+def test_the_terminal_counts_the_events_left_out_by_reason(tmp_path, capsys):
+    """The report listed the events it left out (flagged, or without an amplitude), but the
+    terminal said only how many were used, so 4 of 5 looked like a campaign of 4."""
+    import shutil
+
+    src = bundled("bench", "paper-20")
+    lines = (src / "run-000.csv").read_text(encoding="utf-8").splitlines()
+    cut = [ln for i, ln in enumerate(lines) if i == 0 or float(ln.split(",")[0]) < 2.66]
+    (tmp_path / "cut-000.csv").write_text("\n".join(cut) + "\n", encoding="utf-8")
+    for run in (1, 2, 3):  # a record ending inside the engagement's window: truncated
+        shutil.copy(src / f"run-00{run}.csv", tmp_path)
+    assert main(["validate", str(tmp_path), "--n-mc", "20"]) == 0
+    out = capsys.readouterr().out
+    assert "left out: 1 event(s), 1 truncated (listed in the report; --keep-flagged keeps the " \
+           "flagged ones)" in out

@@ -98,6 +98,19 @@ def print_torque_source(results: dict) -> None:
     print(line)
 
 
+def print_left_out(results: dict) -> None:
+    """The events detected but left out of the validation, counted by reason (the report lists
+    each; the terminal said only how many were used)."""
+    out = results.get("excluded_events") or []
+    if out:
+        counts: dict[str, int] = {}
+        for e in out:
+            counts[e["reason"]] = counts.get(e["reason"], 0) + 1
+        print(f"left out: {len(out)} event(s), "
+              + ", ".join(f"{n} {why}" for why, n in sorted(counts.items()))
+              + " (listed in the report; --keep-flagged keeps the flagged ones)")
+
+
 def print_unresolved(results: dict) -> None:
     """One line per required criterion that passed at its Monte Carlo floor (the verdict is then
     INCONCLUSIVE), with the --n-mc that decides an order statistic's."""
@@ -148,6 +161,7 @@ def run(args: argparse.Namespace) -> int:
                       f"({c['skipped']})")
         if r["recordings_without_events"]:
             print(f"no engagement detected in: {', '.join(r['recordings_without_events'])}")
+        print_left_out(r)
         print_unresolved(r)
         for c in (r["paper"]["maximum"], r["paper"]["minimum"]):
             state = "reproduces" if c["reproduces"] else "does NOT reproduce"

@@ -20,8 +20,8 @@ from ingest.channels import split_name_unit
 from ingest.units import UnitError, si_factor
 from toolkit.cli.arguments import reading_options
 from toolkit.cli.output import print_json
-from toolkit.cli.report import (add_campaign_arguments, build, print_torque_source,
-                                print_unresolved)
+from toolkit.cli.report import (add_campaign_arguments, build, print_left_out,
+                                print_torque_source, print_unresolved)
 from toolkit.errors import InputError
 
 
@@ -182,5 +182,6 @@ def run(args: argparse.Namespace) -> int:
             print(f"    [{o['state']}] {o['id']}{'' if o['required'] else ' (advisory)'}{why}")
     if r["recordings_without_events"]:
         print(f"no engagement detected in: {', '.join(r['recordings_without_events'])}")
+    print_left_out(r)
     print_unresolved(r)
     return 0
