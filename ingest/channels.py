@@ -209,6 +209,10 @@ class ChannelMap(dict):
         return out
 
 
+#: The SI unit of a kind as the Recording's canonical channels spell it.
+_SI_SPELLING = {"torque": CANONICAL_UNITS["torque"], "angular_speed": CANONICAL_UNITS["speed_drive"]}
+
+
 def map_channels(
     columns: list[tuple[str, str | None]],
     explicit: Mapping[str, str | None] | None = None,
@@ -383,7 +387,8 @@ def map_channels(
             kind = None  # a frequency in Hz that is not a shaft speed: kept as it is
         if kind is not None:
             factor = si_factor(u, kind)
-            si_unit = SI_UNITS[kind]
+            # spelt as the canonical channels' (N·m, rad/s), not pint's N*m
+            si_unit = _SI_SPELLING.get(kind, SI_UNITS[kind])
         items.append((out, (n, u)))
         out_kinds[out], si_units[out], factors[out] = kind, si_unit, factor
         if n in notes:

@@ -995,3 +995,14 @@ def test_read_csv_on_a_binary_file_is_an_ingest_error(tmp_path):
     mcap = Path(__file__).parent / "data" / "mcap" / "block.mcap"
     with pytest.raises(IngestError, match="an MCAP file, not CSV text"):
         ingest.read_csv(mcap)
+
+
+def test_kept_channels_in_si_are_spelt_as_the_canonical_ones(tmp_path):
+    """A second torque column kept under its own name said its SI unit was 'N*m' (pint's
+    spelling) beside the torque's 'N·m', a speed 'rad/s' either way."""
+    f = tmp_path / "two.csv"
+    f.write_text("time [s],torque [N*m],torque_b [kN*m],n_x [rpm]\n0,1,1,1\n0.001,2,2,2\n"
+                 "0.002,3,3,3\n", encoding="utf-8")
+    ch = ingest.read(f, channels={"torque": "torque"}).meta["channels"]
+    assert ch["torque"]["si_unit"] == ch["torque_b"]["si_unit"] == "N·m"
+    assert ch["n_x"]["si_unit"] == "rad/s"
