@@ -101,11 +101,11 @@ def print_torque_source(results: dict) -> None:
 def print_left_out(results: dict) -> None:
     """The events detected but left out of the validation, counted by reason (the report lists
     each; the terminal said only how many were used)."""
+    from collections import Counter
+
     out = results.get("excluded_events") or []
     if out:
-        counts: dict[str, int] = {}
-        for e in out:
-            counts[e["reason"]] = counts.get(e["reason"], 0) + 1
+        counts = Counter(e["reason"] for e in out)
         print(f"left out: {len(out)} event(s), "
               + ", ".join(f"{n} {why}" for why, n in sorted(counts.items()))
               + " (listed in the report; --keep-flagged keeps the flagged ones)")
