@@ -577,6 +577,23 @@ def test_cli_shafting_takes_a_load_whose_times_are_rounded_in_print(tmp_path, ca
         assert row["peak"] == pytest.approx(ref.peak[0, i], rel=1e-5)
 
 
+@pytest.mark.parametrize("w", [1e-9, 1e-6, 1e-4])
+def test_a_small_relative_speed_at_contact_matches_the_reference_solver(bp, w):
+    """At 0 < omega_r <~ 1e-4 rad/s the fast solver put t_p and t1 1.2e-4 s early (6e-4
+    relative; t2 likewise), a jump away from its own omega_r = 0 result, while solve_ivp is
+    continuous: dt/dxi rises from 0 to its limit inside the first RK4 step, which missed a sixth
+    of it. That part is now integrated in closed form."""
+    fast = cl.simulate_meshing(bp.clutch, w, M_IN, M_T)
+    ref = cl.simulate_meshing(bp.clutch, w, M_IN, M_T, method="ivp")
+    at_zero = cl.simulate_meshing(bp.clutch, 0.0, M_IN, M_T)
+    assert fast.t1 == pytest.approx(ref.t1, rel=1e-9)
+    assert fast.t_p == pytest.approx(ref.t_p, rel=1e-9)
+    assert fast.t2 == pytest.approx(ref.t2, rel=1e-7)
+    assert fast.peak == pytest.approx(ref.peak, rel=1e-9)
+    if w <= 1e-6:  # the solution is continuous in omega_r
+        assert fast.t1 == pytest.approx(at_zero.t1, rel=1e-5)
+
+
 def test_a_conditionally_stable_newmark_past_its_limit_is_an_error():
     """beta = 0 (central difference) at omega dt = 2.1 ran and returned a response growing by
     orders of magnitude per period, as numbers; the limit omega dt < 1/sqrt(gamma/2 - beta) is

@@ -24,7 +24,8 @@ linear in F_R and C1. The phase boundaries are fixed positions (L_p, L_R, L), so
 integrates with the axial position as the independent variable: phase changes land exactly on
 nodes and the torque jump at the dashpot onset t1 is resolved exactly (never read off a grid).
 State in that form: u = (ω_in - ω_s)², ω_s and t; the first phase uses ξ = sqrt(x_s) so that a
-start from rest (ω_r = 0, u = 0) is regular. Classical RK4 with step counts set from the
+start from rest (ω_r = 0, u = 0) is regular, its time and ω_s at constant relative acceleration
+taken in closed form. Classical RK4 with step counts set from the
 dashpot's decay rate; :func:`simulate_meshing` with ``method="ivp"`` is an independent
 time-domain formulation (``scipy.integrate.solve_ivp``, a ``numpy.linalg.solve`` of the 4x4 at
 every call, terminal events at each threshold) used by the tests and the benchmark baseline.
@@ -150,25 +151,39 @@ def solve_meshing(cp: ClutchParams, omega_r, m_in, m_t, *, t_end=None, tail: flo
         raise InputError("the driving member does not overtake the driven one at contact "
                          "(dω_in/dt <= dω_s/dt): the clutch cannot start meshing")
     sg0 = segs[0]
+    kq = 2.0 * p0 / r
+    lim = np.sqrt(2.0 / (r * p0))
+
+    # dt/dξ = 2ξ/(r y) rises from 0 to its limit within ξ ~ ω_r/sqrt(kq): for a small ω_r > 0
+    # that is far inside the first RK4 step, which then missed a sixth of it (t1 1.2e-4 s
+    # early at ω_r = 1e-6 rad/s, against the same t1 at ω_r = 0). Its part at constant
+    # relative acceleration, y0 = sqrt(ω_r² + kq ξ²), is integrated exactly,
+    # t0(ξ) = (y0 - ω_r)/p0, and RK4 takes only the smooth remainder (of time and of ω_s).
+    def g_of(xi, y):
+        return np.where(y > 0, 2.0 * xi / (r * np.where(y > 0, y, 1.0)), lim)
+
+    def t0_of(xi):
+        return (np.sqrt(w_r ** 2 + kq * xi ** 2) - w_r) / p0
 
     def f0(xi, st):
-        e, ws, _ = st
-        u = w_r ** 2 + (2.0 * p0 / r) * xi ** 2 + e
+        e, nu, _ = st
+        u = w_r ** 2 + kq * xi ** 2 + e
+        ws = P["omega_0"] + s0 * t0_of(xi) + nu
         a, s = accel(sg0, u, ws)
-        y = np.sqrt(np.maximum(u, 0.0))
-        lim = np.sqrt(2.0 / (r * p0))
-        g = np.where(y > 0, 2.0 * xi / (r * np.where(y > 0, y, 1.0)), lim)
-        return (2.0 * xi * 2.0 * ((a - s) - p0) / r, s * g, g)
+        g = g_of(xi, np.sqrt(np.maximum(u, 0.0)))
+        g0 = g_of(xi, np.sqrt(w_r ** 2 + kq * xi ** 2))
+        return (2.0 * xi * 2.0 * ((a - s) - p0) / r, s * g - s0 * g0, g - g0)
 
     xi_end = np.sqrt(b1)
-    st = _rk4(f0, (np.zeros(n), P["omega_0"].copy(), np.zeros(n)), xi_end / n_start, n_start,
+    st = _rk4(f0, (np.zeros(n), np.zeros(n), np.zeros(n)), xi_end / n_start, n_start,
               np.zeros(n))
     xi_nodes = xi_end[None, :] * (np.arange(n_start + 1)[:, None] / n_start)
     X = [xi_nodes ** 2]
-    U = [np.stack([w_r ** 2 + (2.0 * p0 / r) * xi_nodes[k] ** 2 + st[k][0]
+    U = [np.stack([w_r ** 2 + kq * xi_nodes[k] ** 2 + st[k][0]
                    for k in range(n_start + 1)])]
-    WS = [np.stack([s_[1] for s_ in st])]
-    T = [np.stack([s_[2] for s_ in st])]
+    WS = [np.stack([P["omega_0"] + s0 * t0_of(xi_nodes[k]) + st[k][1]
+                    for k in range(n_start + 1)])]
+    T = [np.stack([t0_of(xi_nodes[k]) + st[k][2] for k in range(n_start + 1)])]
     SEG = [np.zeros(n_start + 1, dtype=int)]
 
     def fx(sg):
