@@ -198,6 +198,37 @@ def test_a_median_with_many_ties_gets_the_percentile_interval_not_nan():
     assert bootstrap_intervals(x, y, n_resamples=999)["mean"].method == "BCa"
 
 
+def test_the_percentile_fallback_reads_the_bca_resamples_and_draws_no_more(monkeypatch):
+    """Where BCa is undefined the percentile interval is read off the resamples BCa drew (it once
+    resampled all over again, doubling the work). Same seed, same numbers: the interval equals
+    scipy's percentile interval of a fresh run from that seed. The middle three of the eleven
+    tie, so every jackknife median is 5 but the resampled medians spread."""
+    from scipy import stats
+
+    from toolkit.validation.twosample import bootstrap_intervals
+
+    x = np.array([1.3, 2.1, 3.7, 4.2, 5.0, 5.0, 5.0, 6.4, 7.9, 8.1, 9.6])
+    y = np.random.default_rng(0).normal(5.0, 1.0, 400)
+    drawn = []
+    real_bootstrap = stats.bootstrap
+
+    def counting_bootstrap(*args, **kwargs):
+        drawn.append(kwargs["n_resamples"])
+        return real_bootstrap(*args, **kwargs)
+
+    for seed, level in ((0, 0.95), (7, 0.8)):
+        fresh = real_bootstrap((x,), np.median, method="percentile", n_resamples=999,
+                               confidence_level=level, vectorized=True,
+                               rng=np.random.default_rng(seed)).confidence_interval
+        drawn.clear()
+        with monkeypatch.context() as m:
+            m.setattr(stats, "bootstrap", counting_bootstrap)
+            b = bootstrap_intervals(x, y, level=level, n_resamples=999, seed=seed)["median"]
+        assert b.method.startswith("percentile")
+        assert b.ci == (float(fresh.low), float(fresh.high)) and b.ci[0] < b.ci[1]
+        assert sum(drawn) == 2 * 999  # the mean's BCa and the median's, nothing more
+
+
 # ---------------------------------------------------------------------------- campaign inputs
 @pytest.mark.parametrize("given, words", [
     (["run-000.csv", "run-000.mcap", "run-001.csv"], ["run-000.csv and", "run-000.mcap",

@@ -188,8 +188,10 @@ def _bootstrap(x: np.ndarray, fn, level: float, n_resamples: int, seed: int):
     if math.isfinite(lo) and math.isfinite(hi):
         return lo, hi, "BCa"
     # BCa needs the jackknife values to vary: the median of data with many ties can leave them
-    # all equal (acceleration 0/0), so the percentile interval is given instead, and said
-    res = stats.bootstrap((x,), fn, method="percentile", rng=np.random.default_rng(seed), **kwargs)
+    # all equal (acceleration 0/0), so the percentile interval is given instead, and said; it is
+    # read off the same resampled statistics (n_resamples=0 draws none anew)
+    res = stats.bootstrap((x,), fn, method="percentile", bootstrap_result=res,
+                          **{**kwargs, "n_resamples": 0})
     return (float(res.confidence_interval.low), float(res.confidence_interval.high),
             "percentile (BCa undefined: the jackknife values do not vary)")
 
