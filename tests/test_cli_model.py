@@ -161,6 +161,20 @@ def test_montecarlo_bad_input(capsys, argv, match):
     bad(capsys, "montecarlo", *argv, match=match)
 
 
+@pytest.mark.parametrize("form", [
+    ("--uncertain", "c=normal:10%", "--uncertain", "f_h=uniform:0.2"),
+    ("--uncertain", "c=normal:10%", "f_h=uniform:0.2")])
+def test_montecarlo_uncertain_repeated_or_listed_keeps_every_spread(capsys, bp, form):
+    """``--uncertain`` was nargs="+" with the default store action: repeated as ``report`` takes
+    it, the last use replaced the earlier ones and c ran without its spread, silently. Both
+    forms now give both spreads, and the same samples as the API with both."""
+    d = run_json(capsys, "montecarlo", "--n", "4", "--seed", "2", "--no-progress", *form)
+    assert set(d["uncertain"]) == {"c", "f_h"}
+    ref = eng.montecarlo(bp, n=4, seed=2, uncertain={"c": "normal:10%", "f_h": "uniform:0.2"})
+    assert d["summary"]["spline_peak"]["mean"] == pytest.approx(
+        ref.samples["spline_peak"].mean(), rel=1e-12)
+
+
 def test_montecarlo_needs_n(capsys):
     code, _, err = run(capsys, "montecarlo")
     assert code == 2 and "--n" in err

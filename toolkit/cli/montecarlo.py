@@ -1,9 +1,9 @@
 """``clutchbench montecarlo [--params FILE] --n N [--seed S] [--out samples.parquet]``: samples.
 
 Monte Carlo of the engagement: the ratchet-pawl angle at contact φ_r is uniform on
-[0, 2π/(b·z_p)] (Eq. (18)), so ω_r² is uniform; ``--uncertain NAME=DIST:SPREAD`` adds stated
-spreads of other parameters (e.g. ``c=normal:10%``, ``f_h=uniform:0.2``, ``zeta=lognormal:0.3``,
-``f_p=normal:0.02abs``). Prints a summary of every section's amplitude; ``--out`` writes one
+[0, 2π/(b·z_p)] (Eq. (18)), so ω_r² is uniform; ``--uncertain NAME=DIST:SPREAD``, once per
+parameter, adds stated spreads of other parameters (e.g. ``c=normal:10%``, ``f_h=uniform:0.2``,
+``zeta=lognormal:0.3``, ``f_p=normal:0.02abs``). Prints a summary of every section's amplitude; ``--out`` writes one
 row per trial (Parquet or CSV by extension; never over an existing file without ``--force``).
 A progress bar shows on a terminal.
 """
@@ -31,8 +31,12 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=seed, default=0, metavar="S", help="random seed (default 0)")
     p.add_argument("--m-in", type=float, metavar="N·m",
                    help="engaging machine torque (default: the parameter set's, 6)")
-    p.add_argument("--uncertain", nargs="+", default=[], metavar="NAME=DIST:SPREAD",
-                   help="parameter spreads, DIST uniform|normal|lognormal, SPREAD relative "
+    # extend: repeated once per spread as `report` takes it (a repeat replaced the earlier
+    # ones under nargs="+" alone), several after one flag still accepted
+    p.add_argument("--uncertain", action="extend", nargs="+", default=[],
+                   metavar="NAME=DIST:SPREAD",
+                   help="a parameter spread, repeatable (--uncertain c=normal:10%% --uncertain "
+                        "f_h=uniform:0.2), DIST uniform|normal|lognormal, SPREAD relative "
                         "(0.1 or 10%%) or absolute SI with 'abs'; NAME a clutch parameter "
                         "(f_h, f_p, f_g, c, L_R, ...) or zeta (shaft damping ratio)")
     p.add_argument("--out", type=Path, metavar="samples.parquet",
