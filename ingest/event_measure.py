@@ -28,11 +28,11 @@ COLUMN_UNITS = {
     "amplitude_overshoot": "N·m", "amplitude_half_pp": "N·m", "duration": "s", "noise": "N·m",
     "snr_db": "dB", "frequency": "Hz", "fit_rms": "N·m", "estimator": "", "clipped": "",
     "dropout": "", "overlap": "", "truncated": "", "glitch_removed": "", "fit_poor": "",
-    "no_sync": "", "merged_suspect": "", "quality": "",
+    "no_sync": "", "merged_suspect": "", "unloading": "", "quality": "",
 }
 COLUMNS = list(COLUMN_UNITS)
 FLAGS = ("clipped", "dropout", "overlap", "truncated", "glitch_removed", "fit_poor", "no_sync",
-         "merged_suspect")
+         "merged_suspect", "unloading")
 
 
 @functools.lru_cache(maxsize=16)
@@ -232,6 +232,14 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
         # the time to the window's end: 29 ms for an engagement 30 ms before the record's end)
         duration = float("nan")
     sync, no_sync = sync_time(recording, t0, float(tw[ip]), opts["sync_search"], speeds)
+    # an engagement takes up load: its level moves away from the unloaded reading, taken as
+    # zero. A level that ends nearer zero than where it started (by more than the noise: the
+    # levels are medians and fits over hundreds of samples) and nearer zero than to where it
+    # started sheds most of a load (a trip, two runs joined with the second unloaded): not an
+    # engagement. Either sign of mounting; a meter's unloaded offset against the load of less
+    # than half the step, or far beyond it, does not trip it (docs/detection-accuracy.md)
+    unloading = bool(np.isfinite(post) and abs(pre) - abs(post) > noise
+                     and abs(post) < abs(post - pre))
     row = {
         "event": k,
         "onset_time": t0,
@@ -259,6 +267,7 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
         "fit_poor": bool(fit_poor and use_fit),
         "no_sync": no_sync,
         "merged_suspect": merged,
+        "unloading": unloading,
     }
     row["quality"] = ",".join(f for f in FLAGS if row[f])
     return row

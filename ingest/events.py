@@ -47,6 +47,9 @@ fit's residual shows a second step (:func:`ingest.transient_fit.second_step`; pa
 similar size; not with ``estimator="filtered"``, which fits nothing; see
 docs/detection-accuracy.md).
 
+A step that sheds load (a trip, or a second run joined to the first with continuous time,
+starting unloaded) is detected like any other, and reported flagged ``unloading``.
+
 Each candidate is measured by :func:`ingest.event_measure.measure_event`. Speed channels, when
 present, give the synchronisation time (the driving side catching the driven side,
 :func:`ingest.speed_sync.sync_time`) and the ``no_sync`` flag; detection itself uses the torque
@@ -224,7 +227,9 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         the window), ``truncated`` (the record ends inside the window, or starts less than
         50 ms before the event: too little pre-event stretch for the pre level and the noise),
         ``glitch_removed``, ``fit_poor``, ``no_sync``, ``merged_suspect`` (a second step in the
-        fit residual: two engagements too close to split, measured as one), and ``quality``
+        fit residual: two engagements too close to split, measured as one), ``unloading``
+        (the level ends nearer zero than it started, and nearer zero than to where it
+        started: a trip or a record's next run, not an engagement taking up load), and ``quality``
         (their names joined by commas). ``df.attrs`` holds ``definition``, ``method``, ``options``, ``threshold``,
         ``statistic_sigma``, ``noise_sigma``, ``glitches``, ``source``.
     """

@@ -454,3 +454,55 @@ def test_a_jittery_clock_is_not_read_as_missing_samples():
                                           index=pd.Index(t[keep], name="time")),
                              {"source": "jitter.csv"})
     assert detect_events(holed)["dropout"].iloc[0]
+
+
+# -- steps that shed load ---------------------------------------------------------------------
+
+def _trip(loaded, amplitude=20.0, noise=0.1, t_trip=3.0, duration=6.0, seed=0):
+    """A record loaded at ``loaded`` N·m until a trip at ``t_trip`` s drops the load: the
+    mirror image of an engagement (25 Hz, 0.15 s, 20 % jump) from the loaded level to zero."""
+    shape = _one(t_trip, duration, amplitude=amplitude, noise=0.0, hold=100.0, speeds=False)
+    clean = shape.clean / shape.truth["level"].iloc[0] * abs(loaded)  # 0 -> |loaded|
+    x = np.sign(loaded) * (abs(loaded) - clean)
+    return x + noise * np.random.default_rng(seed).standard_normal(len(x))
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+@pytest.mark.parametrize("noise", [0.1, 1.0])
+def test_a_step_that_sheds_the_load_is_flagged_unloading(sign, noise):
+    """A trip that drops the load, or two runs joined with continuous time (the second
+    starting unloaded), was an 'engagement' with no flag (no_sync only with speed channels):
+    its amplitude went into the validation as one. It is still reported, flagged unloading;
+    the engagement before it is not. A meter mounted the other way round (loaded torque
+    negative) is the same with the signs turned."""
+    trace = _one(2.0, 6.0, noise=noise, hold=100.0, speeds=False)
+    x = sign * trace.recording.data["torque"].to_numpy().copy()
+    x[4000:] -= np.median(x[3500:3990])  # the next run, unloaded, from 4 s
+    df = detect_events(_rec(x))
+    assert len(df) == 2
+    assert list(df["unloading"]) == [False, True]
+    assert "unloading" in df["quality"].iloc[1] and "unloading" not in df["quality"].iloc[0]
+    trip = detect_events(_rec(_trip(sign * 12.0, noise=noise)))
+    assert len(trip) == 1 and trip["unloading"].iloc[0]
+    assert trip["onset_time"].iloc[0] == pytest.approx(3.0, abs=5e-3)
+
+
+@pytest.mark.parametrize("sign, offset", [(1.0, -5.0), (1.0, 4.0), (1.0, 300.0), (1.0, -300.0),
+                                          (-1.0, 5.0), (-1.0, -4.0), (-1.0, -300.0),
+                                          (-1.0, 300.0)])
+def test_engagements_on_a_meter_not_zeroed_are_not_unloading(sign, offset):
+    """A meter whose unloaded reading is off zero (along the step's direction, against it by
+    less than half the 12.4 N·m step, or far beyond the load either way) still sees an
+    engagement as one."""
+    trace = _one(2.0, 5.0, noise=0.3, speeds=False)
+    df = detect_events(_rec(sign * trace.recording.data["torque"].to_numpy() + offset))
+    assert len(df) == 1 and not df["unloading"].iloc[0]
+
+
+def test_no_synthetic_engagement_is_unloading():
+    """The generator's engagements (5-60 N·m, every shape of the sweep, 20-26 dB with hum,
+    drift, glitches and dropouts): none flagged."""
+    trace = et.campaign(8, seed=5, amplitudes=(5.0, 60.0), noise=1.0, hum=0.3, drift=0.5,
+                        glitches=10, dropouts=3, spacing=10.0)
+    df = detect_events(trace.recording)
+    assert len(df) == 8 and not df["unloading"].any()
