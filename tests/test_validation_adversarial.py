@@ -770,6 +770,27 @@ def test_a_simulated_recording_is_said_so_beside_a_measured_one_of_the_same_name
     assert got["simulated"] and len(got["sources"]) == 2
 
 
+def test_data_origin_names_the_recordings_as_the_provenance_does(tmp_path):
+    """The data's statements and the provenance's data issues name a recording by one rule
+    (file_labels): its file name, or its path where two recordings share the name; the two
+    copies of that rule could drift apart."""
+    from types import SimpleNamespace
+
+    from toolkit.report_inputs import data_origin, file_labels, shown_path
+
+    paths = [tmp_path / "a" / "run-000.csv", tmp_path / "b" / "run-000.csv",
+             tmp_path / "b" / "run-001.csv", PAPER / "run-000.csv"]
+    recs = {str(p): SimpleNamespace(meta={"header": {"data": f"bench, run {i}"}})
+            for i, p in enumerate(paths)}
+    label = file_labels(recs)
+    assert label == {str(paths[0]): str(paths[0]), str(paths[1]): str(paths[1]),
+                     str(paths[2]): "run-001.csv",
+                     str(paths[3]): "data/bench/paper-20/run-000.csv"}
+    assert label[str(paths[3])] == shown_path(paths[3])  # under the checkout: relative to it
+    sources = data_origin(paths, recs)["sources"]  # with paper-20's manifest.json
+    assert [sources[label[k]] for k in recs] == [r.meta["header"]["data"] for r in recs.values()]
+
+
 def test_validate_lists_say_which_options_they_do_not_use(lists, capsys):
     """validate --measured/--predicted --m-in 9 --n-mc 5000 ran, ignoring both: the lists are
     validated as given, no model is run and no torque chosen."""

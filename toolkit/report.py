@@ -41,7 +41,7 @@ from toolkit import __version__
 from toolkit.criteria import load_criteria
 from toolkit.errors import InputError
 from toolkit.report_inputs import (ROOT, check_distinct_runs, data_origin, engaging_torques,
-                                   expand_recordings, shown_path)
+                                   expand_recordings, file_labels, shown_path)
 from toolkit.resources import bundled
 from toolkit.validation import (paper_deviations, validate, validate_campaign)
 from toolkit.validation.assessment import check_metric_paths
@@ -414,10 +414,7 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
     pfiles.append({"path": shown_path(crit.path), "sha256": crit.sha256})
     rp = bundled("paper", "reported.toml")
     pfiles.append({"path": shown_path(rp), "sha256": file_sha256(rp)})
-    # by file name, unless two recordings share one (run-000.csv of two campaigns): then by
-    # path, so that neither's data issues overwrite the other's
-    names = [Path(k).name for k in recs]
-    label = {k: (Path(k).name if names.count(Path(k).name) == 1 else shown_path(k)) for k in recs}
+    label = file_labels(recs)  # two run-000.csv: neither's data issues overwrite the other's
     results["provenance"] = {
         "inputs": inputs, "parameter_files": pfiles, "seed": int(seed), "n_mc": int(n_mc),
         "read_options": dict(read_options or {}),

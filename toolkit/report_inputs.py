@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import json
 import re
-from collections.abc import Mapping, Sequence
+from collections import Counter
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +41,15 @@ def shown_path(path: str | Path) -> str:
         return p.relative_to(ROOT).as_posix()
     except ValueError:
         return str(p)
+
+
+def file_labels(paths: Iterable[str | Path]) -> dict[str, str]:
+    """How the report names each recording: by its file name, unless two share one (run-000.csv
+    of two campaigns), then those by :func:`shown_path`, so that neither's entry hides the other's.
+    Keyed by ``str(path)`` as given."""
+    keys = [str(p) for p in paths]
+    uses = Counter(Path(k).name for k in keys)
+    return {k: Path(k).name if uses[Path(k).name] == 1 else shown_path(k) for k in keys}
 
 
 # ------------------------------------------------------------------------------------ inputs
@@ -270,13 +280,11 @@ def data_origin(paths: Sequence[Path], recordings: dict) -> dict:
         m = _manifest(d)
         if isinstance(m, dict) and isinstance(m.get("data"), str):
             sources[shown_path(d / "manifest.json")] = m["data"]
-    names = [Path(k).name for k in recordings]
+    label = file_labels(recordings)
     for k, rec in recordings.items():
         header = rec.meta.get("header")
         if isinstance(header, dict) and isinstance(header.get("data"), str):
-            # a name two recordings share is keyed by path: neither statement may hide the other
-            sources[Path(k).name if names.count(Path(k).name) == 1 else shown_path(k)] = \
-                header["data"]
+            sources[label[str(k)]] = header["data"]
     simulated = [k for k, v in sources.items() if v.strip().upper().startswith("SIMULATED")]
     if simulated:
         first = simulated[0]
@@ -290,4 +298,4 @@ def data_origin(paths: Sequence[Path], recordings: dict) -> dict:
 
 
 __all__ = ["RECORDING_SUFFIXES", "ROOT", "data_origin", "default_campaign", "engaging_torques",
-           "expand_recordings", "shown_path"]
+           "expand_recordings", "file_labels", "shown_path"]
