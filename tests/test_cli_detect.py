@@ -255,3 +255,25 @@ def test_detect_and_info_take_a_folder_as_report_does(files, capsys):
     empty.mkdir()
     assert main(["detect", str(empty)]) == 2
     assert "holds no recordings" in capsys.readouterr().err
+
+
+def test_an_unknown_option_is_the_subcommands_usage_error_naming_it(files, capsys):
+    """``detect x.csv --definiton peak`` printed the top-level usage ('clutchbench [-h]
+    [--version] COMMAND ...'), which says nothing of detect's options; now detect's own usage
+    and one error line naming the option, with the near miss, exit 2."""
+    path = str(files["two.csv"][0])
+    assert main(["detect", path, "--definiton", "peak"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.startswith("usage: clutchbench detect ")
+    errors = [line for line in captured.err.splitlines() if "error:" in line]
+    assert errors == ["clutchbench detect: error: unknown option --definiton "
+                      "(did you mean --definition?)"]
+    # an extra word that is no option is named as argparse names it
+    assert main(["montecarlo", "--n", "2", "stray"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: clutchbench montecarlo ")
+    assert "clutchbench montecarlo: error: unrecognized arguments: stray" in err
+    # an unknown option before the command stays the top-level parser's
+    assert main(["--definiton", "detect", path]) == 2
+    assert capsys.readouterr().err.startswith("usage: clutchbench [-h]")

@@ -123,6 +123,15 @@ def test_info_missing_file_and_bad_usage(capsys, tmp_path):
     assert code == 2
 
 
+def test_info_unknown_option_is_infos_usage_error(capsys):
+    """info (positionals after options) with a mistyped option printed the top-level usage;
+    now info's own, the option named with its near miss, exit 2."""
+    code, out, err = run(capsys, "info", DATA / "csv" / "plain_comma.csv", "--tiemzone", "UTC")
+    assert code == 2 and out == ""
+    assert err.startswith("usage: clutchbench info ")
+    assert [line for line in err.splitlines() if "error:" in line] == [
+        "clutchbench info: error: unknown option --tiemzone (did you mean --timezone?)"]
+
 # --------------------------------------------------------------------------------------------
 # convert
 # --------------------------------------------------------------------------------------------

@@ -17,6 +17,7 @@ import sys
 from ingest.recording import IngestError
 from ingest.units import UnitError
 from toolkit import __version__
+from toolkit.cli.arguments import SubcommandParser
 from toolkit.errors import InputError
 
 #: The order ``clutchbench --help`` lists subcommands in, from a recording to a verdict; a
@@ -48,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
         "engagement-impact model.",
     )
     parser.add_argument("--version", action="version", version=f"clutchbench {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=SubcommandParser)
     for name in subcommands():
         importlib.import_module(f"toolkit.cli.{name}").register(sub)
     return parser

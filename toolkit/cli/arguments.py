@@ -4,6 +4,7 @@ exit 2, never a traceback from deep inside the run) and the options of reading a
 from __future__ import annotations
 
 import argparse
+import difflib
 
 from toolkit.errors import InputError
 
@@ -19,20 +20,54 @@ def seed(text: str) -> int:
     return value
 
 
-class _Intermixed(argparse.ArgumentParser):
+class SubcommandParser(argparse.ArgumentParser):
+    """A subcommand's parser: an argument it does not know is its own usage error (its usage,
+    exit 2, the option named with its near miss). argparse hands unknown arguments of a
+    subcommand back to the top-level parser, whose error shows the top-level usage, which
+    says nothing of the subcommand's options."""
+
+    def parse_known_args(self, args=None, namespace=None):
+        namespace, extras = self._parse_own(args, namespace)
+        if extras:
+            self.error(self._unknown_message(extras))
+        return namespace, extras
+
+    def _parse_own(self, args, namespace):
+        return super().parse_known_args(args, namespace)
+
+    def _unknown_message(self, extras: list[str]) -> str:
+        options = [a for a in extras if a.startswith("-") and len(a) > 1
+                   and not self._negative_number_matcher.match(a)]
+        if not options:
+            return "unrecognized arguments: " + " ".join(extras)
+        names = [a.partition("=")[0] for a in options]
+        known = [o for o in self._option_string_actions if o.startswith("--")]
+        hints = []
+        for name in names:
+            close = difflib.get_close_matches(name, known, n=1)
+            hints.append(f"{name} (did you mean {close[0]}?)" if close else name)
+        return ("unknown option " if len(names) == 1 else "unknown options ") + ", ".join(hints)
+
+
+class _Intermixed(SubcommandParser):
     """A subcommand parser that lets positionals follow options (``info a.mcap --topic /t
     b.mcap``): argparse's intermixed parsing, used for this parser's own arguments."""
 
     _inner = False
 
-    def parse_known_args(self, args=None, namespace=None):
-        if self._inner:  # parse_known_intermixed_args calls back into this method
-            return super().parse_known_args(args, namespace)
+    def _parse_own(self, args, namespace):
+        if self._inner:  # parse_known_intermixed_args calls back into parse_known_args
+            return argparse.ArgumentParser.parse_known_args(self, args, namespace)
         self._inner = True
         try:
             return self.parse_known_intermixed_args(args, namespace)
         finally:
             self._inner = False
+
+    def parse_known_args(self, args=None, namespace=None):
+        if self._inner:  # a pass of the intermixed parse: its extras are the other pass's
+            return self._parse_own(args, namespace)
+        return super().parse_known_args(args, namespace)
 
 
 def intermix(p: argparse.ArgumentParser) -> None:
