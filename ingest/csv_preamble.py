@@ -26,6 +26,12 @@ _DT_KEYS = {"deltax", "dt", "sampleinterval", "samplinginterval", "interval", "t
             "abtastintervall", "increment", "xinc", "messintervall"}
 _START_KEYS = {"starttime", "start", "startzeit", "t0", "datetime", "recordingstart",
                "starttimeutc", "startdatetime", "triggertime", "aufnahmestart"}
+#: Keys of a date line, the start when its value holds a time of day too (catman writes its
+#: start as ``Date<TAB>14.05.2024 10:21:33``); a date alone is one (LVM) only with a Time line.
+_DATE_KEYS = {"date", "datum", "datumuhrzeit", "datumzeit", "dateandtime", "startdate",
+              "startdatum"}
+_DATE = re.compile(r"\d{4}|\d{1,2}[./]\d{1,2}[./]\d{2,4}")
+_TIME_OF_DAY = re.compile(r"\d{1,2}:\d{2}")
 
 
 def _cells(line: str, delim: str) -> list[str]:
@@ -157,16 +163,21 @@ def _rate_from_header(header: dict, path, decimal: str | None = None) -> float |
 
 
 def _start_from_header(header: dict) -> str | None:
-    """An absolute start (text) from a preamble: a start key, or Date + Time (LVM)."""
+    """An absolute start (text) from a preamble: a start key, Date + Time (LVM), or a date
+    line that holds the time of day too (catman)."""
+    def first(value):
+        return str(value[0] if isinstance(value, list) else value)
+
     for key, value in header.items():
-        if _norm_key(key) in _START_KEYS and value:
-            v = value[0] if isinstance(value, list) else value
-            if re.search(r"\d{4}|\d{1,2}[./]\d{1,2}[./]\d{2,4}", str(v)):
-                return str(v)
+        if _norm_key(key) in _START_KEYS and value and _DATE.search(first(value)):
+            return first(value)
     low = {_norm_key(k): v for k, v in header.items()}
     if "date" in low and "time" in low:
-        d, t = (x[0] if isinstance(x, list) else x for x in (low["date"], low["time"]))
-        return f"{d} {t}"
+        return f"{first(low['date'])} {first(low['time'])}"
+    for key, value in low.items():
+        if key in _DATE_KEYS and value and _DATE.search(first(value)) and \
+                _TIME_OF_DAY.search(first(value)):
+            return first(value)
     return None
 
 

@@ -264,6 +264,36 @@ def test_units_and_sources_in_meta():
     assert ch["speed_drive"]["factor"] == pytest.approx(2 * math.pi, rel=1e-12)  # Hz = rev/s
 
 
+@pytest.mark.parametrize("line", ["Date\t14.05.2024 10:21:33", "Datum\t14.05.2024 10:21:33",
+                                  "Datum/Uhrzeit\t14.05.2024 10:21:33",
+                                  "Start date\t14.05.2024 10:21:33",
+                                  "Date:\t2024-05-14 10:21:33"])
+def test_catman_date_line_is_the_start_time(tmp_path, line):
+    """catman writes its start date and time in one ``Date`` line; only a start key
+    (``Startzeit``) or LVM's separate Date and Time lines were read, so the recording had no
+    start time although the file states one. Now the same start as the Startzeit sample's."""
+    text = _p("catman_ascii.txt").read_bytes().decode("latin-1")
+    assert "Startzeit\t14.05.2024 10:21:33\n" in text
+    path = tmp_path / "catman_date.txt"
+    path.write_bytes(text.replace("Startzeit\t14.05.2024 10:21:33", line).encode("latin-1"))
+    reference = read_csv(_p("catman_ascii.txt")).meta
+    meta = read_csv(path).meta
+    assert meta["format"] == "catman"
+    assert meta["start_time"] == reference["start_time"] == GOOD["catman_ascii.txt"][6]
+    assert meta["time"]["timezone"] == "not stated; taken as UTC"
+    berlin = read_csv(path, timezone="Europe/Berlin").meta["start_time"]
+    assert berlin == read_csv(_p("catman_ascii.txt"), timezone="Europe/Berlin").meta["start_time"]
+    assert berlin == "2024-05-14T08:21:33+00:00"  # CEST is UTC+2 in May
+
+
+def test_a_date_without_a_time_of_day_is_no_start_time(tmp_path):
+    text = _p("catman_ascii.txt").read_bytes().decode("latin-1")
+    path = tmp_path / "catman_day.txt"
+    path.write_bytes(text.replace("Startzeit\t14.05.2024 10:21:33", "Date\t14.05.2024")
+                     .encode("latin-1"))
+    assert read_csv(path).meta["start_time"] is None
+
+
 def test_time_forms_in_meta():
     assert read_csv(_p("tab_ms_knm.tsv")).meta["time"] == {"column": "Time", "form": "relative",
                                                           "unit": "ms"}
