@@ -742,7 +742,8 @@ def test_a_csv_preamble_states_the_engaging_torque_as_text(tmp_path, capsys):
 
 def test_recordings_of_one_name_in_two_folders_keep_their_data_issues_apart(tmp_path, capsys):
     """run-000.csv of two campaigns: the provenance's data issues and ingest processing were
-    keyed by file name, so the second recording's overwrote the first's."""
+    keyed by file name, so the second recording's overwrote the first's; the events table
+    named both rows run-000.csv."""
     import shutil
 
     dirs = [tmp_path / "a", tmp_path / "b"]
@@ -752,9 +753,12 @@ def test_recordings_of_one_name_in_two_folders_keep_their_data_issues_apart(tmp_
             shutil.copy(PAPER / f"run-00{i}.csv", d / f"run-00{k}.csv")
     rc = main(["validate", *(str(d) for d in dirs), "--n-mc", "10", "--m-in", "6", "--json"])
     assert rc == 0
-    prov = json.loads(capsys.readouterr().out)["provenance"]
+    results = json.loads(capsys.readouterr().out)
+    prov = results["provenance"]
     assert len(prov["data_issues"]) == len(prov["ingest_processing"]) == 3
     assert "run-001.csv" in prov["data_issues"]  # a name of its own stays a name
+    # the events table named both run-000.csv alike, so a reader could not tell whose row it was
+    assert [e["file"] for e in results["events"]] == list(prov["data_issues"])
 
 
 def test_a_simulated_recording_is_said_so_beside_a_measured_one_of_the_same_name():

@@ -120,13 +120,13 @@ def _param_files(bp) -> list[Path]:
     return files
 
 
-def _events_table(events: pd.DataFrame, torques: np.ndarray) -> list[dict]:
+def _events_table(events: pd.DataFrame, torques: np.ndarray, label: dict) -> list[dict]:
     cols = [c for c in ("file", "event", "onset_time", "peak_time", "pre_level", "amplitude",
                         "amplitude_peak", "amplitude_overshoot", "amplitude_half_pp", "duration",
                         "noise", "snr_db", "frequency", "quality") if c in events.columns]
     rows = []
     for i, (_, r) in enumerate(events[cols].iterrows()):
-        row = {c: (Path(r[c]).name if c == "file" else r[c]) for c in cols}
+        row = {c: (label[str(r[c])] if c == "file" else r[c]) for c in cols}
         row["m_in"] = float(torques[i])
         rows.append(plain(row))
     return rows
@@ -250,6 +250,7 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
         rec = read(p, **(read_options or {}))
         recs[str(p)] = rec
     check_distinct_runs(recs)
+    label = file_labels(recs)  # two run-000.csv: the tables and data issues tell them apart
     lap("read")
     events = detect_campaign(list(recs.values()), definition=definition)
     # detect_campaign names Recording objects by meta["source"]; map back to the paths given
@@ -267,7 +268,7 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
     reasons = [",".join([f for f, on in zip(flags, row) if on] +
                         ([f"no {definition} amplitude"] if missing else []))
                for row, missing in zip(flagged, no_amp)]
-    excluded = [{"file": Path(str(r["file"])).name, "event": int(r["event"]),
+    excluded = [{"file": label[str(r["file"])], "event": int(r["event"]),
                  "onset_time": float(r["onset_time"]), "amplitude": float(r["amplitude"]),
                  "reason": why} for (_, r), why, b in zip(events.iterrows(), reasons, bad) if b]
     events = events[~bad].reset_index(drop=True)
@@ -283,7 +284,7 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
     bad_torque = ~(np.isfinite(torques) & (torques > 0))
     if bad_torque.any():  # the model meshes only under a positive engaging torque
         i = int(np.flatnonzero(bad_torque)[0])
-        raise InputError(f"{Path(str(events['file'].iloc[i])).name}, engagement "
+        raise InputError(f"{label[str(events['file'].iloc[i])]}, engagement "
                          f"{int(events['event'].iloc[i])}: engaging torque {torques[i]:g} N·m "
                          f"(from {torque_source}) must be a positive number")
     lap("detect")
@@ -393,7 +394,7 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
             "mc_uncertain": {k: u.to_dict() for k, u in unc.items()},
             "provenance_counts": _provenance_counts(bp),
         },
-        "events": _events_table(events, torques),
+        "events": _events_table(events, torques, label),
         "excluded_events": plain(excluded),
         "exclude_flags": list(flags),
         "provenance": {},
@@ -414,7 +415,6 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
     pfiles.append({"path": shown_path(crit.path), "sha256": crit.sha256})
     rp = bundled("paper", "reported.toml")
     pfiles.append({"path": shown_path(rp), "sha256": file_sha256(rp)})
-    label = file_labels(recs)  # two run-000.csv: neither's data issues overwrite the other's
     results["provenance"] = {
         "inputs": inputs, "parameter_files": pfiles, "seed": int(seed), "n_mc": int(n_mc),
         "read_options": dict(read_options or {}),
