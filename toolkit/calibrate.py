@@ -104,6 +104,10 @@ def paper_targets(bp: BenchParams, *, weights: Mapping[str, float] | None = None
 def decay_time(x: np.ndarray, dt: float, fraction: float = 0.1, start: int = 0) -> float:
     """Time from the largest excursion until |x - final| stays below ``fraction`` of it, s.
 
+    The reading of the paper's "the impact lasts about 0.15 s" (Sec. 3.2, Fig. 12), which it
+    does not define: applied from the dashpot onset t1 to the torque-meter section
+    (:data:`PAPER_TARGET_MAP`), ``fraction`` 0.1. Not a paper equation.
+
     The excursion is measured from the final (settled) level. The time is that of the last
     downward crossing of ``fraction`` of the largest excursion, interpolated linearly between
     samples (so it moves continuously with the parameters, not in steps of ``dt``); NaN if
@@ -180,6 +184,8 @@ class CalParam:
 
 
 def get_value(bp: BenchParams, key: str) -> float:
+    """The SI value of a calibratable key (``clutch.<field>``, ``shafting.damping.zeta``: the
+    driven line's mean ratio, ``conditions.n0``: ω_0) in ``bp``."""
     if key.startswith("clutch."):
         return float(getattr(bp.clutch, key.split(".", 1)[1]))
     if key == "shafting.damping.zeta":

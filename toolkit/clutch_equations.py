@@ -20,7 +20,13 @@ from toolkit.clutch_params import ClutchParams
 
 # -- the linear algebra of Eq. (15) ------------------------------------------------------------
 def eq15_matrix(cp: ClutchParams, gear, *, locked=False) -> np.ndarray:
-    """The 4x4 matrix of Eq. (15), shape (n, 4, 4) (``gear``: x_s >= L_p; ``locked``: after t2)."""
+    """The 4x4 matrix of Eq. (15), shape (n, 4, 4) (``gear``: x_s >= L_p; ``locked``: after t2).
+
+    Rows as printed in the paper (index 0-3 here): 1 the driving member, Eq. (1); 2 and 3 the
+    middle member, circumferential and axial, Eq. (4) with Eq. (5); 4 the driven side, Eq. (11).
+    ``locked`` is not in the paper (it ends at full engagement): row 3 becomes
+    dω_in/dt = dω_s/dt, the clutch turning as one body (docs/model.md, option ``lockup``).
+    """
     n = cp.n_trials
     one = np.ones(n)
     A1 = cp.A1 * one
@@ -47,9 +53,11 @@ def eq15_matrix(cp: ClutchParams, gear, *, locked=False) -> np.ndarray:
 def load_c1(cp: ClutchParams, omega_s, m_t):
     """C1 of Eq. (11)/(15), N·m: (M_pro - i·M_T)/i with the load law of ``cp.load_law``.
 
-    Propeller law: M_pro = k·n² with k set so that M_pro = i·M_T at the start speed ω_0 (the
-    working machine alone balanced the load before the engagement), hence
-    C1 = M_T·((ω_s/ω_0)² - 1).
+    Propeller law, Eq. (10): M_pro = K_Q·ρ_w·n_p²·D⁵ = k·n² (K_Q, ρ_w, D are not given for the
+    bench's load motor), with k set so that M_pro = i·M_T at the start speed ω_0 (the working
+    machine alone balanced the load before the engagement, Sec. 3.2 step 1), hence
+    C1 = M_T·((ω_s/ω_0)² - 1). ``"constant"``: M_pro = i·M_T throughout, C1 = 0 (an assumed
+    alternative, not in the paper).
     """
     if cp.load_law == "constant":
         return np.zeros_like(np.asarray(omega_s, dtype=float))
@@ -77,5 +85,6 @@ def _arr(v, n):
     return np.broadcast_to(np.asarray(v, dtype=float), (n,)).astype(float)
 
 def _bcast(cp: ClutchParams, n: int) -> ClutchParams:
-    """Parameters with every numeric field a (n, 1) column (to broadcast against node arrays)."""
+    """Parameters with ``omega_0`` (the one field :func:`load_c1` reads per trial) a (n, 1)
+    column, to broadcast against (n, nodes) arrays."""
     return replace(cp, **{k: _arr(getattr(cp, k), n)[:, None] for k in ("omega_0",)})

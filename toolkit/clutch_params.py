@@ -52,9 +52,14 @@ class ClutchParams:
     D_g, alpha3, f_g : m, rad, 1
         Main-gear pitch diameter, equivalent pressure angle, friction (A3, x_s >= L_p).
     L_p, L_R, L : m
-        Axial travel at ratchet-pawl separation, at dashpot onset, at full engagement.
+        Axial travel at ratchet-pawl separation (the switch of A3, Eq. (15)), at dashpot onset
+        (Eq. (2)) and at full engagement (t2). The paper names L_p and L_R but gives no values;
+        the full travel L is not in the paper at all (it says only that the member "slides
+        gradually to the meshing at t2", Sec. 2.2).
     c : kg/m
-        Dashpot coefficient, Eq. (3): c = ρ·A_c³/(2·μ²·A²).
+        Damping coefficient of the dashpot force F_R of Eq. (2); Eq. (3) writes it as
+        c = ρ·A_c³/(2·μ²·A²), whose geometry the paper does not give, so c itself is the
+        parameter.
     b, z_p : 1
         Number of pawls and of ratchet teeth, Eq. (18)-(19).
     omega_0 : rad/s
@@ -122,38 +127,52 @@ class ClutchParams:
 
     @property
     def A1(self):
+        """A1 = 1 + tanβ·f_h/cosα1 of Eq. (15): (M_hr + M_fr)/M_hr, the spline's friction moment
+        added to its pressure moment (rows 1-2)."""
         return 1.0 + np.tan(self.beta) * self.f_h / np.cos(self.alpha1)
 
     @property
     def A2(self):
+        """A2 = 2(tanβ·cosα1 - f_h)/(D_t·cosα1) of Eq. (15), 1/m: (F_ha - F_fa)/M_hr, the net
+        axial force of the helix per unit pressure moment (row 3, from Eq. (4))."""
         return 2.0 * (np.tan(self.beta) * np.cos(self.alpha1) - self.f_h) / (
             self.D_t * np.cos(self.alpha1))
 
     @property
     def A3_pawl(self):
+        """A3 of Eq. (15) for x_s < L_p, 1/m: -2f_p/(D_p·cosα2), the ratchet-pawl axial friction
+        -F_fp per unit restricting moment M_r = M_p (row 3)."""
         return -2.0 * self.f_p / (self.D_p * np.cos(self.alpha2))
 
     @property
     def A3_gear(self):
+        """A3 of Eq. (15) for x_s >= L_p, 1/m: -2f_g/(D_g·cosα3), the main-gear axial friction
+        -F_fg per unit restricting moment M_r = M_g (row 3)."""
         return -2.0 * self.f_g / (self.D_g * np.cos(self.alpha3))
 
     @property
     def A4(self):
+        """A4 = m_s·D_t/(2·tanβ) = m_s·r of Eq. (15), kg·m: the middle member's axial inertia,
+        m_s·dv_s/dt = A4·(dω_in/dt - dω_s/dt) by Eq. (5) (row 3)."""
         return self.m_s * self.r
 
     @property
     def J_tilde(self):
-        """Equivalent inertia of the rear shafting on the slow shaft, Eq. (9), kg·m²."""
+        """Equivalent inertia of the rear shafting on the slow shaft, Eq. (9), kg·m²:
+        J~ = i²·J_front + J_rear."""
         return self.i ** 2 * self.J_front + self.J_rear
 
     @property
     def J_driven(self):
-        """-A5: driven member plus the rear shafting referred by 1/i² (or 1/i, literal)."""
+        """-A5, kg·m²: the driven member plus the rear shafting on the clutch shaft, Eq. (11):
+        J_out + J~/i² (``referral="i2"``, consistent: J~ is on the slow shaft, Eq. (9)) or the
+        paper's literal J_out + J~/i (``"i"``)."""
         power = 2.0 if self.referral == "i2" else 1.0
         return self.J_out + self.J_tilde / self.i ** power
 
     @property
     def A5(self):
+        """A5 of Eq. (15) = -(J_out + J~/i²) (or the literal -(J_out + J~/i)), row 4: Eq. (11)."""
         return -self.J_driven
 
     @property
@@ -230,7 +249,11 @@ def phi_r_max(b, z_p):
 
 
 def omega_r_from_phi(phi_r, m_in, j_in):
-    """Relative speed at contact after a free relative rotation φ_r: sqrt(2·M_in·φ_r/J_in), rad/s."""
+    """Relative speed at contact after a free relative rotation φ_r: sqrt(2·M_in·φ_r/J_in), rad/s.
+
+    Not numbered in the paper: the kinematics behind Eq. (19) (J_in accelerated by M_in from
+    relative rest through φ_r), which is its value at φ_r = φ_rmax of Eq. (18).
+    """
     return np.sqrt(2.0 * np.asarray(m_in, dtype=float) * np.asarray(phi_r, dtype=float)
                    / np.asarray(j_in, dtype=float))
 

@@ -18,7 +18,14 @@ from toolkit.errors import InputError
 
 
 def simulate_ivp(cp, omega_r, m_in, m_t, t_end, tail, rtol, atol, ivp_method):
-    """Reference: Eq. (15) solved as a 4x4 system at every call, events at each threshold."""
+    """Reference: Eq. (15) solved as a 4x4 system at every call, events at each threshold.
+
+    State (ω_in, ω_s, x_s): dω/dt from Eq. (15) with F_R of Eq. (2) and C1 of Eq. (11),
+    dx_s/dt = v_s of Eq. (5) (x_s = ∫v_s dt, Eq. (13)); A1-A5 are written out here again from
+    the paper's definitions, not taken from :class:`~toolkit.clutch_params.ClutchParams`. After
+    full travel the same momentum-conserving lock-up as the fast solver (not in the paper;
+    ``lockup``). Arguments as :func:`toolkit.clutch.simulate_meshing` takes them.
+    """
     from scipy.integrate import solve_ivp
 
     cp.check()

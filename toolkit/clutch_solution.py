@@ -194,8 +194,10 @@ class MeshingResult:
     Attributes
     ----------
     t, T_s, omega_in, omega_s, x_s : arrays
-        Solution nodes: time s, helical-spline torque N·m, driving and middle/driven member
-        speeds rad/s, axial travel m. A jump appears as two nodes at the same time.
+        Solution nodes: time s, helical-spline torque N·m (M_hr, or A1·M_hr with
+        ``spline_torque="M_hr+M_fr"``; plus the lock-up pulse with ``lockup="pulse"``), driving
+        and middle/driven member speeds rad/s (ω_s = ω_out, Eq. (7)), axial travel m
+        (Eq. (13)). A jump appears as two nodes at the same time.
     t_p, t1, t2 : float, s
         Ratchet-pawl separation (x_s = L_p; NaN if L_p >= L), dashpot onset (x_s = L_R, the
         impact), meshing complete (x_s = L).

@@ -17,6 +17,9 @@ from toolkit.errors import InputError
 def jump_correct(f: np.ndarray, dt: float, jumps, *, t0: float = 0.0) -> np.ndarray:
     """Nodal load values that keep second order across load jumps.
 
+    Numerics, not from the paper: the T_s(t) of Eq. (16)-(17) jumps at the dashpot onset t1
+    (Eq. (2)), which a sampled load would read to first order only.
+
     Parameters
     ----------
     f : ndarray (trials, steps[, ndof])

@@ -43,7 +43,12 @@ _RIGID_TOL = 1e-9
 
 @dataclass(frozen=True)
 class Damping:
-    """A damping model (see the module docstring). ``zeta``: float or per elastic mode."""
+    """A damping model (see the module docstring). ``zeta``: float or per elastic mode.
+
+    The C matrices of Eq. (16)-(17). None of the models is the paper's: it gives only the
+    undefined "internal damping coefficient 0.064" of Tables 1-2; these are its readings
+    (docs/shafting.md §4).
+    """
 
     model: str = "modal"
     zeta: Any = None
@@ -134,6 +139,8 @@ def modal_analysis(J: np.ndarray, K: np.ndarray, C: np.ndarray | None = None,
                    dof_names: Sequence[str] | None = None,
                    fixed: Sequence[str] = ()) -> ModalResult:
     """Generalised symmetric eigenproblem ``K phi = omega^2 M phi`` with ``M = diag(J)``.
+
+    Modal analysis of the undamped Eq. (16)-(17) (not in the paper, which gives no modes).
 
     Parameters
     ----------

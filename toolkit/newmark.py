@@ -339,6 +339,8 @@ def newmark(line: ShaftLine, load, dt: float = DEFAULT_DT, *, beta: float = 0.25
 def check_stable(line: ShaftLine, dt: float, beta: float, gamma: float) -> None:
     """InputError if Newmark (``beta``, ``gamma``) is unstable at ``dt`` on ``line``.
 
+    Numerics, not from the paper (it names "the Newmark method" without its parameters).
+
     Conditionally stable members (2 beta < gamma: central difference, Fox-Goodwin, linear
     acceleration) grow without bound past omega dt = 1/sqrt(gamma/2 - beta) (the undamped
     limit, Hughes 1987, Sec. 9.1, the conservative one); the others are stable at any step.
@@ -357,6 +359,8 @@ def check_stable(line: ShaftLine, dt: float, beta: float, gamma: float) -> None:
 def period_elongation(omega: float | np.ndarray, dt: float) -> float | np.ndarray:
     """Relative period error of a mode of ``omega`` rad/s under average-acceleration Newmark.
 
+    Numerics, not from the paper.
+
     The scheme turns ``exp(i omega dt)`` into ``(1 + i x) / (1 - i x)`` with ``x = omega dt / 2``,
     a rotation by ``2 atan(x)`` per step, so the period grows by ``x / atan(x) - 1``
     (``~ (omega dt)**2 / 12``); the amplitude is kept exactly.
@@ -369,6 +373,8 @@ def period_elongation(omega: float | np.ndarray, dt: float) -> float | np.ndarra
 
 def check_step(lines: dict[str, ShaftLine], dt: float, what: str, remedy: str = "") -> None:
     """InputError unless ``dt`` resolves the highest mode of every line (:data:`MAX_PERIOD_ERROR`).
+
+    Numerics, not from the paper (it gives no time step).
 
     Newmark average acceleration is stable at any step, so a step that does not resolve a mode
     gives no warning by itself, only amplitudes that are too low. ``what`` names the step in the
@@ -398,6 +404,9 @@ def decay_time(line: ShaftLine, section: str, *, fraction: float = 0.1, pulse: f
 
     The line is struck by a half-sine torque pulse of width ``pulse`` at the clutch member (the
     shape of the clutch's impact); the envelope is the running maximum of |T| from the end.
+    Not from the paper: a measure of a damping reading against the test's "the impact lasts
+    about 0.15 s" (Sec. 3.2, docs/shafting.md §4). The calibration's target uses the engagement
+    itself instead (:func:`toolkit.calibrate.decay_time`).
 
     Parameters
     ----------

@@ -25,6 +25,9 @@ _PEAK_BLOCK = 200_000
 class SectionPeaks:
     """Extremes of every section torque of a line loaded at its input from rest, fast.
 
+    Eq. (16) / (17) with the load ±T_s(t) at the clutch member, integrated by the Newmark
+    method as the paper does; only the evaluation is specialised.
+
     The same Newmark recurrence as :class:`toolkit.newmark.NewmarkSolver` (the step map of
     :func:`toolkit.newmark.step_matrices`, jump-corrected loads of
     :func:`toolkit.newmark.jump_correct`), evaluated for the one case the band and the Monte

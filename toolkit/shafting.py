@@ -81,7 +81,8 @@ LINE_KEYS = ("input", "reference", "disks.*.J", "sections.*.from", "sections.*.t
 
 @dataclass(frozen=True)
 class Disk:
-    """A rigid inertia. ``J`` physical kg·m²; ``speed_ratio`` omega/omega_ref; ``dof`` index."""
+    """A rigid inertia (a component row of Tables 1-2, "a lumped parameter model ... of a chained
+    system", Sec. 2.2). ``J`` physical kg·m²; ``speed_ratio`` omega/omega_ref; ``dof`` index."""
 
     name: str
     J: float
@@ -92,7 +93,8 @@ class Disk:
 
 @dataclass(frozen=True)
 class Section:
-    """An elastic section between two disks on one shaft.
+    """An elastic section between two disks on one shaft (a stiffness entry of Tables 1-2; how
+    the rows are read is docs/shafting.md §2, not the paper's).
 
     ``k`` N·m/rad and ``c`` N·m·s/rad are physical (on the section's own shaft, speed ratio
     ``speed_ratio``); ``eta`` is the loss factor for the ``loss_factor`` model (or None).
@@ -110,7 +112,10 @@ class Section:
 
 @dataclass(frozen=True)
 class Mesh:
-    """A rigid gear mesh: ``omega_a = ratio * omega_b`` (each positive in its own direction)."""
+    """A rigid gear mesh: ``omega_a = ratio * omega_b`` (each positive in its own direction).
+
+    Not a paper element: Table 2 has a "-" stiffness between the pinion and the gearwheel, read
+    as a rigid mesh of the 3:1 gearbox (Table 3; docs/shafting.md §2)."""
 
     name: str
     a: str
@@ -276,6 +281,10 @@ def build_shaft_line(disks: Mapping[str, float] | Sequence[Disk], sections: Sequ
                      damping: Damping | None = None, name: str = "line",
                      source: Mapping[str, Any] | None = None) -> ShaftLine:
     """Assemble a shaft line: merge mesh-joined disks, refer J, K, C to ``reference``.
+
+    The matrices J, C, K of Eq. (16)-(17). The referral rule (n² for J, k and c) is not the
+    paper's, which gives none: it is the energy-consistent one (module docstring; the paper's
+    Eq. (11) refers by 1/i, docs/shafting.md §3).
 
     Parameters
     ----------
