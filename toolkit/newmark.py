@@ -12,7 +12,7 @@ solved through the effective stiffness ``M + gamma dt C + beta dt**2 K``, factor
 (Cholesky). Because the line is linear and time invariant, one step is an exact linear map
 ``z[n+1] = A z[n] + B0 f[n] + B1 f[n+1]`` on ``z = (x, v)``. Two evaluations of that same map:
 
-``method="modal"`` (default)
+``method="modal"`` (what the default ``"auto"`` uses)
     The M-orthonormal change of coordinates ``x = R p + Phi eta`` (rigid-body modes ``R``,
     elastic modes ``Phi``) leaves the Newmark recurrence unchanged (it is linear with scalar
     coefficients) and splits it exactly into the rigid-body part, a running sum
