@@ -216,6 +216,17 @@ def test_montecarlo_with_uncertainty_equals_simulate_with_drawn_values(bp):
     assert row["spline_peak"] == pytest.approx(one.spline_peak, rel=SAME)
 
 
+def test_montecarlo_and_band_batch_to_one_memory_bound():
+    """The Monte Carlo's trials and the band's ω_r points cost the same memory per item; their
+    batch sizes were two constants typed in twice, free to drift apart."""
+    import inspect
+
+    from toolkit import montecarlo as mc
+
+    assert mc.MC_CHUNK == eng.BAND_CHUNK
+    assert inspect.signature(mc.montecarlo).parameters["chunk"].default == eng.BAND_CHUNK
+
+
 def test_montecarlo_reproducible_with_seed(bp):
     unc = {"c": "normal:10%", "zeta": "uniform:20%"}
     a = eng.montecarlo(bp, n=6, seed=7, uncertain=unc, chunk=4)

@@ -423,7 +423,8 @@ def simulate(params=None, omega_r: float = 0.0, m_in: float | None = None,
 
 #: Trials whose full section-torque histories are held at once ('overshoot' amplitudes).
 _HISTORY_BLOCK = 64
-#: ω_r points of a band solved at once (memory bounded as toolkit.montecarlo.MC_CHUNK bounds it).
+#: ω_r points of a band, or trials of a Monte Carlo (:data:`toolkit.montecarlo.MC_CHUNK` is this),
+#: solved in one batch: memory ~chunk x steps floats per array, ~100 MB for the bench at 1000.
 BAND_CHUNK = 1000
 
 

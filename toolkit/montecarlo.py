@@ -31,7 +31,8 @@ import pandas as pd
 
 from ingest.amplitude import DEFINITIONS
 from toolkit.clutch import omega_r_from_phi, phi_r_max
-from toolkit.engagement import CLUTCH_KEYS, BenchParams, _as_bench, _line_amplitudes, _loads
+from toolkit.engagement import (BAND_CHUNK, CLUTCH_KEYS, BenchParams, _as_bench,
+                                _line_amplitudes, _loads)
 from toolkit.errors import InputError
 from toolkit.newmark import DEFAULT_DT, jump_correct
 from toolkit.sectionpeaks import SectionPeaks
@@ -44,9 +45,10 @@ UNCERTAIN_CLUTCH = tuple(k for k in CLUTCH_KEYS if k not in ("b", "z_p"))
 #: damping value needs its own Newmark step map, so "zeta" is drawn from the K-point
 #: quantile discretisation (stratum midpoints) of its distribution.
 ZETA_LEVELS = 32
-#: Trials per batched clutch solve (bounds memory: ~chunk x steps floats per array, ~100 MB
-#: for the bench at 1000; the line responses then run in blocks of :data:`toolkit.sectionpeaks._PEAK_BLOCK`).
-MC_CHUNK = 1000
+#: Trials per batched clutch solve: the band's bound (:data:`toolkit.engagement.BAND_CHUNK`), one
+#: item of either costing the same memory; the line responses then run in blocks of
+#: :data:`toolkit.sectionpeaks._PEAK_BLOCK`.
+MC_CHUNK = BAND_CHUNK
 
 
 @dataclass(frozen=True)
