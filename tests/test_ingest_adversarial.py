@@ -71,7 +71,8 @@ def test_naive_times_across_dst_end_are_ordered_by_the_file(tmp_path):
 def test_naive_times_that_cannot_be_placed_are_a_clear_error(tmp_path):
     inside = _iso_file(tmp_path, "inside.csv", ["2024-10-27 02:30:00.000",
                                                 "2024-10-27 02:30:00.001"])
-    with pytest.raises(IngestError, match=r"inside\.csv: local times in Europe/Berlin cannot"):
+    with pytest.raises(IngestError,
+                       match=r"inside\.csv: (line 2: )?local times in Europe/Berlin cannot"):
         ingest.read(inside, timezone="Europe/Berlin")
     skipped = _iso_file(tmp_path, "skipped.csv", ["2024-03-31 02:30:00.000",
                                                   "2024-03-31 02:30:00.001"])
