@@ -37,6 +37,7 @@ import pyarrow.compute as pc
 from ingest.channels import is_time_name, map_channels, split_name_unit, time_unit_in_name
 from ingest.csv_preamble import (
     _ISO,
+    check_zone,
     _parse_start,
     _quantity,
     _rate_from_header,
@@ -118,6 +119,7 @@ def read_csv(
                         f"known: {sorted(known)}")
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
+    check_zone(path, options.get("timezone"))
     size = path.stat().st_size
     with open(path, "rb") as fh:
         head = fh.read(SNIFF_BYTES)
@@ -228,7 +230,7 @@ def read_csv(
             if not tz_aware and timezone:
                 # every stamp to UTC, not only the first: the elapsed time across a DST change
                 # is the real one (1 ms, not 1 h + 1 ms), and the repeated hour is ordered
-                ints = _local_to_utc(path, ints, timezone)
+                ints = _local_to_utc(path, ints, timezone, locate)
             t0 = int(ints.min())
             raw_t = (ints - t0).astype(np.float64) / 1e9
             wall_clock = not tz_aware and not timezone  # naive stamps, taken as UTC
@@ -254,7 +256,7 @@ def read_csv(
     if start_time is None:
         text = _start_from_header(lay.header)
         if text:
-            start_time = _parse_start(text, timezone, time_meta)
+            start_time = _parse_start(text, timezone, time_meta, path)
 
     # ---- channels
     data_cols = [k for k in keep if k != tcol]
@@ -400,24 +402,64 @@ def _check_wall_clock_hour(path, t: np.ndarray, locate) -> None:
                           where=locate(i + 1))
 
 
-def _local_to_utc(path, ints: np.ndarray, timezone: str) -> np.ndarray:
+def _local_to_utc(path, ints: np.ndarray, timezone: str, locate) -> np.ndarray:
     """Naive local wall-clock times (int64 ns) in ``timezone`` -> UTC ns.
 
-    The hour repeated when DST ends is resolved by the order of the samples (pandas'
-    ``ambiguous="infer"``); a time that cannot be told (a file entirely inside the repeated
-    hour) or that does not exist on the local clock (inside the hour skipped when DST starts)
-    is an error, never a guess.
+    A time in the hour repeated when DST ends is placed by the order of the samples, real time
+    running forward: within a run of such times, those before the clock's step back are the
+    first pass (summer time), those after it the second (the largest step back, where placing
+    the passes so makes the real step shorter than the clock's, as it does only there); a run
+    without that step takes the pass its neighbours outside the hour imply (after a sample
+    before the hour, the first pass; before a sample after it, the second: the other choice
+    would put an hour's jump where the clock shows a sample's step). A run that cannot be told
+    (the whole file inside the repeated hour; entered from before and left after without the
+    step back) and a time in the hour skipped when DST starts are errors naming the line,
+    never a guess. (pandas' ``ambiguous="infer"`` decides only a run holding the step back.)
     """
     local = pd.DatetimeIndex(ints.view("datetime64[ns]"))
-    try:
-        utc = local.tz_localize(timezone, ambiguous="infer", nonexistent="raise")
-    except KeyError:
-        raise IngestError(path, f"timezone={timezone!r}: unknown time zone (give an IANA name "
-                          "such as 'Europe/Berlin')") from None
-    except ValueError as exc:
-        raise IngestError(path, f"local times in {timezone} cannot be converted to UTC "
-                          f"({exc}); write the times with a UTC offset") from None
-    return utc.as_unit("ns").asi8
+    n = len(ints)
+    summer = local.tz_localize(timezone, ambiguous=np.ones(n, dtype=bool), nonexistent="NaT")
+    skipped = np.asarray(summer.isna())
+    if skipped.any():
+        i = int(np.flatnonzero(skipped)[0])
+        raise IngestError(path, f"local times in {timezone} cannot be placed: {local[i]} is "
+                          "nonexistent there (inside the hour skipped when daylight-saving time "
+                          "starts); write the times with a UTC offset, or give the zone the "
+                          "logger's clock kept", where=locate(i))
+    summer_ns = summer.as_unit("ns").asi8
+    winter_ns = local.tz_localize(timezone, ambiguous=np.zeros(n, dtype=bool),
+                                  nonexistent="NaT").as_unit("ns").asi8
+    repeated = summer_ns != winter_ns
+    if not repeated.any():
+        return summer_ns
+    first_pass = np.ones(n, dtype=bool)
+    edges = np.diff(np.concatenate(([0], repeated.view(np.int8), [0])))
+    for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+        steps = np.diff(ints[a:b])
+        if len(steps):
+            k = a + int(np.argmin(steps))  # the largest step back: the clock's fall-back if
+            real = winter_ns[k + 1] - summer_ns[k]  # placing the passes there shortens it
+            if 0 <= real < ints[k] - ints[k + 1]:  # (a glitch back would become ~1 h)
+                first_pass[k + 1:b] = False
+                continue
+        passes = set()  # the pass each neighbour outside the hour implies (True: the first)
+        if a > 0:
+            passes.add(bool(ints[a - 1] < ints[a]))  # after a sample before the hour: first
+        if b < n:
+            passes.add(bool(ints[b] < ints[b - 1]))  # before a sample after the hour: second
+        if not passes:
+            raise IngestError(path, f"local times in {timezone} cannot be placed: every sample "
+                              f"({local[a]} to {local[b - 1]}) lies in the hour repeated when "
+                              "daylight-saving time ends, so the file does not say which pass "
+                              "it is; write the times with a UTC offset", where=locate(a))
+        if len(passes) == 2:
+            raise IngestError(path, f"local times in {timezone} cannot be placed: the clock "
+                              f"goes through the hour repeated when daylight-saving time ends "
+                              f"({local[a]} to {local[b - 1]}) without stepping back by an hour, "
+                              "as local time there does; are the times in another zone (UTC, "
+                              "or standard time all year)?", where=locate(a))
+        first_pass[a:b] = passes.pop()
+    return np.where(first_pass, summer_ns, winter_ns)
 
 
 def _time_unit(path, name, unit, time_unit, raw, nominal):

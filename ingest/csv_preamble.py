@@ -181,7 +181,24 @@ def _start_from_header(header: dict) -> str | None:
     return None
 
 
-def _parse_start(text: str, timezone: str | None, time_meta: dict) -> str | None:
+def check_zone(path, timezone: str | None) -> None:
+    """``timezone=`` is a zone pandas knows (an IANA name), else an IngestError, checked before
+    the read: a mistyped zone was a traceback, or passed unnoticed in a file whose times it
+    does not concern."""
+    if timezone is None:
+        return
+    try:
+        pd.Timestamp("2000-01-01").tz_localize(timezone)
+    except (LookupError, ValueError, TypeError):
+        raise IngestError(path, f"timezone={timezone!r}: unknown time zone (give an IANA name "
+                          "such as 'Europe/Berlin')") from None
+
+
+def _parse_start(text: str, timezone: str | None, time_meta: dict, path=None) -> str | None:
+    """A preamble's start text -> UTC ISO text, or None for a form not read. A naive start
+    is taken as UTC, or localised to ``timezone``; one that zone cannot place (in the hour
+    repeated or skipped at a DST change: a single time, no neighbours to tell the pass) is an
+    IngestError naming ``path``."""
     s = text.strip()
     try:
         if _ISO.match(s):
@@ -197,6 +214,15 @@ def _parse_start(text: str, timezone: str | None, time_meta: dict) -> str | None
     except (ValueError, TypeError):
         return None
     if stamp.tzinfo is None:
-        stamp = stamp.tz_localize(timezone or "UTC")
+        zone = timezone or "UTC"
+        summer = stamp.tz_localize(zone, ambiguous=True, nonexistent="NaT")
+        winter = stamp.tz_localize(zone, ambiguous=False, nonexistent="NaT")
+        if summer is pd.NaT or summer != winter:
+            which = "skipped when daylight-saving time starts" if summer is pd.NaT else \
+                "repeated when daylight-saving time ends"
+            raise IngestError(path, f"the header's start time {text.strip()!r} cannot be placed "
+                              f"in {zone}: it lies in the hour {which}; write it with a UTC "
+                              "offset")
+        stamp = summer
         time_meta["timezone"] = timezone or "not stated; taken as UTC"
     return stamp.tz_convert("UTC").isoformat()

@@ -13,6 +13,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from ingest import IngestError, read_csv, write_csv
@@ -304,6 +305,79 @@ def test_time_forms_in_meta():
     assert m["time"]["timezone"] == "not stated; taken as UTC"
     m = read_csv(_p("semicolon_keyvalue_preamble.csv"), timezone="Europe/Berlin").meta
     assert m["start_time"] == "2024-05-14T08:21:33+00:00"
+
+
+def _wall_clock_file(path, utc_start, n, step="1ms", zone="Europe/Berlin"):
+    """A CSV of naive wall-clock times in ``zone`` of ``n`` samples ``step`` apart in real
+    time from ``utc_start``; returns the real (UTC) times, as pandas converts them."""
+    utc = pd.date_range(utc_start, periods=n, freq=step, tz="UTC")
+    wall = utc.tz_convert(zone).tz_localize(None)
+    path.write_text("time,torque [N·m]\n" + "".join(
+        f"{w.strftime('%Y-%m-%d %H:%M:%S.%f')},{k}\n" for k, w in enumerate(wall)))
+    return utc
+
+
+# Europe/Berlin, 2024-10-27: the wall clock shows 02:00-03:00 twice, first in CEST (00:00-01:00
+# UTC), then in CET (01:00-02:00 UTC).
+@pytest.mark.parametrize("utc_start, n", [
+    ("2024-10-26 23:59:59.995", 20),   # enters the repeated hour from before, ends in its 1st pass
+    ("2024-10-27 00:59:59.995", 20),   # across the clock's step back
+    ("2024-10-27 01:59:59.995", 20),   # starts in the 2nd pass, leaves the hour
+    ("2024-10-26 23:59:00", 130),      # 1 s steps: before, through both passes, after
+    ("2024-10-27 01:30:00", 3)])       # 20 min steps: 2nd pass, then after the hour
+def test_naive_times_in_the_repeated_hour_are_placed_by_their_order(tmp_path, utc_start, n):
+    """timezone= localised with pandas' ambiguous="infer", which decides only a run of the
+    repeated hour holding the clock's step back: a file entering the hour and ending in it, or
+    starting in its second pass, was an error although real time running forward decides
+    it. The axis is now the real one (against pandas' own UTC -> local conversion)."""
+    step = {20: "1ms", 130: "60s", 3: "20min"}[n]
+    utc = _wall_clock_file(tmp_path / "wall.csv", utc_start, n, step)
+    rec = read_csv(tmp_path / "wall.csv", timezone="Europe/Berlin")
+    np.testing.assert_array_equal(rec.time, (utc - utc[0]).total_seconds().to_numpy())
+    assert rec.meta["start_time"] == utc[0].isoformat()
+    assert [i for i in rec.meta["issues"] if i["kind"] != "gap"] == []
+
+
+def test_naive_times_the_zone_cannot_place_name_the_file_and_line(tmp_path):
+    inside = tmp_path / "inside.csv"
+    _wall_clock_file(inside, "2024-10-27 00:30:00", 5)
+    with pytest.raises(IngestError, match=r"inside\.csv: line 2: .*every sample .* lies in the "
+                                          r"hour repeated"):
+        read_csv(inside, timezone="Europe/Berlin")
+    # 01:30, 02:30, 03:30 on the wall clock: 02:30 is either pass, an hour's jump either way
+    through = tmp_path / "through.csv"
+    through.write_text("time,torque [N·m]\n2024-10-27 01:30:00,1\n2024-10-27 02:30:00,2\n"
+                       "2024-10-27 03:30:00,3\n")
+    with pytest.raises(IngestError, match=r"through\.csv: line 3: .*without stepping back"):
+        read_csv(through, timezone="Europe/Berlin")
+    gap = tmp_path / "gap.csv"
+    gap.write_text("time,torque [N·m]\n2024-03-31 01:59:59.999,1\n2024-03-31 02:00:00.000,2\n")
+    with pytest.raises(IngestError, match=r"gap\.csv: line 3: .*2024-03-31 02:00:00 is "
+                                          r"nonexistent there"):
+        read_csv(gap, timezone="Europe/Berlin")
+
+
+@pytest.mark.parametrize("start, word", [("2024-10-27 02:30:00", "repeated"),
+                                         ("2024-03-31 02:30:00", "skipped")])
+def test_a_header_start_the_zone_cannot_place_is_an_ingest_error(tmp_path, start, word):
+    """A preamble start in the repeated or the skipped hour was pandas' ValueError (a
+    traceback on the command line); now an IngestError naming the file."""
+    path = tmp_path / "start.csv"
+    path.write_text(f"Start time: {start}\nSample rate: 1 kHz\n\nTorque [N·m]\n1\n2\n3\n")
+    assert read_csv(path).meta["start_time"] == pd.Timestamp(start, tz="UTC").isoformat()
+    with pytest.raises(IngestError, match=rf"start\.csv: the header's start time '{start}' "
+                                          rf"cannot be placed in Europe/Berlin: .*{word}"):
+        read_csv(path, timezone="Europe/Berlin")
+
+
+def test_an_unknown_zone_is_an_error_whatever_the_file(tmp_path):
+    """A mistyped zone was a ZoneInfoNotFoundError traceback for a header start time, and
+    passed unnoticed for a file of relative time."""
+    path = tmp_path / "start.csv"
+    path.write_text("Start time: 2024-05-14 10:00:00\nSample rate: 1 kHz\n\nTorque [N·m]\n1\n2\n")
+    for name in (path, _p("plain_comma.csv")):
+        with pytest.raises(IngestError, match=r"timezone='Europe/Berln': unknown time zone"):
+            read_csv(name, timezone="Europe/Berln")
 
 
 def test_preamble_in_header():
