@@ -135,6 +135,31 @@ def test_shafting_defaults_and_overrides_equal_the_api(capsys, driven):
                                newmark(ray, -torque, dt).peak[0], rtol=1e-12)
 
 
+def test_shafting_reads_its_params_file_once(tmp_path, monkeypatch, capsys, driven):
+    """--params FILE was read and parsed twice (once for the sides it holds, once for the line):
+    one read now serves both, and the line is the same."""
+    import hashlib
+
+    params = tmp_path / "line.toml"
+    params.write_bytes(DRIVEN.read_bytes())
+    reads = []
+    real_read_bytes = Path.read_bytes
+
+    def counting_read_bytes(self):
+        if self.name == params.name:
+            reads.append(self)
+        return real_read_bytes(self)
+
+    monkeypatch.setattr(Path, "read_bytes", counting_read_bytes)
+    out = run_json(capsys, ["shafting", "--params", str(params), "--load", str(HALF_SINE)])
+    assert len(reads) == 1
+    t, torque = read_load(HALF_SINE)
+    assert out["side"] == "driven"  # the one side the file holds
+    assert out["sha256"] == hashlib.sha256(DRIVEN.read_bytes()).hexdigest()
+    np.testing.assert_allclose([r["peak"] for r in out["sections"]],
+                               newmark(driven, -torque, t[1] - t[0]).peak[0], rtol=1e-12)
+
+
 def test_shafting_jump_option_equals_the_api(tmp_path, capsys, driving):
     # a dashpot-onset-like load: a ramp that drops to a plateau at t = 12.34 ms (inside a step)
     dt, tj = 1e-4, 0.01234

@@ -44,21 +44,21 @@ def line_from_args(args: argparse.Namespace):
         path = bundled("params", f"bench-{args.side}.toml")
     else:
         path = args.params
-        ps = load_params(path)
-        if any(isinstance(ps.options.get(f"shafting.{s}"), str) for s in ("driving", "driven")):
-            # a bench set names its two line files: its lines, with its damping override
-            # (it said 'holds no side(s)')
-            if args.side is None:
-                raise InputError(f"{path}: a bench set holds the driving and the driven side; "
-                                 "choose one with --side driving|driven")
-            bench = load_bench_params(ps)
-        elif args.side is None:
-            sides = [s for s in ("driving", "driven")
-                     if ps.has_group(f"{s}.disks") or ps.has_group(f"shafting.{s}.disks")]
-            if len(sides) != 1:
-                raise InputError(f"{path}: holds {' and '.join(sides) or 'no'} side(s); "
-                                 "choose one with --side driving|driven")
-            args.side = sides[0]
+    ps = load_params(path)  # read once: which sides it holds, and the line itself
+    if any(isinstance(ps.options.get(f"shafting.{s}"), str) for s in ("driving", "driven")):
+        # a bench set names its two line files: its lines, with its damping override
+        # (it said 'holds no side(s)')
+        if args.side is None:
+            raise InputError(f"{path}: a bench set holds the driving and the driven side; "
+                             "choose one with --side driving|driven")
+        bench = load_bench_params(ps)
+    elif args.side is None:
+        sides = [s for s in ("driving", "driven")
+                 if ps.has_group(f"{s}.disks") or ps.has_group(f"shafting.{s}.disks")]
+        if len(sides) != 1:
+            raise InputError(f"{path}: holds {' and '.join(sides) or 'no'} side(s); "
+                             "choose one with --side driving|driven")
+        args.side = sides[0]
     damping = None
     if args.damping:
         try:
@@ -71,7 +71,7 @@ def line_from_args(args: argparse.Namespace):
     if bench is not None:
         line = bench.driving if args.side == "driving" else bench.driven
         return path, line if damping is None else line.with_damping(damping)
-    return path, load_shaft_line(path, args.side, damping=damping)
+    return path, load_shaft_line(ps, args.side, damping=damping)
 
 
 def register(subparsers) -> None:
