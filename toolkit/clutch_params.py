@@ -212,8 +212,9 @@ class ClutchParams:
                              "needs a finite width > 0")
         if np.any(np.asarray(self.L_R) >= np.asarray(self.L)):
             raise InputError("dashpot onset L_R must lie before full travel L")
-        # Eq. (3)-(11) take the tangent and cosine of these: outside (0, 90) deg they change sign
-        # and the self-locking test below would name friction for a geometry error
+        # Eq. (2), (5) and A1-A4 of Eq. (15) take the tangent and cosine of these: outside
+        # (0, 90) deg they change sign and the self-locking test below would name friction for
+        # a geometry error
         for name in ("beta", "alpha1", "alpha2", "alpha3"):
             a = np.asarray(getattr(self, name), dtype=float)
             low_ok = a > 0 if name == "beta" else a >= 0
