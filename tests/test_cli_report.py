@@ -143,6 +143,29 @@ def test_uncertain_is_repeatable_and_leaves_the_recordings_alone(tmp_path, capsy
     _one_error_line(capsys.readouterr().err, "nosuch")
 
 
+def test_report_without_n_mc_runs_the_library_default(tmp_path, capsys, monkeypatch):
+    """The CLI's --n-mc default and build_report's n_mc default were two 2000s typed in two
+    modules: a report from the command line and one from the library could differ in size."""
+    import inspect
+
+    import toolkit.report
+    from toolkit.cli.report import DEFAULT_N_MC
+
+    seen = {}
+
+    def fake_build_report(recordings, **kw):
+        seen.update(kw)
+        raise toolkit.errors.InputError("stop here")
+
+    library_default = inspect.signature(toolkit.report.build_report).parameters["n_mc"].default
+    monkeypatch.setattr(toolkit.report, "build_report", fake_build_report)
+    assert main(["report", *RUNS, "--out", str(tmp_path / "o")]) == 2
+    assert seen["n_mc"] == library_default == DEFAULT_N_MC
+    capsys.readouterr()
+    assert main(["report", "--help"]) == 0
+    assert f"(default {library_default})" in " ".join(capsys.readouterr().out.split())
+
+
 def test_bad_options(tmp_path, capsys):
     assert main(["report", *RUNS, "--n-mc", "3", "--out", str(tmp_path / "o")]) == 2
     _one_error_line(capsys.readouterr().err, "--n-mc")

@@ -38,6 +38,9 @@ import pandas as pd
 
 from ingest.recording import file_sha256
 from toolkit import __version__
+# the one default of --n-mc and of the library; it lives in the light CLI module, whose --help
+# must not wait for this module's imports
+from toolkit.cli.report import DEFAULT_N_MC
 from toolkit.criteria import load_criteria
 from toolkit.errors import InputError
 from toolkit.report_inputs import (ROOT, check_distinct_runs, data_origin, engaging_torques,
@@ -167,7 +170,7 @@ def _unresolved(assessed: list[dict], n_mc: int) -> list[dict]:
 
 
 def build_report(recordings: Sequence[str | Path] | None = None, *, params: str | Path | None = None,
-                 criteria: str | Path | None = None, n_mc: int = 2000, seed: int = 0,
+                 criteria: str | Path | None = None, n_mc: int = DEFAULT_N_MC, seed: int = 0,
                  m_in: float | None = None, band_points: int = 100, section: str | None = None,
                  paper_section: str | None = None, definition: str | None = None,
                  command: str | None = None, figures: bool = True, progress: bool | None = None,
@@ -186,7 +189,7 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
     criteria : path, optional
         Acceptance criteria (default ``data/criteria/default.toml``).
     n_mc : int
-        Monte Carlo size per engaging torque.
+        Monte Carlo size per engaging torque (default the CLI's ``--n-mc`` default).
     seed : int
         Seed of the Monte Carlo and of every validation simulation.
     m_in : float, optional, N·m

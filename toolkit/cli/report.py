@@ -22,8 +22,9 @@ from toolkit.cli.arguments import (add_reading_arguments, add_topic_options, rea
 from toolkit.cli.output import print_json
 from toolkit.errors import InputError
 
-#: Monte Carlo samples per engaging torque when --n-mc is not given (docs/validation.md Sec. 10
-#: says when more are needed; the report names the number that decides an unresolved criterion)
+#: Monte Carlo samples per engaging torque when --n-mc is not given, and build_report's default
+#: (docs/validation.md Sec. 10 says when more are needed; the report names the number that
+#: decides an unresolved criterion)
 DEFAULT_N_MC = 2000
 
 
