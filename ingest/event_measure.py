@@ -43,7 +43,7 @@ def _lowpass_sos(cutoff: float, fs: float) -> np.ndarray:
 
 def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
              definition, dt, sigma_x, x_unfiltered, speeds=False, noise_floor=0.0,
-             gap_limit=None):
+             gap_limit=None, hum=None):
     """Measure candidate ``k`` of a record: one row of :func:`ingest.detect_events`' table
     (the columns of :data:`COLUMN_UNITS`, the flags of :data:`FLAGS`).
 
@@ -58,7 +58,10 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
     ``noise_floor`` (N·m) the least noise the reading can show (its quantisation noise,
     :func:`ingest.trigger.resolution` / sqrt(12); 0 for a continuous reading), ``gap_limit``
     (s) the step beyond which the window has a dropout (default 1.5 ``dt``;
-    :func:`ingest.data_checks.gap_step` on a jittery clock). Loops over events, not samples.
+    :func:`ingest.data_checks.gap_step` on a jittery clock), ``hum`` the record's mains hum
+    (N·m per sample, :func:`ingest.trigger.hum_estimate`; None: none found), already taken
+    out of ``x`` and ``x_unfiltered`` and taken out of ``x_raw``'s pre-event stretch here (the
+    flags look at the raw samples). Loops over events, not samples.
     """
     n = len(x)
     fs = 1.0 / dt
@@ -83,6 +86,8 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
     # pre level and the noise (or none: the record starts inside the event)
     truncated |= bool(pre_lo == 0 and pre_hi < int(round(0.05 * fs)))
     pre_seg = x_raw[pre_lo:pre_hi]
+    if hum is not None:  # the level and the noise without the mains hum
+        pre_seg = pre_seg - hum[pre_lo:pre_hi]
     pre_seg = pre_seg[np.isfinite(pre_seg)]
     few = len(pre_seg) < 10  # too few for a MAD: the record's white-noise sigma instead
     if len(pre_seg) < 5:

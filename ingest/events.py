@@ -23,6 +23,10 @@ loops run over candidate events only):
    either side (never peaks, never events; their samples counted and the event flagged);
 2. optional zero-phase Butterworth low-pass (``lowpass``, Hz; ``scipy.signal.sosfiltfilt``),
    recorded in ``recording.meta["processing"]``;
+2b. mains hum (50 / 60 Hz and harmonics) of more than twice the white noise is estimated
+   (:func:`ingest.trigger.mains_hum`, :func:`ingest.trigger.hum_estimate`, the engagements
+   left out) and taken out of what the statistic and the measurement see (``attrs["mains_hum"]``;
+   the flags still look at the raw samples);
 3. the statistic is the deviation of a short moving average (``smooth``) from a trailing
    straight-line baseline (``baseline`` seconds, ending ``guard`` seconds earlier, extrapolated):
    slow drift and slow load ramps cancel, a step or an impact does not. ``method="mad"``
@@ -70,8 +74,8 @@ from ingest.event_measure import COLUMN_UNITS, COLUMNS, FLAGS, measure_event
 from ingest.recording import IngestError, Recording
 from ingest.speed_sync import speed_channels
 from ingest.trigger import (bridge_dropouts, detrended_deviation, deviation_gain, find_glitches,
-                            hysteresis_runs, patch_glitches, resolution, robust_sigma,
-                            rounding_sigma, split_runs, sta_lta)
+                            hysteresis_runs, hum_estimate, mains_hum, patch_glitches,
+                            resolution, robust_sigma, rounding_sigma, split_runs, sta_lta)
 
 METHODS = ("mad", "sta_lta")
 
@@ -194,6 +198,34 @@ def _short_record_sigma(dev, sigma_s, floor, white, lo, hi, after, hold, lead, e
     return sigma_s
 
 
+def _hum_wave(x, fs, freqs, opts):
+    """The mains hum of ``x`` at ``freqs`` (:func:`ingest.trigger.hum_estimate`), estimated
+    with the engagements left out: an engagement oscillating near the hum's
+    frequency leaked into a first estimate over the whole record, and its subtraction left a
+    ripple around the engagement that held the statistic up from half a second before it (the
+    rise gate then dropped the event: 44-50 Hz engagements in 50 Hz hum were missed). The
+    stretches the first estimate's statistic holds above 8 sigmas, from ``smooth`` before to
+    ``window`` after, are left out of the second."""
+    wave = hum_estimate(x, fs, freqs)
+    first = x - wave
+    m = max(1, int(round(opts["smooth"] * fs)))
+    b = max(10, int(round(opts["baseline"] * fs)))
+    g = max(1, int(round(opts["guard"] * fs)))
+    dev = np.abs(detrended_deviation(first, m, b, g))
+    busy = dev > 8.0 * robust_sigma(dev)
+    if not busy.any():
+        return wave
+    # widened: from `smooth` before each busy sample to `window` after it
+    before, after = m, int(round(opts["window"] * fs))
+    edges = np.diff(np.concatenate(([0], busy.astype(np.int8), [0])))
+    keep = np.ones(len(x))
+    for s, e in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+        keep[max(0, s - before):e + after] = 0.0
+    if keep.sum() < 0.25 * len(x):  # mostly busy: nothing to tell the hum by
+        return wave
+    return hum_estimate(x, fs, freqs, weight=keep)
+
+
 def detect_events(recording: Recording, *, definition: str = "peak", method: str = "mad",
                   **options) -> pd.DataFrame:
     """Find the engagements in a recording and measure each one.
@@ -231,7 +263,8 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         (the level ends nearer zero than it started, and nearer zero than to where it
         started: a trip or a record's next run, not an engagement taking up load), and ``quality``
         (their names joined by commas). ``df.attrs`` holds ``definition``, ``method``, ``options``, ``threshold``,
-        ``statistic_sigma``, ``noise_sigma``, ``glitches``, ``source``.
+        ``statistic_sigma``, ``noise_sigma``, ``glitches``, ``mains_hum`` (the (Hz, N·m) lines
+        taken out), ``source``.
     """
     if definition not in DEFINITIONS:
         raise ValueError(f"unknown amplitude definition {definition!r}; choose from {DEFINITIONS}")
@@ -303,6 +336,19 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
                                  zero_phase=True, function="scipy.signal.sosfiltfilt",
                                  applied_by="ingest.detect_events")
 
+    # 2b. mains hum above the white noise: taken out of what the statistic sees (not out of
+    #     the measurement). It passes the statistic's 5 ms smoothing almost whole (0.9 at 50 Hz)
+    #     where white noise is cut to 1/sqrt(5), and a sine's MAD-sigma is 1.5 x its RMS: hum of
+    #     1/8 of an engagement's peak (21 dB) hid it, and the record read "no engagement"
+    #     Only hum of more than twice the white noise (which raises the statistic's spread
+    #     3.7 x): the bundled campaigns' 0.15 N·m in 0.1 N·m is left in, and their results and
+    #     the tables of docs/detection-accuracy.md stand as they were
+    hum = mains_hum(x, fs, floor=2.0 * sigma_x) if sigma_x > 0 else []
+    x_stat, hum_wave = x, None
+    if hum:
+        hum_wave = _hum_wave(x, fs, [f for f, _ in hum], opts)
+        x_stat = x - hum_wave
+
     if int(round(opts["window"] * fs)) < 20:
         raise ValueError(f"window {opts['window']} s holds fewer than 20 samples at "
                          f"{fs:g} Hz: too short to measure an engagement in")
@@ -321,7 +367,7 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     if 4.0 * np.finfo(np.float64).eps * n * abs(ref) < 1e-6 * sigma_x * deviation_gain(m, b, g):
         ref = 0.0
     early = 10  # samples of record before the statistic starts (a mean baseline until b)
-    dev = detrended_deviation(x, m, b, g, ref=ref, early=early)
+    dev = detrended_deviation(x_stat, m, b, g, ref=ref, early=early)
     # the statistic's spread, floored by what the reading can resolve (its quantisation noise
     # through the statistic) and by the sums' rounding: a noise-free or constant record has no
     # spread, and "8 sigmas" of nothing is any rounding error
@@ -330,7 +376,7 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     if not sigma_s > 1e-3 * float(np.max(np.abs(sub - ref))):
         # rounding can matter only for a spread within ~1e-9 of the record's range: the bound
         # (a pass over the record) is taken unless the spread is well clear of that
-        floor = max(floor, rounding_sigma(x, ref))
+        floor = max(floor, rounding_sigma(x_stat, ref))
     sigma_s = floor if not np.isfinite(sigma_s) else max(sigma_s, floor)
     win = int(round(opts["window"] * fs))
     hold = max(1, int(round(opts["hold"] * fs)))
@@ -370,10 +416,14 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
                                   lead=int(round(0.02 * fs)))
 
     channels = speed_channels(recording)
+    if hum_wave is not None:
+        # measured without the hum: in the window it was a ~2.5 N·m sine on a 20 N·m peak
+        # (a 47 Hz engagement in 50 Hz hum measured 17 N·m, the fit's modes taking the beat)
+        x, x_unfiltered = x - hum_wave, x_unfiltered - hum_wave
     rows = [
         measure_event(k, s, f_on, starts, t, x, x_raw, glitches, recording, opts,
                  definition, dt, sigma_x, x_unfiltered, channels, noise_floor=q_noise,
-                 gap_limit=gap_limit)
+                 gap_limit=gap_limit, hum=hum_wave)
         for k, (s, f_on) in enumerate(zip(starts, first_on))
     ]
     # an engagement needs a catching-up of its own: a transient whose synchronisation is the
@@ -392,11 +442,13 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         "statistic_sigma": float(sigma_s),
         "noise_sigma": float(sigma_x),
         "glitches": int(len(glitches)),
+        "mains_hum": [(round(f, 3), a) for f, a in hum],
         "source": source,
         "columns": dict(COLUMN_UNITS),
     })
     recording.add_processing("detect_events", definition=definition, method=method,
                              threshold=thr, events=int(len(df)), glitches=int(len(glitches)),
+                             notched_hum_hz=[round(f, 3) for f, _ in hum],
                              **{k: v for k, v in opts.items() if k != "threshold"})
     return df
 

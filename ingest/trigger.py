@@ -10,6 +10,9 @@ Vectorised numpy over the whole record (the per-event work is in :mod:`ingest.ev
   between the medians of the samples on either side;
 * :func:`find_glitches`: glitches of one sample (median-of-3 test, curvature, isolation) and
   bursts of two or three (chord, curvature, isolation); :func:`patch_glitches` bridges them;
+* :func:`mains_hum` and :func:`hum_estimate`: mains hum (50 / 60 Hz and harmonics) found
+  from the median of segment spectra, and estimated to be taken out of what the statistic is
+  computed on;
 * :func:`hysteresis_runs`: runs above an "off" level that reach an "on" level, quiet spells
   shorter than ``hold`` not splitting a run;
 * :func:`split_runs`: a run whose envelope rises again after its peak holds a second engagement;
@@ -143,6 +146,113 @@ def robust_sigma(x: np.ndarray, max_samples: int = 100_000) -> float:
     if len(sub) == 0:
         return float("nan")
     return float(MAD_TO_SIGMA * np.median(np.abs(sub - np.median(sub))))
+
+
+#: Mains frequencies (Hz) whose hum, and its 2nd and 3rd harmonics, :func:`mains_hum` looks for.
+MAINS = (50.0, 60.0)
+
+
+def mains_hum(x: np.ndarray, fs: float, floor: float, max_segments: int = 8):
+    """The mains-hum lines of ``x`` (sampled at ``fs`` Hz) of amplitude above ``floor``:
+    a list of (frequency Hz, amplitude), strongest first, at 50 or 60 Hz and their 2nd and 3rd
+    harmonics below 0.45 ``fs``.
+
+    Amplitudes from flat-top periodograms of up to ``max_segments`` consecutive segments of
+    ``min(4 s, n / 3)`` (at least 1 s: the 50 and 60 Hz lines apart), less their means, and
+    their median over the segments: a line runs through every segment, an engagement's
+    oscillation (10-50 Hz, ~0.15 s) through one or two, which the median ignores. The flat-top
+    window reads a line's amplitude within a fraction of a per cent wherever it falls between
+    bins; each line is the largest bin within 1 Hz x its harmonic number of the nominal
+    frequency (the mains frequency wanders by well under 1 %). Records too short for three 1 s
+    segments give none.
+    """
+    from scipy import signal
+
+    n = len(x)
+    seg = int(min(4.0 * fs, n // 3))
+    if seg < fs:
+        return []
+    used = x[:seg * min(max_segments, n // seg)]
+    if not np.isfinite(used).all():
+        return []
+    # the segments' flat-top amplitude spectra (a line of amplitude A reads A), less their
+    # means; their median over the segments
+    blocks = used.reshape(-1, seg)
+    window = signal.get_window("flattop", seg)
+    spectra = np.abs(np.fft.rfft((blocks - blocks.mean(axis=1, keepdims=True)) * window,
+                                 axis=1))
+    amp = np.median(spectra, axis=0) * (2.0 / window.sum())
+    f = np.fft.rfftfreq(seg, 1.0 / fs)
+    lines = []
+    for mains in MAINS:
+        for k in (1, 2, 3):
+            near = np.flatnonzero(np.abs(f - k * mains) <= 1.0 * k)
+            if k * mains >= 0.45 * fs or len(near) == 0:
+                continue
+            i = int(near[np.argmax(amp[near])])
+            if amp[i] > floor:
+                lines.append((float(f[i]), float(amp[i])))
+    return sorted(lines, key=lambda line: -line[1])
+
+
+def hum_estimate(x: np.ndarray, fs: float, freqs, weight: np.ndarray | None = None,
+                 span: float = 1.0) -> np.ndarray:
+    """The mains hum of ``x`` at the lines ``freqs`` (Hz, from :func:`mains_hum`), as an array
+    to subtract: each line demodulated (``x exp(-i 2 pi f t)``), averaged over a centred
+    window of the whole number of its periods nearest ``span`` seconds (cut at the record's
+    ends: no filter ringing there, where a notch filter's made events), and modulated back.
+
+    A line off its nominal frequency by ``d`` Hz rotates in the demodulated signal and the
+    average keeps ``sinc(d span)`` of it: the frequency read from the spectrum's bins (+-0.5
+    Hz on a 3 s record) is refined from the average's phase slope and the line demodulated
+    again. Everything but the line averages out: a step of the load leaks ``1 / (pi f span)``
+    of it (1/157 at 50 Hz), an engagement's oscillation at the line's frequency about its
+    decay time over ``span`` of it. ``weight`` (0-1 per sample; None: all 1) leaves samples
+    out of the averages, e.g. engagements, the hum across them interpolated from either side.
+    """
+    n = len(x)
+    t = np.arange(n) / fs
+    hum = np.zeros(n)
+    w = np.ones(n) if weight is None else np.asarray(weight, dtype=np.float64)
+    cw = np.concatenate(([0.0], np.cumsum(w)))
+    for f0 in freqs:
+        f = float(f0)
+        # less its mean over one period of the line (which the mean does not hold): the load's
+        # level and its steps, which leaked into averages over part of a window (at the edges
+        # of a stretch left out) as much as their own size
+        period = max(1, int(round(fs / f)))
+        cx = np.concatenate(([0.0], np.cumsum(x)))
+        a = np.clip(np.arange(n) - period // 2, 0, n - period)
+        level_free = x - (cx[a + period] - cx[a]) / period
+        for _ in range(2):  # demodulate at the bin's frequency, refine it, demodulate again
+            half = max(1, int(round(0.5 * span * f)) * fs / f)  # samples, half the window
+            lo = np.clip(np.arange(n) - int(round(half)), 0, n)
+            hi = np.clip(np.arange(n) + int(round(half)) + 1, 0, n)
+            z = (level_free * w) * np.exp(-2j * np.pi * f * t)
+            cz = np.concatenate(([0.0], np.cumsum(z)))
+            # windows at least half of whose samples are left in
+            have = (cw[hi] - cw[lo]) >= 0.5 * (2 * int(round(half)) + 1)
+            if not have.any():
+                return hum
+            mean = np.zeros(n, dtype=np.complex128)
+            mean[have] = (cz[hi] - cz[lo])[have] / (cw[hi] - cw[lo])[have]
+            if not have.all():  # across stretches left out: interpolated from either side
+                i_have = np.flatnonzero(have)
+                i_not = np.flatnonzero(~have)
+                mean[i_not] = (np.interp(i_not, i_have, mean.real[i_have])
+                               + 1j * np.interp(i_not, i_have, mean.imag[i_have]))
+            # the phase slope over the middle of the record: the line's frequency offset
+            step = max(1, int(round(half)) // 2)
+            idx = np.arange(int(half), n - int(half), step)
+            if len(idx) < 3:
+                break
+            phase = np.unwrap(np.angle(mean[idx]))
+            offset = np.polyfit(t[idx], phase, 1)[0] / (2.0 * np.pi)
+            if abs(offset) < 1e-3:
+                break
+            f += offset
+        hum += 2.0 * np.real(mean * np.exp(2j * np.pi * f * t))
+    return hum
 
 
 def bridge_dropouts(x: np.ndarray, nan_idx: np.ndarray, k: int = 8) -> np.ndarray:

@@ -506,3 +506,39 @@ def test_no_synthetic_engagement_is_unloading():
                         glitches=10, dropouts=3, spacing=10.0)
     df = detect_events(trace.recording)
     assert len(df) == 8 and not df["unloading"].any()
+
+
+# -- mains hum ------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("mains", [50.0, 60.0])
+@pytest.mark.parametrize("frequency", [25.0, 47.0])
+def test_engagements_in_strong_mains_hum_are_found(mains, frequency):
+    """Hum of 2.5 N·m (a badly grounded bridge; 21 dB against a 20 N·m engagement) in 0.1
+    N·m of noise: the record read 'no engagement'. Hum passes the statistic's 5 ms smoothing
+    almost whole and a sine's MAD-sigma is 1.5 x its RMS, so 8 sigmas were over the peak. An
+    engagement oscillating near the hum's frequency is found too (its leak into the hum
+    estimate is left out)."""
+    shapes = pd.DataFrame({"amplitude": [20.0, 20.0], "frequency": [frequency] * 2,
+                           "impact": [0.15] * 2, "level_fraction": [0.4] * 2, "jump": [0.2] * 2,
+                           "c": [0.2] * 2, "sign": [1.0] * 2})
+    trace = et.engagement_trace([3.0, 9.0], shapes, duration=12.0, noise=0.1, hold=2.0,
+                                ramp=2.0, speeds=False, seed=2)
+    t = trace.recording.time
+    x = trace.recording.data["torque"].to_numpy() + 2.5 * np.sin(2 * np.pi * mains * t + 1.0)
+    df = detect_events(_rec(x))
+    assert len(df) == 2
+    assert np.allclose(df["onset_time"], [3.0, 9.0], atol=5e-3)
+    # measured without the hum too (left in, the 47 Hz ones measured 17 N·m): the issue's 2 %
+    assert np.allclose(df["amplitude_peak"], 20.0, rtol=0.02)
+    assert [f for f, _ in df.attrs["mains_hum"]] == pytest.approx([mains], abs=0.5)
+
+
+@pytest.mark.parametrize("mains", [50.0, 60.0])
+@pytest.mark.parametrize("duration", [3.5, 20.0])
+def test_strong_hum_alone_is_no_event(mains, duration):
+    """Hum 30 x the noise, no engagement: no event anywhere, the record's ends included (a
+    notch filter's ringing there made events before the hum was estimated by demodulation)."""
+    t = np.arange(int(duration * 1000)) / 1000.0
+    x = 3.0 * np.sin(2 * np.pi * (mains + 0.07) * t + 0.4) + 0.1 * np.random.default_rng(
+        4).standard_normal(len(t))
+    assert len(detect_events(_rec(x))) == 0
