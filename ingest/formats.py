@@ -34,6 +34,10 @@ from ingest.recording import IngestError, Recording
 SNIFF_BYTES = 65536
 #: Options only the MCAP reader understands (others are shared or CSV-only).
 MCAP_ONLY = frozenset({"topics", "start", "end", "axis", "validate_crcs", "reader"})
+#: Options only the text reader understands: given for an MCAP file they were a TypeError
+#: traceback from read_mcap (``clutchbench info x.mcap --timezone Europe/Berlin``).
+TEXT_ONLY = frozenset({"timezone", "error_markers", "time_column", "time_unit", "encoding",
+                       "delimiter", "decimal"})
 #: Options that only matter for MCAP but are harmless elsewhere (a batch may mix formats): a
 #: text file is read in well under a second per hour of log, so it shows no progress bar.
 MCAP_HINTS = frozenset({"progress"})
@@ -170,7 +174,9 @@ def read(path: str | Path, *, format: str | None = None, **options: Any) -> Reco
         Passed to the reader (:func:`ingest.read_mcap` or :func:`ingest.read_csv`): e.g.
         ``channels={"torque": "MD1 Torque"}``, ``sort=True``, ``units=...``, ``rate=...``;
         MCAP only: ``topics``, ``start``, ``end``, ``axis``, ``validate_crcs``, ``reader``
-        (an error for a text file); ``progress`` (ignored for a text file).
+        (an error for a text file); ``progress`` (ignored for a text file); text only:
+        ``timezone``, ``error_markers``, ``time_column``, ``time_unit``, ``encoding``,
+        ``delimiter``, ``decimal`` (an error for an MCAP file).
         Options whose value is None are left out.
 
     Returns
@@ -198,7 +204,12 @@ def read(path: str | Path, *, format: str | None = None, **options: Any) -> Reco
         if wrong:
             raise IngestError(path, f"option(s) {', '.join(wrong)} apply to MCAP files only; "
                               f"this file is {fmt.name}")
+    else:
+        wrong = sorted(set(options) & TEXT_ONLY)
+        if wrong:
+            raise IngestError(path, f"option(s) {', '.join(wrong)} apply to text files (CSV, "
+                              f"LVM, catman) only; this file is {fmt.name}")
     return fmt.reader(path, **options)
 
 
-__all__ = ["Format", "FORMATS", "MCAP_ONLY", "read", "sniff"]
+__all__ = ["Format", "FORMATS", "MCAP_ONLY", "TEXT_ONLY", "read", "sniff"]

@@ -322,3 +322,15 @@ def test_info_and_convert_take_the_units_a_file_does_not_give(tmp_path, capsys):
     np.testing.assert_array_equal(rec.data["torque"].to_numpy(), [1.5, 2.5, 3.5, 4.5])
     code, _, err = run(capsys, "convert", str(src), str(tmp_path / "y.mcap"), "--unit", "Torque")
     assert code == 2 and "expected SOURCE=UNIT" in err and not (tmp_path / "y.mcap").exists()
+
+
+@pytest.mark.parametrize("command", ["info", "detect"])
+def test_a_text_only_option_for_an_mcap_file_is_one_line(capsys, command):
+    """``--timezone`` (naive CSV times) given for an MCAP file reached read_mcap, which has no
+    such parameter: a TypeError traceback, exit 1. Now one line naming the option, exit 2."""
+    code, out, err = run(capsys, command, DATA / "mcap" / "json_single.mcap",
+                         "--timezone", "Europe/Berlin")
+    assert code == 2 and "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "json_single.mcap" in lines[0]
+    assert "option(s) timezone apply to text files (CSV, LVM, catman) only" in lines[0]
