@@ -171,9 +171,27 @@ def test_area_reference_of_uniform_matches_direct_loop():
     rng = np.random.default_rng(2)
     y = np.sort(rng.uniform(0, 1, 500))  # area_reference draws from the sorted sample
     ref = area_reference(y, 10, n_sim=50, seed=4)
-    draws = np.random.default_rng(4).choice(y, size=(50, 10), replace=True)
-    direct = [stats.wasserstein_distance(d, y) for d in draws]
+    # both sides drawn, from two independent streams of the seed (one block of rows here)
+    measured_rng, predicted_rng = (np.random.default_rng(s)
+                                   for s in np.random.SeedSequence(4).spawn(2))
+    measured = measured_rng.choice(y, size=(50, 10), replace=True)
+    predicted = predicted_rng.choice(y, size=(50, 500), replace=True)
+    direct = [stats.wasserstein_distance(a, b) for a, b in zip(measured, predicted)]
     assert ref == pytest.approx(direct, rel=1e-10)
+
+
+def test_area_metric_rejects_a_right_model_at_its_level_with_a_small_prediction():
+    """A right model (measured and predicted samples from one normal law), n = 20 trials
+    against m = 50 predicted runs, 400 campaigns: the area test at 5 % rejects about 5 %.
+    Taking the 50 predicted values as the model's distribution itself (the measured side
+    drawn alone) rejected 13.5 % of these campaigns. Tolerance: +-3.3 binomial standard
+    errors of 400 campaigns (1.1 %)."""
+    rng = np.random.default_rng(7)
+    rejected = 0
+    for k in range(400):
+        predicted, measured = rng.normal(20, 4, 50), rng.normal(20, 4, 20)
+        rejected += area_validation(measured, predicted, n_sim=500, seed=k).p_value <= 0.05
+    assert 0.05 - 0.036 <= rejected / 400 <= 0.05 + 0.036
 
 
 def test_area_validation_p_value_detects_a_shift():

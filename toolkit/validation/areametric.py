@@ -7,9 +7,15 @@ Area validation metric (Ferson, Oberkampf & Ginzburg 2008, Comput. Methods Appl.
 
 in the unit of the quantity (N·m). It equals the 1-D Wasserstein (earth mover's) distance, computed
 by ``scipy.stats.wasserstein_distance``. Even a perfect model gives d > 0 with n trials, so d is
-reported against its *reference distribution*: d between n draws from the prediction and the
-prediction itself, simulated (seeded); the p-value is P(d_ref >= d_obs) with the (1 + k)/(1 + K)
-Monte Carlo convention.
+reported against its *reference distribution*: d between n draws from the prediction and m draws
+from it, m the prediction's own size, simulated (seeded); the p-value is P(d_ref >= d_obs) with
+the (1 + k)/(1 + K) Monte Carlo convention. Both sides are drawn because both sides of d_obs are
+samples: the measured one of n trials, the predicted one of m Monte Carlo runs. Drawing only the
+measured side (taking the m predicted values as the model's distribution itself) rejected a
+right model 13 % of the time at 5 % with m = 50, n = 20; for a stratified prediction (Latin
+hypercube, whose quantiles err less than an iid sample's) drawing the predicted side iid is
+conservative, by a factor of about sqrt(1 + n/m) in the spread of d: 1.005 at the report's
+m = 2000.
 
 Modified area metric (Voyles & Roy 2015, AIAA 2015-1374; Whiting et al. 2023, J. Verif. Valid.
 Uncert. Quantif. 8:011001): the measured ECDF is widened on both sides by the half-width of the
@@ -56,12 +62,14 @@ def quantile_area(a_sorted: np.ndarray, b_sorted: np.ndarray, *, shift: float = 
                   part: str = "abs") -> np.ndarray:
     """∫_0^1 g(Q_a(u) - Q_b(u)) du for sorted samples, exact on the union of step points.
 
-    ``a_sorted`` may be a batch (..., n) of sorted rows; ``b_sorted`` is (m,). ``part``:
+    ``a_sorted`` may be a batch (..., n) of sorted rows; ``b_sorted`` is (m,) or a batch of the
+    same leading shape as ``a_sorted``. ``part``:
     ``"abs"`` g = |·|; ``"plus"`` g = max(· - shift, 0); ``"minus"`` g = max(-· - shift, 0).
     """
     a = np.asarray(a_sorted, dtype=np.float64)
-    du, ia, ib = _quantile_grid(a.shape[-1], b_sorted.size)
-    diff = a[..., ia] - b_sorted[ib]
+    b = np.asarray(b_sorted, dtype=np.float64)
+    du, ia, ib = _quantile_grid(a.shape[-1], b.shape[-1])
+    diff = a[..., ia] - b[..., ib]
     if part == "abs":
         g = np.abs(diff)
     elif part == "plus":
@@ -72,19 +80,27 @@ def quantile_area(a_sorted: np.ndarray, b_sorted: np.ndarray, *, shift: float = 
 
 
 def area_reference(predicted, n: int, *, n_sim: int = 2000, seed: int = 0) -> np.ndarray:
-    """Area metric of ``n`` draws from the prediction against the prediction, ``n_sim`` times.
+    """Area metric of ``n`` draws from the prediction against ``m`` further draws from it,
+    ``n_sim`` times (``m`` the prediction's size).
 
-    The distribution of d for a perfect model at the same n (seeded with ``seed``). Vectorized:
-    one (n_sim, n) draw.
+    The distribution of d for a perfect model at the same n and the same Monte Carlo size m
+    (seeded with ``seed``; the two sides from independent streams). See the module docstring
+    for why both sides are drawn.
     """
     y = as_sample(predicted, "predicted amplitudes")
-    rng = np.random.default_rng(seed)
-    draws = np.sort(rng.choice(y, size=(int(n_sim), int(n)), replace=True), axis=1)
-    # in blocks of rows: the exact area works on (rows, n + m) arrays, which for thousands of
-    # trials would take gigabytes at once
-    rows = max(1, ROW_BLOCK_ELEMENTS // (int(n) + y.size))
-    return np.concatenate([quantile_area(draws[i:i + rows], y)
-                           for i in range(0, draws.shape[0], rows)])
+    n, m = int(n), y.size
+    measured_rng, predicted_rng = (np.random.default_rng(s)
+                                   for s in np.random.SeedSequence(seed).spawn(2))
+    measured = np.sort(measured_rng.choice(y, size=(int(n_sim), n), replace=True), axis=1)
+    # in blocks of rows: the predicted draws and the exact area work on (rows, n + m) arrays,
+    # which for thousands of trials would take gigabytes at once
+    rows = max(1, ROW_BLOCK_ELEMENTS // (n + m))
+    out = []
+    for i in range(0, measured.shape[0], rows):
+        block = measured[i:i + rows]
+        predicted_draws = np.sort(predicted_rng.choice(y, size=(block.shape[0], m)), axis=1)
+        out.append(quantile_area(block, predicted_draws))
+    return np.concatenate(out)
 
 
 @dataclass(frozen=True)
@@ -97,7 +113,8 @@ class AreaMetric(Result):
     d_relative : float
         d divided by the mean measured amplitude.
     reference_mean, reference_q95 : float, N·m
-        Mean and 95th percentile of d for a perfect model at the same n.
+        Mean and 95th percentile of d for a perfect model at the same n, against a prediction
+        of the same size m.
     p_value : float
         P(d_ref >= d) (Monte Carlo, (1 + k) / (1 + n_sim)).
     n, n_sim, seed : int
