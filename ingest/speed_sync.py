@@ -16,15 +16,19 @@ from ingest.trigger import robust_sigma
 
 
 def speed_channels(recording: Recording):
-    """(speed_drive, speed_driven) as arrays, or None without them (read once per record).
+    """(|speed_drive|, |speed_driven|) as arrays, or None without them (read once per record).
 
     A channel with no number in it (all NaN: a sensor not connected) is no channel: with it
     every event was flagged ``no_sync``, as if the speeds had been seen not to catch up.
+    Magnitudes: shafts turning the negative way, or an encoder mounted the other way round,
+    read negative speeds, whose driving side "catching up" from below was never seen (every
+    event flagged ``no_sync``); the clutch engages when the driving side's speed reaches the
+    driven side's, whichever sign the channels count it with.
     """
     data = recording.data
     if "speed_drive" not in data.columns or "speed_driven" not in data.columns:
         return None
-    pair = data["speed_drive"].to_numpy(), data["speed_driven"].to_numpy()
+    pair = np.abs(data["speed_drive"].to_numpy()), np.abs(data["speed_driven"].to_numpy())
     if any(not np.isfinite(v).any() for v in pair):
         return None
     return pair

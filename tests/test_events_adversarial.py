@@ -542,3 +542,19 @@ def test_strong_hum_alone_is_no_event(mains, duration):
     x = 3.0 * np.sin(2 * np.pi * (mains + 0.07) * t + 0.4) + 0.1 * np.random.default_rng(
         4).standard_normal(len(t))
     assert len(detect_events(_rec(x))) == 0
+
+
+@pytest.mark.parametrize("signs", [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0)])
+def test_speeds_counted_negative_still_give_the_synchronisation(signs):
+    """Shafts turning the negative way (or an encoder mounted the other way round) read
+    negative speeds: the driving side's catching-up was never seen and every engagement was
+    flagged no_sync. The catching-up is of the speeds' magnitudes."""
+    trace = _one(2.0, 5.0, noise=0.1)
+    data = trace.recording.data.copy()
+    data["speed_drive"] *= signs[0]
+    data["speed_driven"] *= signs[1]
+    df = detect_events(Recording(data, {"source": "reversed-encoder.csv"}))
+    ref = detect_events(trace.recording)
+    assert len(df) == 1 and not df["no_sync"].iloc[0]
+    assert df["sync_time"].iloc[0] == pytest.approx(ref["sync_time"].iloc[0], abs=1e-9)
+    assert ref["sync_time"].iloc[0] == pytest.approx(trace.truth["sync_time"].iloc[0], abs=2e-3)
