@@ -446,3 +446,24 @@ def test_synth_cli_refuses_to_overwrite_and_checks_options(tmp_path, capsys):
     assert main(cmd) == 0
     again = load_campaign(out).manifest
     assert again == c.manifest
+
+
+def test_synth_refuses_a_folder_holding_other_recordings(tmp_path, capsys):
+    """`synth --out` into a folder of (say) real bench recordings wrote its SIMULATED runs and
+    a manifest beside them, with or without --force; the folder then mixed the two and its
+    manifest listed only some of its recordings. It is refused, naming the foreign files, and
+    nothing is written."""
+    out = tmp_path / "bench"
+    out.mkdir()
+    (out / "real-run.csv").write_text("time_s,torque_Nm\n0,0\n0.001,0\n", encoding="utf-8")
+    (out / "notes.md").write_text("not a recording\n", encoding="utf-8")
+    before = sorted(p.name for p in out.iterdir())
+    for extra in ([], ["--force"]):
+        assert main(["synth", "--out", str(out), "--trials", "1", "--seed", "3", *extra]) == 2
+        err = capsys.readouterr().err
+        assert str(out) in err and "real-run.csv" in err and "choose another --out" in err
+        assert sorted(p.name for p in out.iterdir()) == before
+    # its own campaign's folder is still regenerated over itself
+    own = tmp_path / "own"
+    assert main(["synth", "--out", str(own), "--trials", "1", "--seed", "3"]) == 0
+    assert main(["synth", "--out", str(own), "--trials", "1", "--seed", "3", "--force"]) == 0

@@ -60,6 +60,7 @@ import scipy
 from ingest.amplitude import amplitude
 from toolkit.daq import SensorChain, data_sha256, to_recording
 from toolkit.errors import InputError
+from toolkit.report_inputs import RECORDING_SUFFIXES
 from toolkit.synth_bench import (DEFAULT_SPREADS, FINE_DT, BenchTruth, SimulatedEngagement, Spread,
                                  draw_engagement, engagement_draws, load_bench, meter_section,
                                  motor_ripple, read_sign, run_engagement)
@@ -374,6 +375,7 @@ def simulate_campaign(out_dir: str | Path, *, trials: int = 20, m_in: float | Se
         for p in targets:
             if p.exists():
                 raise FileExistsError(f"{p} exists; pass force=True (--force) to overwrite it")
+    _refuse_foreign_recordings(out_dir, manifest_path, targets)
     ps, line_ps, params_label = load_bench(params)
     out_dir.mkdir(parents=True, exist_ok=True)
     if force and manifest_path.exists():  # remove the recordings the old manifest listed
@@ -469,6 +471,32 @@ def simulate_campaign(out_dir: str | Path, *, trials: int = 20, m_in: float | Se
     replace_atomically(manifest_path,
                        lambda tmp: Path(tmp).write_text(text + "\n", encoding="utf-8"))
     return Campaign(path=out_dir, manifest=manifest)
+
+
+def _refuse_foreign_recordings(out_dir: Path, manifest_path: Path, targets: list[Path]) -> None:
+    """Refuse a folder that holds recordings other than this campaign's.
+
+    Written beside them, the SIMULATED runs would mix with (say) real bench recordings, and the
+    folder's manifest would then describe only some of its recordings; ``--force`` overwrites
+    a campaign, it does not make a foreign folder one. The campaign's own files are those its
+    present manifest lists and the ones about to be written."""
+    if not out_dir.is_dir():
+        return
+    own = {p.name for p in targets}
+    if manifest_path.exists():
+        try:
+            listed = json.loads(manifest_path.read_text(encoding="utf-8")).get("files", [])
+            own |= {nm for f in listed for nm in f.get("names", [])}
+        except (json.JSONDecodeError, AttributeError, TypeError, UnicodeDecodeError) as exc:
+            raise InputError(f"{manifest_path}: not a campaign manifest ({exc}); write the "
+                             f"simulated campaign to another folder") from None
+    foreign = sorted(f.name for f in out_dir.iterdir() if f.is_file()
+                     and f.suffix.lower() in RECORDING_SUFFIXES and f.name not in own)
+    if foreign:
+        raise InputError(f"{out_dir}: holds {len(foreign)} recording(s) that are not this "
+                         f"campaign's ({', '.join(foreign[:5])}{' ...' if len(foreign) > 5 else ''}"
+                         f"); a SIMULATED campaign is written to a new or empty folder, or over "
+                         f"its own: choose another --out")
 
 
 def simulate_preset(preset: str, out_dir: str | Path | None = None, *, force: bool = False,
