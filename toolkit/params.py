@@ -4,13 +4,18 @@ Format
 ------
 A parameter is an inline table with a value, a unit and a provenance::
 
-    [driving.inertia]
-    engaging_rotor = { value = 15825.06, unit = "kg*cm^2", provenance = "paper",
-                       ref = "Table 1, row 'Rotor of engaging machine'" }
+    [driving.disks.engaging_rotor]
+    J = { value = 15825.06, unit = "kg*cm^2", provenance = "paper",
+          ref = "Table 1, row 'Rotor of engaging machine', inertia" }
+    [driving.damping]
     zeta = { value = 0.064, unit = "1", provenance = "assumed",
              reason = "the paper's 'internal damping coefficient' read as a modal damping ratio" }
-    c = { value = 2.1e-3, unit = "kg/m", provenance = "calibrated",
-          target = "spline peak 230.04 N*m, Sec. 2.2" }
+    [clutch]
+    c = { value = 1.67422e+07, unit = "kg/m", provenance = "calibrated",
+          target = "helical-spline peaks 230.04 and 794.15 N*m, Sec. 2.2-2.3" }
+
+(lines as in the bundled ``data/params/bench-driving.toml`` and ``bench.toml``; the layout of a
+shaft line is docs/shafting.md §1, of a bench set docs/model.md)
 
 - ``value``: a number or a list of numbers, in ``unit``.
 - ``unit``: required; any unit pint parses (as spelt by :func:`ingest.units.parse_unit`:
@@ -29,7 +34,7 @@ A parameter is an inline table with a value, a unit and a provenance::
   An optional ``note`` is kept.
 
 A table that has no ``value`` key is a nested group (any depth); keys are addressed with dots,
-``ps.si("driving.inertia.engaging_rotor")``. A plain scalar (string, boolean, integer or float
+``ps.si("driving.disks.engaging_rotor.J")``. A plain scalar (string, boolean, integer or float
 that is not an inline table) or a list of plain scalars is an *option*, not a physical parameter,
 e.g. ``damping.model = "modal"``: options carry no unit and are read with :meth:`ParameterSet.option`.
 A value without a unit, without a provenance, or with a provenance missing its ``ref`` /
