@@ -245,7 +245,8 @@ def read_csv(
     else:
         if not nominal:
             raise IngestError(path, "no time column and no sample rate in the header; pass "
-                              "rate=<Hz> or time_column=<name>")
+                              "rate=<Hz> or time_column=<name> (command line: --rate HZ or "
+                              "--time-column NAME)")
         x0 = 0.0
         seg = lay.lvm.get("segment", {}) if lay.lvm else {}
         if "X0" in seg:

@@ -334,3 +334,25 @@ def test_a_text_only_option_for_an_mcap_file_is_one_line(capsys, command):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "json_single.mcap" in lines[0]
     assert "option(s) timezone apply to text files (CSV, LVM, catman) only" in lines[0]
+
+
+def test_rate_and_time_column_options_read_a_file_that_states_neither(capsys, tmp_path):
+    """A CSV with no time column the reader knows and no rate in its header was refused with
+    'pass rate=<Hz> or time_column=<name>', which the command line had no option for: the file
+    could not be read from it at all. --rate and --time-column are now reading options, and the
+    error names them."""
+    bare = tmp_path / "bare.csv"
+    bare.write_text("Torque [N·m]\n1\n2\n3\n4\n")
+    code, _, err = run(capsys, "info", bare)
+    assert code == 2 and "(command line: --rate HZ or --time-column NAME)" in err
+    code, out, _ = run(capsys, "info", bare, "--rate", "500", "--json")
+    summary = json.loads(out)[0]
+    assert summary["nominal_rate_hz"] == 500.0 and summary["duration_s"] == 3 / 500.0
+    stamp = tmp_path / "stamp.csv"
+    stamp.write_text("Stamp,Torque [N·m]\n0,1\n0.002,2\n0.004,3\n")
+    code, out, _ = run(capsys, "info", stamp, "--time-column", "Stamp", "--json")
+    summary = json.loads(out)[0]
+    assert summary["samples"] == 3 and summary["measured_rate_hz"] == pytest.approx(500.0)
+    for value in ("0", "-5", "nan", "fast"):
+        code, _, err = run(capsys, "info", bare, "--rate", value)
+        assert code == 2 and "--rate" in err and "Traceback" not in err

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import difflib
+import math
 
 from toolkit.errors import InputError
 
@@ -75,6 +76,17 @@ def intermix(p: argparse.ArgumentParser) -> None:
     p.__class__ = _Intermixed
 
 
+def sample_rate(text: str) -> float:
+    """A sample rate in Hz: a finite positive number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number (Hz)") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text}: a sample rate is a positive number of Hz")
+    return value
+
+
 def one(value: str) -> list[str]:
     """One argument as a list (for ``action="extend"``: taken verbatim, commas and all)."""
     return [value]
@@ -104,7 +116,9 @@ def pairs(items: list[str] | None, option: str, form: str,
 def add_reading_arguments(p: argparse.ArgumentParser) -> None:
     """The options of :func:`ingest.read` a user of the command line needs to read a file the
     reader cannot map alone: the channel mapping, units the file does not state, the SI
-    assumption, sorting a backwards time axis, the zone of naive local timestamps. (The MCAP topics are :func:`add_topic_options`.)"""
+    assumption, sorting a backwards time axis, the zone of naive local timestamps, the sample
+    rate and the time column where the file does not say. (The MCAP topics are
+    :func:`add_topic_options`.)"""
     p.add_argument("--channel", dest="channels", action="extend", type=one,
                    metavar="CANONICAL=SOURCE", default=None,
                    help="explicit channel mapping, repeatable, e.g. --channel 'torque=MD1 "
@@ -121,6 +135,11 @@ def add_reading_arguments(p: argparse.ArgumentParser) -> None:
                    help="reorder samples whose time goes backwards instead of failing")
     p.add_argument("--timezone", metavar="ZONE",
                    help="IANA zone (e.g. Europe/Berlin) of a CSV's naive local timestamps")
+    p.add_argument("--rate", type=sample_rate, metavar="HZ",
+                   help="sample rate where the file states none (a CSV without a time column: "
+                        "its time axis)")
+    p.add_argument("--time-column", metavar="NAME",
+                   help="the CSV's time column, where its name and unit do not say so")
 
 
 def add_topic_options(p: argparse.ArgumentParser) -> None:
@@ -151,6 +170,10 @@ def reading_options(args: argparse.Namespace) -> dict:
         out["sort"] = True
     if getattr(args, "timezone", None):
         out["timezone"] = args.timezone
+    if getattr(args, "rate", None):
+        out["rate"] = args.rate
+    if getattr(args, "time_column", None):
+        out["time_column"] = args.time_column
     if getattr(args, "topics", None):
         out["topics"] = args.topics
     return out
