@@ -171,6 +171,11 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
         free = fit["free"]
         model = fit_model(ts, free, dt) + pre
         post = pre + float(free["coef"][0])
+        if float(t[n - 1]) - t0 < opts["post_window"]:
+            # as on the filtered path: a record that ends sooner after the onset shows no
+            # settled level, and the fit's step is then an extrapolation (80 N·m for a 12.4
+            # N·m level 8 ms before the end)
+            post = float("nan")
         frequency = float(free["freqs"][np.argmax(np.hypot(free["coef"][1::2],
                                                            free["coef"][2::2]))])
         fit_rms = free["rms"]

@@ -558,3 +558,19 @@ def test_speeds_counted_negative_still_give_the_synchronisation(signs):
     assert len(df) == 1 and not df["no_sync"].iloc[0]
     assert df["sync_time"].iloc[0] == pytest.approx(ref["sync_time"].iloc[0], abs=1e-9)
     assert ref["sync_time"].iloc[0] == pytest.approx(trace.truth["sync_time"].iloc[0], abs=2e-3)
+
+
+@pytest.mark.parametrize("before_end", [0.008, 0.03, 0.1])
+def test_a_fitted_engagement_the_record_cuts_has_no_made_up_post_level(before_end):
+    """The same below 45 dB, where the fit measures: its step was taken as the post level
+    however little of the record followed the onset (80 N·m for a 12.4 N·m level 8 ms before
+    the end; 12.8 at 30 ms), and overshoot with it. Now NaN, as on the filtered path, when the
+    record holds less than post_window (0.15 s) after the onset."""
+    t0 = 3.0 - before_end
+    df = detect_events(_one(t0, 3.0, noise=0.3).recording)
+    assert len(df) == 1
+    row = df.iloc[0]
+    assert row["truncated"] and row["estimator"] == "fit"
+    assert np.isnan(row["post_level"]) and np.isnan(row["amplitude_overshoot"])
+    assert np.isnan(row["duration"])
+    assert row["onset_time"] == pytest.approx(t0, abs=5e-3)
