@@ -79,7 +79,9 @@ class SensorChain:
     meter_order : int
         Order of the meter's Butterworth response (2, assumed).
     meter_range : float, N·m
-        Saturation of the meter's output: ±200 N·m, Table 3 "Rated torque/(N·m) 200".
+        Saturation of the meter's output: ±200 N·m, Table 3 "Rated torque/(N·m) 200" (the
+        table's equipment column is lost in the paper's text; why this row is read as the
+        meter's is in data/paper/reported.toml).
     adc_bits : int
         DAQ resolution, 16 bit (assumed; a common bench DAQ card).
     adc_range : float, N·m

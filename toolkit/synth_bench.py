@@ -88,7 +88,9 @@ class BenchTruth:
         Rated torque of the working motor: 25 N·m (Sec. 2.2, "motors of the test bench ... rated
         torque of 25 N·m").
     rated_load : float, N·m
-        Rated torque of the load motor: 10 kW at 2000 r/min (Table 3) = 47.75 N·m.
+        Rated torque of the load motor: 10 kW at 2000 r/min = 47.75 N·m (assumed: Table 3 gives
+        the rated power 10 kW and the *maximum* speed 2000 r/min, not the rated speed; at a
+        lower rated speed the rated torque, and the ripple, would be larger).
     pre_time : (float, float)
         Bounds of the time from the start of a recording (or of the end of the previous
         engagement's release) to the speed synchronisation, when the free-running driving side
@@ -98,7 +100,8 @@ class BenchTruth:
     hold_time : float
         Time kept after the impact onset, s (1.2 s: the impact is over in ~0.15 s, Fig. 12).
     release_time : float
-        Raised-cosine release of the torque between two engagements in one recording, s (0.3 s).
+        Raised-cosine release of the torque between two engagements in one recording, s (0.3 s,
+        assumed: the paper describes one engagement per test).
     """
 
     spreads: tuple[Spread, ...] = DEFAULT_SPREADS
