@@ -60,6 +60,28 @@ def test_report_refuses_to_overwrite_before_any_work(cli_report, capsys):
     assert {p.name: p.stat().st_mtime_ns for p in cli_report.iterdir() if p.is_file()} == before
 
 
+def test_any_page_of_an_earlier_report_stops_the_report_before_any_work(tmp_path, monkeypatch,
+                                                                         capsys):
+    """The CLI's check before the work and write_report's own refusal after it each listed the
+    report's pages: a page missing from the CLI's list would be found only after the work. Both
+    read REPORT_FILES now."""
+    import toolkit.report
+    from toolkit.report import REPORT_FILES
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the report was built before the overwrite check")
+
+    monkeypatch.setattr(toolkit.report, "build_report", no_work)
+    for kind, name in REPORT_FILES.items():
+        out = tmp_path / kind
+        out.mkdir()
+        (out / name).write_text("earlier")
+        assert main(["report", *RUNS, "--out", str(out)]) == 2
+        _one_error_line(capsys.readouterr().err, f"{out / name} exists", "--force")
+        with pytest.raises(FileExistsError, match=name):  # and the library refuses it too
+            toolkit.report.write_report(toolkit.report.Report({}, {}), out)
+
+
 def test_default_output_and_how_to_overwrite(tmp_path, monkeypatch, capsys):
     """Without --out the report goes to reports/example/ (the main job, issue 7); a second run
     stops before any work, says how to overwrite, and leaves the earlier report as it was."""

@@ -63,6 +63,9 @@ PACKAGES = ("clutchbench", "numpy", "scipy", "pandas", "statsmodels", "matplotli
 #: Where ``clutchbench report`` writes without ``--out`` (the main job, issue 7). Ignored by git:
 #: a committed copy would make the README's first command refuse to overwrite on a fresh clone.
 DEFAULT_OUT = Path("reports") / "example"
+#: The pages :func:`write_report` writes into its folder, by kind (``figures/`` beside them);
+#: ``clutchbench report`` checks these for an earlier report before any work.
+REPORT_FILES = {"html": "report.html", "json": "results.json", "md": "report.md"}
 
 
 # ------------------------------------------------------------------------------------ model
@@ -546,7 +549,7 @@ def write_report(report: Report, out: str | Path, *, force: bool = False) -> dic
     from toolkit.cli.output import dumps, refuse_overwrite
 
     out = Path(out)
-    paths = {"html": out / "report.html", "json": out / "results.json", "md": out / "report.md"}
+    paths = {kind: out / name for kind, name in REPORT_FILES.items()}
     for p in paths.values():
         refuse_overwrite(p, force)
     check_out_dir(out)

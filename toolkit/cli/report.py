@@ -135,12 +135,12 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from toolkit.report import DEFAULT_OUT, check_out_dir, write_report
+    from toolkit.report import DEFAULT_OUT, REPORT_FILES, check_out_dir, write_report
 
     force = args.force
     out = DEFAULT_OUT if args.out is None else Path(args.out)
     if not force:  # fail before the work, not after
-        for name in ("report.html", "results.json", "report.md"):
+        for name in REPORT_FILES.values():
             if (out / name).exists():
                 raise FileExistsError(f"{out / name} exists (a report written before): pass "
                                       "--force to overwrite it, or --out DIR to write elsewhere")
