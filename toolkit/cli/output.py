@@ -15,6 +15,9 @@ from toolkit.errors import InputError
 
 
 def _jsonable(obj: Any) -> Any:
+    # NaN/inf become None: what the CLI prints is strict JSON for other programs. The MCAP
+    # writer's copy (ingest.mcap_writer._jsonable) keeps them on purpose, so that a recording's
+    # meta reads back as it was; ingest may not import toolkit, hence two.
     if isinstance(obj, dict):
         return {str(k): _jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
