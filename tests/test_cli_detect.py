@@ -277,3 +277,14 @@ def test_an_unknown_option_is_the_subcommands_usage_error_naming_it(files, capsy
     # an unknown option before the command stays the top-level parser's
     assert main(["--definiton", "detect", path]) == 2
     assert capsys.readouterr().err.startswith("usage: clutchbench [-h]")
+
+
+def test_files_may_follow_options_as_for_info_and_convert(files, capsys):
+    """``detect a.csv --definition peak b.csv`` was 'unrecognized arguments: b.csv' (argparse
+    takes the positionals in one run), while info and convert take files after options; now
+    the same table as with the files together."""
+    a, b = str(files["three.csv"][0]), str(files["two.csv"][0])
+    code, split, err = _json(capsys, ["detect", a, "--definition", "peak", b, "--json"])
+    assert code == 0 and err == ""
+    code, together, _ = _json(capsys, ["detect", a, b, "--json"])
+    assert split == together and len(split["events"]) == 5

@@ -23,8 +23,8 @@ from ingest.atomic import replace_atomically
 from ingest.events import COLUMN_UNITS, METHODS, detect_events, validate_options
 from ingest.formats import read
 from toolkit.cli import BAD_INPUT, _one_line
-from toolkit.cli.arguments import (add_reading_arguments, add_topic_options, reading_options,
-                                   recording_files)
+from toolkit.cli.arguments import (add_reading_arguments, add_topic_options, intermix,
+                                   reading_options, recording_files)
 from toolkit.cli.output import print_json, print_table, refuse_overwrite
 from toolkit.errors import InputError
 
@@ -59,6 +59,7 @@ def register(subparsers) -> None:
     p.add_argument("--force", action="store_true", help="overwrite an existing --csv OUT")
     add_reading_arguments(p)
     add_topic_options(p)
+    intermix(p)  # files after options, as info and convert take them
     p.set_defaults(func=run)
 
 
