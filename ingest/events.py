@@ -13,7 +13,8 @@ The raw trace is kept for the flags.
 Detection (vectorised numpy over the whole record, the statistics in :mod:`ingest.trigger`;
 loops run over candidate events only):
 
-0. dropouts (NaN runs, and +-inf samples: a DAQ's out-of-range) are bridged, for the statistic
+0. dropouts (NaN runs, and +-inf samples: a DAQ's out-of-range, as are instruments' overflow
+   codes of magnitude :data:`OVERFLOW_CODE` and more, SCPI's 9.9E37) are bridged, for the statistic
    only, by a straight line between the medians of the samples either side
    (:func:`ingest.trigger.bridge_dropouts`); the measurement skips them and flags the event
    ``dropout``;
@@ -78,6 +79,10 @@ from ingest.trigger import (bridge_dropouts, detrended_deviation, deviation_gain
                             resolution, robust_sigma, rounding_sigma, split_runs, sta_lta)
 
 METHODS = ("mad", "sta_lta")
+#: N·m: a torque sample at or beyond this magnitude is an instrument's overflow code (SCPI
+#: instruments write 9.9E37 for an overflow and 9.91E37 for not-a-number; a float32 log
+#: saturates at 3.4E38), out of range like +-inf. No torque meter reads within 1e20 of it.
+OVERFLOW_CODE = 1e30
 
 #: Default options. Values are assumed, with the reason given (no paper value exists):
 DEFAULTS = {
@@ -292,8 +297,15 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     #    event). So are +-inf samples (a DAQ's out-of-range, kept by the readers and reported
     #    as infinite_value): one made the whole statistic NaN and the record's engagements
     #    vanished without a word; the measurement skips them too and flags the event dropout
-    #    and clipped
-    nan_idx = np.flatnonzero(~np.isfinite(x_raw))
+    #    and clipped. So are an instrument's overflow codes, numbers no torque meter reads
+    #    (SCPI's 9.9E37 and 9.91E37, a float32 log's 3.4E38): read as +-inf, since the
+    #    statistic's cumulative sum carried 20 of them as 2e39 and lost every later digit of
+    #    the torque (the record's later engagements vanished)
+    nan_idx = np.flatnonzero(~(np.abs(x_raw) < OVERFLOW_CODE))
+    codes = nan_idx[np.isfinite(x_raw[nan_idx])]
+    if len(codes):
+        x_raw = x_raw.copy()  # the recording's own array is never written
+        x_raw[codes] = np.copysign(np.inf, x_raw[codes])
     x = x_raw
     if len(nan_idx):
         if len(nan_idx) == n:
@@ -306,7 +318,8 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     # a quantised reading (ADC counts, a rounded log) whose noise is below its step has a MAD
     # of 0: its noise is taken as the quantisation noise q / sqrt(12) (single-count flips of a
     # quiet reading made dozens of events at "8 sigmas" of a zero spread)
-    q_noise = resolution(x_raw[1::step] - x_raw[:-1:step]) / math.sqrt(12.0)
+    with np.errstate(invalid="ignore"):  # inf - inf in a run out of range: NaN, ignored
+        q_noise = resolution(x_raw[1::step] - x_raw[:-1:step]) / math.sqrt(12.0)
     sigma_x = max(sigma_x, q_noise)
     glitches = np.zeros(0, dtype=np.int64)
     if opts["despike"]:

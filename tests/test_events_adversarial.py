@@ -574,3 +574,23 @@ def test_a_fitted_engagement_the_record_cuts_has_no_made_up_post_level(before_en
     assert np.isnan(row["post_level"]) and np.isnan(row["amplitude_overshoot"])
     assert np.isnan(row["duration"])
     assert row["onset_time"] == pytest.approx(t0, abs=5e-3)
+
+
+@pytest.mark.parametrize("code", [9.9e37, 9.91e37, -9.9e37, 3.4028235e38])
+def test_an_instruments_overflow_code_is_out_of_range_not_a_number(code):
+    """Instruments write an overflow as a number: SCPI's 9.9E37 (9.91E37 for not-a-number),
+    a float32 log its largest value. 20 such samples at 3 s made every later engagement
+    vanish (the statistic's cumulative sum carried 2e39 from then on, and lost every digit of
+    the torque) and reported one 'event' of 0.11 N·m there. They are out of range, as +-inf is:
+    bridged, never an event, and an event over them flagged dropout and clipped."""
+    trace = et.campaign(3, seed=1, noise=0.1, spacing=10.0)
+    x = trace.recording.data["torque"].to_numpy().copy()
+    ref = detect_events(_rec(x))
+    x[3000:3020] = code
+    df = detect_events(_rec(x))
+    assert len(df) == len(ref) == 3
+    assert np.allclose(df["amplitude_peak"], ref["amplitude_peak"], rtol=1e-9)
+    x[int(trace.truth["onset_time"].iloc[1] * 1000) + 40] = code  # in an engagement's window
+    hit = detect_events(_rec(x)).iloc[1]
+    assert hit["dropout"] and hit["clipped"]
+    assert hit["amplitude_peak"] == pytest.approx(ref["amplitude_peak"].iloc[1], rel=0.02)
