@@ -467,3 +467,18 @@ def test_synth_refuses_a_folder_holding_other_recordings(tmp_path, capsys):
     own = tmp_path / "own"
     assert main(["synth", "--out", str(own), "--trials", "1", "--seed", "3"]) == 0
     assert main(["synth", "--out", str(own), "--trials", "1", "--seed", "3", "--force"]) == 0
+
+
+def test_synth_m_in_repeated_keeps_every_torque(tmp_path):
+    """``--m-in`` was nargs="+" with the default store action: ``--m-in 4 --m-in 8`` (as the
+    other repeatable options are written) kept only 8, a one-torque campaign, silently. Both
+    forms now give the same two-torque campaign."""
+    manifests = []
+    for name, form in (("repeated", ["--m-in", "4", "--m-in", "8"]),
+                       ("listed", ["--m-in", "4", "8"])):
+        out = tmp_path / name
+        assert main(["synth", "--out", str(out), "--trials", "1", "--seed", "3", *form]) == 0
+        manifests.append(load_campaign(out).manifest)
+    assert [e["m_in_set"] for e in manifests[0]["engagements"]] == [4.0, 8.0]
+    assert [e["m_in_set"] for e in manifests[0]["engagements"]] == \
+        [e["m_in_set"] for e in manifests[1]["engagements"]]

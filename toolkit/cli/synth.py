@@ -33,9 +33,11 @@ def register(subparsers) -> None:
                    help="regenerate a bundled campaign with its own options and seed")
     p.add_argument("--trials", type=int, default=20, help="engagements per engaging torque "
                    "(default 20)")
-    p.add_argument("--m-in", type=float, nargs="+", default=[6.0], metavar="N·m",
-                   help="engaging-motor torque(s), N·m (default 6; several: a multi-torque "
-                   "campaign)")
+    # extend: repeated (--m-in 4 --m-in 8) kept only the last under nargs="+" alone; no
+    # default list, which extend would add to (6 is filled in by run)
+    p.add_argument("--m-in", type=float, nargs="+", action="extend", metavar="N·m",
+                   help="engaging-motor torque(s), N·m (default 6; several, after one flag or "
+                   "repeated: a multi-torque campaign)")
     p.add_argument("--m-t", type=float, default=12.0, metavar="N·m",
                    help="working-motor torque, N·m (default 12)")
     p.add_argument("--seed", type=seed, default=20260612, help="campaign seed (default 20260612)")
@@ -55,6 +57,8 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from toolkit.synth import simulate_campaign, simulate_preset
 
+    if args.m_in is None:
+        args.m_in = [6.0]
     if args.preset:
         explicit = [flag for flag, value, default in (
             ("--trials", args.trials, 20), ("--m-in", args.m_in, [6.0]), ("--m-t", args.m_t, 12.0),
