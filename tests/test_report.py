@@ -149,6 +149,17 @@ def test_verdict_is_the_like_with_like_verdict(report):
     assert cond["like_with_like"]["criteria"]["section"] == "like_with_like"
 
 
+@pytest.mark.parametrize("verdicts, worst", [
+    (["ACCEPT", "INCONCLUSIVE", "REJECT"], "REJECT"), (["ACCEPT", "INCONCLUSIVE"], "INCONCLUSIVE"),
+    (["ACCEPT", "ACCEPT"], "ACCEPT"), ([], "INCONCLUSIVE")])
+def test_the_campaign_verdicts_combine_their_torques_by_one_rule(verdicts, worst):
+    """The report's verdict and the paper comparison's were combined by two copies of the rule,
+    and only one said that no assessed torque is INCONCLUSIVE (the other said ACCEPT)."""
+    from toolkit.report import _worst_verdict
+
+    assert _worst_verdict(verdicts) == worst
+
+
 def test_paper_deviations_are_the_recomputed_ones(report):
     r = report.results
     expected = _json(paper_deviations(load_reported()).to_dict())

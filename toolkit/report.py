@@ -91,6 +91,14 @@ class Report:
         return self.results["verdict"]
 
 
+def _worst_verdict(verdicts: Sequence[str]) -> str:
+    """A campaign's verdict from its torques' (the report's and the paper comparison's alike):
+    REJECT if any rejects, else INCONCLUSIVE if any is, or there are none, else ACCEPT."""
+    if "REJECT" in verdicts:
+        return "REJECT"
+    return "INCONCLUSIVE" if "INCONCLUSIVE" in verdicts or not verdicts else "ACCEPT"
+
+
 def _versions() -> dict:
     out = {"python": platform.python_version()}
     for name in PACKAGES:
@@ -356,10 +364,6 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
                                       for lv in levels},
                                      seed=seed)
     unresolved = _unresolved(assessed, n_mc)
-    verdicts = [c["like_with_like"].verdict for c in assessed]
-    verdict = ("REJECT" if "REJECT" in verdicts else "INCONCLUSIVE" if "INCONCLUSIVE" in verdicts
-               or not verdicts else "ACCEPT")
-    paper_verdicts = [c["paper"].verdict for c in assessed]
     lap("validate")
 
     reported = load_reported()
@@ -369,11 +373,10 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
     results: dict[str, Any] = {
         "title": "clutchbench validation report",
         "data": data_origin(paths, recs),
-        "verdict": verdict,
+        "verdict": _worst_verdict([c["like_with_like"].verdict for c in assessed]),
         "verdict_basis": "like_with_like criteria (measured torque meter vs predicted "
                          f"{section}); worst over engaging torques",
-        "paper_comparison_verdict": ("REJECT" if "REJECT" in paper_verdicts else "INCONCLUSIVE"
-                                     if "INCONCLUSIVE" in paper_verdicts else "ACCEPT"),
+        "paper_comparison_verdict": _worst_verdict([c["paper"].verdict for c in assessed]),
         "unresolved": unresolved,
         "definition": definition,
         "section": section,
