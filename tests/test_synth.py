@@ -482,3 +482,12 @@ def test_synth_m_in_repeated_keeps_every_torque(tmp_path):
     assert [e["m_in_set"] for e in manifests[0]["engagements"]] == [4.0, 8.0]
     assert [e["m_in_set"] for e in manifests[0]["engagements"]] == \
         [e["m_in_set"] for e in manifests[1]["engagements"]]
+
+
+def test_synth_only_repeated_keeps_every_run(tmp_path):
+    """``--only 0 --only 1`` kept only run 1 (nargs="+" with the default store action)."""
+    out = tmp_path / "c"
+    assert main(["synth", "--out", str(out), "--trials", "3", "--seed", "3", "--only", "0",
+                 "--only", "2"]) == 0
+    written = sorted(p.name for p in out.iterdir() if p.name.startswith("run-"))
+    assert written == ["run-000.csv", "run-002.csv"]

@@ -47,8 +47,9 @@ def register(subparsers) -> None:
                    help="engagements in one long recording (default 1)")
     p.add_argument("--params", type=Path, help="bench parameter file (default the bundled "
                    "data/params/bench.toml)")
-    p.add_argument("--only", type=int, nargs="+", metavar="RUN",
-                   help="write only these run indices (each depends on its own seeds)")
+    p.add_argument("--only", type=int, nargs="+", action="extend", metavar="RUN",
+                   help="write only these run indices, after one flag or repeated (each "
+                   "depends on its own seeds)")
     p.add_argument("--force", action="store_true", help="overwrite an existing campaign")
     p.add_argument("--json", action="store_true", help="print the manifest as JSON")
     p.set_defaults(func=run)
