@@ -356,3 +356,15 @@ def test_rate_and_time_column_options_read_a_file_that_states_neither(capsys, tm
     for value in ("0", "-5", "nan", "fast"):
         code, _, err = run(capsys, "info", bare, "--rate", value)
         assert code == 2 and "--rate" in err and "Traceback" not in err
+
+
+def test_info_says_in_words_what_a_file_does_not_state(capsys, tmp_path):
+    """'rate - Hz stated / 1000 Hz measured, start -' read as a number with a unit; a rate or
+    start the file does not give is now said so."""
+    code, out, _ = run(capsys, "info", DATA / "csv" / "plain_comma.csv")
+    assert code == 0
+    assert "rate not stated / 1000 Hz measured, start not stated" in out
+    one = tmp_path / "one.csv"
+    one.write_text("time [s],torque [N·m]\n0,1\n")
+    code, out, _ = run(capsys, "info", one)
+    assert code == 0 and "rate not stated / none measured (one sample)" in out

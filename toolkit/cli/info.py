@@ -57,10 +57,13 @@ def run(args: argparse.Namespace) -> int:
 def _print_human(s: dict) -> None:
     out = sys.stdout
     print(f"{s['source']}  ({s['format']}, sha256 {s['sha256'][:12]}...)", file=out)
+    # a value the file does not give is said in words ("rate - Hz stated" read as a number)
+    stated = "not stated" if s["nominal_rate_hz"] is None else \
+        f"{format_value(s['nominal_rate_hz'])} Hz stated"
+    measured = "none measured (one sample)" if s["measured_rate_hz"] is None else \
+        f"{format_value(s['measured_rate_hz'], 6)} Hz measured"
     print(f"  samples {s['samples']}, duration {format_value(s['duration_s'], 7)} s, "
-          f"rate {format_value(s['nominal_rate_hz'])} Hz stated / "
-          f"{format_value(s['measured_rate_hz'], 6)} Hz measured, "
-          f"start {s['start_time'] or '-'}", file=out)
+          f"rate {stated} / {measured}, start {s['start_time'] or 'not stated'}", file=out)
     if s.get("time_source"):
         print(f"  time from {s['time_source']}", file=out)
     rows = [(name, c.get("source"), c.get("unit"), c.get("si_unit"),
