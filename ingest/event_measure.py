@@ -41,6 +41,21 @@ def _lowpass_sos(cutoff: float, fs: float) -> np.ndarray:
     return signal.butter(4, cutoff, fs=fs, output="sos")
 
 
+def _filtered_cutoff(fit, noise: float) -> float:
+    """The filtered estimate's low-pass cut-off (Hz): 100 Hz (Fig. 12's modes are 10-50 Hz;
+    the order-4 filter, applied forwards and backwards, keeps 99.2 % of 50 Hz), or 3 x the
+    highest frequency among the modes of a fit that reaches the noise (``fit``, None: none),
+    counting the modes of at least a tenth of the strongest's amplitude, where that is more
+    (it keeps 99.97 % there): an engagement ringing at 80 or 120 Hz was cut to 92 and 70 %."""
+    if fit is None or not fit["free"]["rms"] <= 1.5 * noise + 1e-12:
+        return 100.0
+    free = fit["free"]
+    sizes = np.hypot(free["coef"][1::2], free["coef"][2::2])
+    if not len(sizes) or not sizes.max() > 0:
+        return 100.0
+    return max(100.0, 3.0 * float(np.max(free["freqs"][sizes >= 0.1 * sizes.max()])))
+
+
 def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
              definition, dt, sigma_x, x_unfiltered, speeds=False, noise_floor=0.0,
              gap_limit=None, hum=None):
@@ -159,6 +174,7 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
         fr = fit["free"]
         _, drop = second_step(ts[span], fr, fr["t0"] + 0.02, ts[span][-1] - 0.03)
         merged = bool(drop > 50.0 * level ** 2 and drop > opts["merged_fraction"] * raw_peak ** 2)
+    tried = fit  # kept for the filtered path's cut-off
     if not use_fit:
         fit = None
     fit_poor = fit is None or fit["free"]["rms"] > 1.5 * max(noise, sigma_x) + 1e-12
@@ -180,7 +196,8 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
                                                            free["coef"][2::2]))])
         fit_rms = free["rms"]
     else:
-        # fallback: the despiked trace, low-passed (zero phase) at 100 Hz when fs allows.
+        # fallback: the despiked trace, low-passed (zero phase) at 100 Hz (or 3 x the tried
+        # fit's modes, _filtered_cutoff) when fs allows.
         # onset: on the despiked trace before any low-pass (a zero-phase filter's pre-ringing
         # moves a jump's first departure earlier by ~1/cut-off): the first sample of three in a
         # row beyond 4 noise sigmas, less half a sample (the departure lies between samples)
@@ -201,7 +218,8 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
             jump = np.zeros(len(fill))
             if np.isfinite(fill[k_on]):
                 jump[k_on:] = fill[k_on] - pre
-            fill = signal.sosfiltfilt(_lowpass_sos(100.0, fs), fill - jump) + jump
+            cutoff = min(_filtered_cutoff(tried, max(noise, sigma_x)), 0.4 * fs)
+            fill = signal.sosfiltfilt(_lowpass_sos(cutoff, fs), fill - jump) + jump
         model = np.where(ok, fill, np.nan)
         # before the onset the event has not started: the pre level
         model = np.where(ts < t0, pre, model)

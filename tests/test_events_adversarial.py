@@ -30,9 +30,9 @@ def _rec(x, rate=1000.0):
                      {"source": "adversarial.csv", "nominal_rate": rate})
 
 
-def _one(t0, duration, *, amplitude=20.0, noise=0.1, rate=1000.0, seed=0, **kw):
+def _one(t0, duration, *, amplitude=20.0, noise=0.1, rate=1000.0, seed=0, frequency=25.0, **kw):
     """One Fig. 12-like engagement (25 Hz, 0.15 s impact, 20 % jump) at ``t0``."""
-    shape = pd.DataFrame({"amplitude": [amplitude], "frequency": [25.0], "impact": [0.15],
+    shape = pd.DataFrame({"amplitude": [amplitude], "frequency": [frequency], "impact": [0.15],
                           "level_fraction": [0.4], "jump": [0.2], "c": [0.2], "sign": [1.0]})
     return et.engagement_trace([t0], shape, duration=duration, rate=rate, noise=noise, seed=seed,
                                **kw)
@@ -594,3 +594,16 @@ def test_an_instruments_overflow_code_is_out_of_range_not_a_number(code):
     hit = detect_events(_rec(x)).iloc[1]
     assert hit["dropout"] and hit["clipped"]
     assert hit["amplitude_peak"] == pytest.approx(ref["amplitude_peak"].iloc[1], rel=0.02)
+
+
+@pytest.mark.parametrize("frequency", [60.0, 80.0, 120.0])
+def test_a_clean_engagement_above_50_hz_is_not_cut_by_the_100_hz_filter(frequency):
+    """Above 45 dB the amplitudes come from the window low-passed at 100 Hz: an engagement
+    ringing at 80 or 120 Hz (a stiffer bench than Fig. 12's) measured 18.5 and 14.0 of its
+    20 N·m, unflagged, the cleaner recording giving the worse number. The cut-off is now at
+    least 3 x the fitted modes' frequencies (the filter then keeps 99.97 % of them)."""
+    trace = _one(2.0, 5.0, noise=0.02, frequency=frequency)
+    df = detect_events(trace.recording)
+    assert len(df) == 1 and df["estimator"].iloc[0] == "filtered"
+    assert df["amplitude_peak"].iloc[0] == pytest.approx(trace.truth["amplitude_peak"].iloc[0],
+                                                         rel=0.02)
