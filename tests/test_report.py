@@ -160,6 +160,20 @@ def test_the_campaign_verdicts_combine_their_torques_by_one_rule(verdicts, worst
     assert _worst_verdict(verdicts) == worst
 
 
+def test_the_report_prints_a_number_as_the_terminal_does():
+    """The report's number filter was a second copy of the terminal's format_value (4 significant
+    digits, "-" for none or non-finite); it now is that function, plus yes/no for a flag."""
+    from toolkit.cli.output import format_value
+    from toolkit.report import _num
+
+    for v in (None, 0, -3, np.int64(12345678), 0.1234567, 1e-9, -2.5e5, np.float32(2.5),
+              float("nan"), -np.inf, "text"):
+        for digits in (3, 4, 6):
+            assert _num(v, digits) == format_value(v, digits)
+    assert _num(0.1234567) == "0.1235" and _num(float("nan")) == "-" and _num(7) == "7"
+    assert (_num(True), _num(False)) == ("yes", "no")
+
+
 def test_paper_deviations_are_the_recomputed_ones(report):
     r = report.results
     expected = _json(paper_deviations(load_reported()).to_dict())

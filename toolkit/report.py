@@ -38,8 +38,9 @@ import pandas as pd
 
 from ingest.recording import file_sha256
 from toolkit import __version__
-# the one default of --n-mc and of the library; it lives in the light CLI module, whose --help
-# must not wait for this module's imports
+# numbers formatted as the terminal does, and the one default of --n-mc: both live in the light
+# CLI modules, whose --help must not wait for this module's imports
+from toolkit.cli.output import format_value
 from toolkit.cli.report import DEFAULT_N_MC
 from toolkit.criteria import load_criteria
 from toolkit.errors import InputError
@@ -520,17 +521,11 @@ def _environment():
 
 
 def _num(x: Any, digits: int = 4) -> str:
-    if x is None:
-        return "-"
+    """A number as the terminal prints it (:func:`toolkit.cli.output.format_value`: "-" for
+    none or non-finite), a yes/no for a flag."""
     if isinstance(x, bool):
         return "yes" if x else "no"
-    if isinstance(x, (int, np.integer)):
-        return str(int(x))
-    if isinstance(x, (float, np.floating)):
-        if not np.isfinite(x):
-            return "-"
-        return f"{float(x):.{digits}g}"
-    return str(x)
+    return format_value(x, digits)
 
 
 def render(report: Report, kind: str = "html") -> str:
