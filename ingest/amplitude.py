@@ -92,14 +92,15 @@ def _half_pp(hi, lo, pre):
 
 
 def peak_index(x, definition: str = "peak", *, pre=None, post=None, axis: int = -1) -> np.ndarray:
-    """Index along ``axis`` of the sample that sets the amplitude (the max for ``half_pp``)."""
+    """Index along ``axis`` of the sample that sets the amplitude; for ``half_pp``, whose two
+    extremes both do, the one farther from ``pre`` (default the first sample), so that a
+    meter reading ``-x`` gives the same sample (the maximum was the pre level at the start
+    of a negative-going engagement's window)."""
     if definition not in DEFINITIONS:
         raise ValueError(f"unknown amplitude definition {definition!r}; choose from {DEFINITIONS}")
     x = np.moveaxis(np.asarray(x, dtype=np.float64), axis, -1)
-    if definition == "peak":
+    if definition in ("peak", "half_pp"):  # half_pp: the extreme farther from pre
         dev = np.abs(x - _level(x, pre, 0))
-    elif definition == "overshoot":
-        dev = np.abs(x - _level(x, post, -1))
     else:
-        dev = x
+        dev = np.abs(x - _level(x, post, -1))
     return np.nanargmax(np.where(np.isnan(dev), -np.inf, dev), axis=-1)

@@ -26,7 +26,23 @@ def test_hand_computed_window():
     assert amplitude(x, "half_pp") == pytest.approx(4.5, abs=0)  # (5 + 4) / 2
     assert peak_index(x, "peak", pre=1.0) == 3
     assert peak_index(x, "overshoot", post=2.0) == 3
-    assert peak_index(x, "half_pp") == 2  # the maximum
+    assert peak_index(x, "half_pp") == 3  # the extreme farther from the pre level (1)
+    assert peak_index(x, "half_pp", pre=2.5) == 3  # |-4 - 2.5| > |5 - 2.5|
+    assert peak_index(x, "half_pp", pre=0.0) == 2  # |5| > |-4|
+
+
+@pytest.mark.parametrize("definition", ["peak", "overshoot", "half_pp"])
+def test_the_peak_sample_does_not_depend_on_the_meters_sign(definition):
+    """A meter mounted the other way round reads -x: for half_pp the peak sample was the
+    maximum, i.e. the pre level at the window's start on a negative-going engagement (its
+    peak_time the onset), where the positive one's was its peak."""
+    t = np.arange(500) / 1000.0
+    x = np.where(t > 0.01, 12.0 - 12.0 * np.exp(-15.0 * t) * np.cos(2 * np.pi * 25.0 * t), 0.0)
+    for pre, post in ((None, None), (0.0, 12.0)):
+        up = peak_index(x, definition, pre=pre, post=post)
+        down = peak_index(-x, definition, pre=None if pre is None else -pre,
+                          post=None if post is None else -post)
+        assert up == down
 
 
 def test_default_levels_are_first_and_last_sample():
