@@ -342,6 +342,27 @@ def test_u_pooling_perfect_and_biased():
     assert u_values([0.0, 1.0, 5.0], [1.0, 2.0, 3.0, 4.0]) == pytest.approx([0.0, 0.125, 1.0])
 
 
+def test_area_and_u_pooling_read_their_references_by_one_monte_carlo_p_value():
+    """The area metric and the u-pooling each wrote the (1 + k)/(1 + K) p-value and its floor
+    1/(1 + K) out; both now call monte_carlo_p_value. The numbers are those of the seeded
+    references counted here, and a measurement beyond every reference sits at the floor."""
+    from toolkit.validation.areametric import monte_carlo_p_value
+
+    rng = np.random.default_rng(3)
+    y = rng.normal(20, 3, 400)
+    x = rng.normal(21, 3, 12)
+    a = area_validation(x, y, n_sim=300, seed=2)
+    ref = area_reference(y, x.size, n_sim=300, seed=2)
+    assert (a.p_value, a.p_value_floor) == ((1 + np.sum(ref >= a.d)) / 301, 1 / 301)
+    u = u_pooling({6.0: (x, y)}, n_sim=300, seed=2)
+    draws = np.random.default_rng(2).uniform(size=(300, x.size))
+    uref = uniform_area(draws)
+    assert u.area_p_value == pytest.approx((1 + np.sum(uref >= u.area)) / 301, abs=1e-15)
+    assert u.area_p_value_floor == 1 / 301
+    assert monte_carlo_p_value(ref, ref.max() + 1.0) == (1 / 301, 1 / 301)
+    assert monte_carlo_p_value(ref, ref.min() - 1.0) == (1.0, 1 / 301)
+
+
 def test_torque_trend_against_closed_form_ols():
     t = np.repeat([4.0, 6.0, 8.0], 5)
     a = 2.0 + 3.0 * t + np.tile([-1.0, -0.5, 0.0, 0.5, 1.0], 3)

@@ -79,6 +79,16 @@ def quantile_area(a_sorted: np.ndarray, b_sorted: np.ndarray, *, shift: float = 
     return g @ du
 
 
+def monte_carlo_p_value(reference: np.ndarray, observed: float) -> tuple[float, float]:
+    """P(reference >= observed) by the (1 + k)/(1 + K) Monte Carlo convention (Davison & Hinkley
+    1997; Phipson & Smyth 2010: the observed value counted among the K simulated ones), and its
+    floor 1/(1 + K), the least it can be (observed beyond all of them), which tells a criterion
+    that fails apart from a reference too small to decide it. The area metric and the u-pooling
+    both read their reference so."""
+    k = np.count_nonzero(reference >= observed)
+    return (1.0 + k) / (1.0 + reference.size), 1.0 / (1.0 + reference.size)
+
+
 def area_reference(predicted, n: int, *, n_sim: int = 2000, seed: int = 0) -> np.ndarray:
     """Area metric of ``n`` draws from the prediction against ``m`` further draws from it,
     ``n_sim`` times (``m`` the prediction's size).
@@ -145,9 +155,9 @@ def area_validation(measured, predicted, *, n_sim: int = 2000, seed: int = 0) ->
     y = as_sample(predicted, "predicted amplitudes")
     d = area_metric(x, y)
     ref = area_reference(y, x.size, n_sim=n_sim, seed=seed)
-    p = (1.0 + np.count_nonzero(ref >= d)) / (1.0 + ref.size)
+    p, floor = monte_carlo_p_value(ref, d)
     return AreaMetric(d, d / float(np.mean(x)), float(ref.mean()), float(np.quantile(ref, 0.95)),
-                      float(p), int(x.size), int(n_sim), int(seed), 1.0 / (1.0 + ref.size))
+                      float(p), int(x.size), int(n_sim), int(seed), floor)
 
 
 @dataclass(frozen=True)

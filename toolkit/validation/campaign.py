@@ -26,7 +26,7 @@ import statsmodels.api as sm
 from scipy import stats
 
 from toolkit.errors import InputError
-from toolkit.validation.areametric import ROW_BLOCK_ELEMENTS
+from toolkit.validation.areametric import ROW_BLOCK_ELEMENTS, monte_carlo_p_value
 from toolkit.validation.distribution import as_sample, ecdf
 from toolkit.validation.results import Result, fmt
 
@@ -112,10 +112,9 @@ def u_pooling(conditions: Mapping[str, tuple], *, n_sim: int = 4000, seed: int =
     rows = max(1, ROW_BLOCK_ELEMENTS // u.size)  # bounded temporaries for thousands of trials
     ref = np.concatenate([uniform_area(draws[i:i + rows]) for i in range(0, len(draws), rows)])
     ks = stats.kstest(u, "uniform")
+    p, floor = monte_carlo_p_value(ref, area)
     return UPooling(int(u.size), [str(k) for k in conditions], u.tolist(), area,
-                    float(np.quantile(ref, 0.95)),
-                    float((1 + np.count_nonzero(ref >= area)) / (1 + ref.size)),
-                    float(ks.statistic), float(ks.pvalue), 1.0 / (1.0 + ref.size))
+                    float(np.quantile(ref, 0.95)), p, float(ks.statistic), float(ks.pvalue), floor)
 
 
 @dataclass(frozen=True)
