@@ -224,7 +224,9 @@ def hum_estimate(x: np.ndarray, fs: float, freqs, weight: np.ndarray | None = No
         cx = np.concatenate(([0.0], np.cumsum(x)))
         a = np.clip(np.arange(n) - period // 2, 0, n - period)
         level_free = x - (cx[a + period] - cx[a]) / period
-        for _ in range(2):  # demodulate at the bin's frequency, refine it, demodulate again
+        # demodulate at the bin's frequency, refine it from the phase slope, demodulate again
+        # (twice at most); modulated back at the frequency of the last demodulation
+        for attempt in range(3):
             half = max(1, int(round(0.5 * span * f)) * fs / f)  # samples, half the window
             lo = np.clip(np.arange(n) - int(round(half)), 0, n)
             hi = np.clip(np.arange(n) + int(round(half)) + 1, 0, n)
@@ -244,14 +246,15 @@ def hum_estimate(x: np.ndarray, fs: float, freqs, weight: np.ndarray | None = No
             # the phase slope over the middle of the record: the line's frequency offset
             step = max(1, int(round(half)) // 2)
             idx = np.arange(int(half), n - int(half), step)
-            if len(idx) < 3:
+            idx = idx[have[idx]]  # not the stretches interpolated across
+            if attempt == 2 or len(idx) < 3:
                 break
             phase = np.unwrap(np.angle(mean[idx]))
             offset = np.polyfit(t[idx], phase, 1)[0] / (2.0 * np.pi)
             if abs(offset) < 1e-3:
                 break
             f += offset
-        hum += 2.0 * np.real(mean * np.exp(2j * np.pi * f * t))
+        hum += 2.0 * np.real(mean * np.exp(2j * np.pi * f * t))  # f: that of `mean`
     return hum
 
 

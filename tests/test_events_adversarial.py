@@ -607,3 +607,23 @@ def test_a_clean_engagement_above_50_hz_is_not_cut_by_the_100_hz_filter(frequenc
     assert len(df) == 1 and df["estimator"].iloc[0] == "filtered"
     assert df["amplitude_peak"].iloc[0] == pytest.approx(trace.truth["amplitude_peak"].iloc[0],
                                                          rel=0.02)
+
+
+@pytest.mark.parametrize("start", [49.834, 50.3])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_hum_estimate_follows_the_hum_across_a_left_out_engagement(start, seed):
+    """0.3 N·m of 50 Hz hum in a 3.6 s record with a 100 N·m engagement left out of the
+    estimate, demodulated from a spectrum bin's frequency (49.83 Hz on a short record) or
+    0.3 Hz off: the estimate was modulated back at a frequency refined once more than the
+    one it was demodulated at, and drifted by 0.4-0.8 of the hum's amplitude over the record
+    (the bundled runs' hum was 'removed' with errors of half its size). Now within 15 % of
+    it everywhere (the noise allows about 5 %)."""
+    from ingest.trigger import hum_estimate
+
+    trace = _one(2.4, 3.6, amplitude=100.0, noise=0.1, hold=100.0, speeds=False, seed=seed)
+    t = trace.recording.time
+    hum = 0.3 * np.sin(2 * np.pi * 50.0 * t + seed)
+    x = trace.recording.data["torque"].to_numpy() + hum
+    keep = ((t < 2.35) | (t > 3.2)).astype(float)
+    estimate = hum_estimate(x, 1000.0, [start], weight=keep)
+    assert np.abs(estimate - hum).max() < 0.15 * 0.3
