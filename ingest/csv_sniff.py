@@ -148,9 +148,19 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=Fal
     for d in ([delimiter] if delimiter else _DELIMITERS):
         run, nf = 0, None
         i = end - 1
+        # a data row with a field missing or extra (its first cell a value, the rows next to
+        # it data): inside the table, the error of the layout if this delimiter is chosen (the
+        # run stopped there and the rows above became a preamble: 'no time column')
+        wrong = None
         if unterminated and i > 0 and not _blank(lines[i - 1]) and \
                 len(_cells(lines[i], d)) < len(_cells(lines[i - 1], d)):
             i -= 1  # a row cut short by the end of the file: not the table; the parse names it
+        elif i > 1 and not any(_blank(lines[k]) for k in (i - 1, i - 2)):
+            last, above, above2 = (_cells(lines[k], d) for k in (i, i - 1, i - 2))
+            if len(last) != len(above) == len(above2) and \
+                    all(_is_value(c[0]) for c in (last, above, above2)):
+                wrong = (i, len(last))
+                i -= 1
         while i >= 0:
             line = lines[i]
             if _blank(line):
@@ -160,6 +170,13 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=Fal
             if nf is None:
                 nf = len(cells)
             if len(cells) != nf:
+                above = lines[i - 1] if i > 0 else ""
+                if run and _is_value(cells[0]) and not _blank(above) and \
+                        len(_cells(above, d)) == nf:
+                    wrong = (i, len(cells))
+                    run += 1
+                    i -= 1
+                    continue
                 break
             if not _is_value(cells[0]):
                 # a bad first cell between data rows is data (the parse names it); else stop
@@ -170,9 +187,9 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=Fal
             run += 1
             i -= 1
         if nf and (nf >= 2 or delimiter) and run and (best is None or run > best[1]):
-            best = (d, run, nf, i + 1)
+            best = (d, run, nf, i + 1, wrong)
         elif nf == 1 and run and single is None:
-            single = (d, run, nf, i + 1)
+            single = (d, run, nf, i + 1, None)
     if best is None and single is not None:
         # one column of values (a lone torque channel, the rate in the preamble): taken only
         # when no delimiter splits the rows, so "0,100" rows stay two columns, not 0.1 kN·m
@@ -205,7 +222,11 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=Fal
                               "script, a table of other things)")
         raise IngestError(path, "file is empty (blank lines and delimiters only)"
                           if any(ln.strip() for ln in lines) else "file is empty")
-    d, _, nf, start = best
+    d, _, nf, start, wrong = best
+    if wrong is not None:
+        line, count = wrong
+        raise IngestError(path, f"{count} field{'s' if count != 1 else ''} where the header "
+                          f"has {nf}", where=f"line {line + 1}")
     # the first data row: skip blank lines forward
     while _blank(lines[start]):
         start += 1

@@ -158,7 +158,8 @@ def _diagnose(path, lay: _Layout, col, types, markers) -> None:
                                       f"{lay.n_fields} fields and no line end: was the "
                                       "recording interrupted?); delete that line to read the "
                                       "rows before it", where=f"line {line}")
-                raise IngestError(path, f"{len(row)} fields where the header has "
+                raise IngestError(path, f"{len(row)} field{'s' if len(row) != 1 else ''} "
+                                  "where the header has "
                                   f"{lay.n_fields}", where=f"line {line}")
             for k, cell in enumerate(row):
                 t = types.get(col[k])

@@ -380,6 +380,23 @@ def test_an_unknown_zone_is_an_error_whatever_the_file(tmp_path):
             read_csv(name, timezone="Europe/Berln")
 
 
+@pytest.mark.parametrize("index, row", [(25, "0.024"), (25, "0.024,3,9"), (49, "0.048"),
+                                        (49, "0.048,3,9"), (1, "0.000")])
+def test_a_row_with_a_field_missing_or_extra_is_named_in_a_small_file(tmp_path, index, row):
+    """One data row with a field missing or extra inside the sniffed head (the first 64 KiB,
+    a whole file of some 3000 rows) made the sniffer take the rows above it for a preamble: the
+    error was 'no time column and no sample rate in the header', about a file whose header
+    names its time column. Beyond the head the parser named the row; now it is named here too."""
+    lines = ["Time [s],Torque [N·m]"] + [f"{k / 1000!r},{k % 7}" for k in range(50)]
+    lines[1 + index] = row
+    path = tmp_path / "fields.csv"
+    path.write_text("\n".join(lines) + "\n")
+    n = len(row.split(","))
+    with pytest.raises(IngestError, match=rf"fields\.csv: line {index + 2}: {n} field"
+                                          rf"{'s' if n > 1 else ''} where the header has 2"):
+        read_csv(path)
+
+
 def test_preamble_in_header():
     h = read_csv(_p("preamble_rate_no_time.csv")).meta["header"]
     assert h["Test"] == "rapid engagement 7" and h["Bench"] == "SSS-3"
