@@ -156,7 +156,11 @@ def test_montecarlo_csv_and_quiet_when_not_a_terminal(capsys, bp, tmp_path):
     (("--n", "2", "--uncertain", "c"), "NAME=DIST:SPREAD"),
     (("--n", "2", "--uncertain", "c=gauss:1%"), "gauss"),
     (("--n", "2", "--uncertain", "nope=normal:1%"), "'nope' unknown"),
-    (("--n", "2", "--uncertain", "c=normal:1%", "c=uniform:1%"), "given twice")])
+    (("--n", "2", "--uncertain", "c=normal:1%", "c=uniform:1%"), "given twice"),
+    # the spread's own check said only "spread must be a finite number >= 0, got -0.1"
+    (("--n", "2", "--uncertain", "c=normal:-10%"), "--uncertain 'c=normal:-10%': uncertainty "
+                                                   "spread must be a finite number >= 0"),
+    (("--n", "2", "--uncertain", "c=lognormal:0.1abs"), "--uncertain 'c=lognormal:0.1abs'")])
 def test_montecarlo_bad_input(capsys, argv, match):
     bad(capsys, "montecarlo", *argv, match=match)
 

@@ -55,7 +55,13 @@ def parse_uncertain(items: list[str]) -> dict:
             raise InputError(f"--uncertain {item!r}: write NAME=DIST:SPREAD, e.g. c=normal:10%")
         if name.strip() in out:
             raise InputError(f"--uncertain: {name.strip()!r} given twice")
-        out[name.strip()] = engagement.parse_uncertainty(spec)
+        try:
+            out[name.strip()] = engagement.parse_uncertainty(spec)
+        except InputError as exc:
+            # "spread must be a finite number >= 0, got -0.1" did not say which option
+            if repr(spec) in str(exc):
+                raise
+            raise InputError(f"--uncertain {item!r}: {exc}") from None
     return out
 
 
