@@ -214,3 +214,50 @@ def test_03_validation(runs):
     states = result["criteria_states"]
     assert result["failed"] == [k for k, s in states.items() if s == "FAIL"]
     assert result["unresolved"] == [k for k, s in states.items() if s == "unresolved"]
+
+
+#: Sizes of a quick run of notebook 03 on a second campaign (its numbers are compared with the
+#: report's, run with the same sizes, not judged).
+QUICK_03 = {"n_mc": 100, "n_band": 11, "trial_counts": [4], "n_subsets": 1, "mc_sizes": [100],
+            "validate_options": {"n_reference": 200, "n_resamples": 99, "n_bootstrap": 199,
+                                 "n_power_sim": 20}}
+
+
+def test_03_at_one_torque_of_a_multi_torque_campaign_gives_the_reports_numbers(runs):
+    """Notebook 03 on the bundled multi-torque campaign at m_in = 6 validates the engagements at
+    6 N·m with the numbers ``clutchbench report`` gives for that torque. ``m_in`` once made every
+    event of the campaign a 6 N·m event (its 20 engagements at 3 to 9 N·m validated as 20 at
+    6 N·m), although the docs say to run 03 once per torque; and its Monte Carlo seed and
+    sampling rate were not the report's."""
+    from toolkit.report import build_report
+
+    campaign = ROOT / "data" / "bench" / "multi-torque"
+    result, _ = execute(NOTEBOOK_DIR / "03-validation.ipynb",
+                        {**QUICK_03, "campaign": str(campaign), "m_in": 6.0})
+    report = build_report([campaign], n_mc=QUICK_03["n_mc"], band_points=QUICK_03["n_band"],
+                          validate_options=QUICK_03["validate_options"], figures=False,
+                          progress=False).results
+    cond = next(c for c in report["conditions"] if c["m_in"] == 6.0)
+    like = cond["like_with_like"]
+    assert result["m_in"] == 6.0
+    assert result["n_trials"] == cond["n"] == 4
+    assert result["verdict"] == like["verdict"]
+    assert result["paper_comparison_verdict"] == cond["paper"]["verdict"]
+    got = result["like_with_like"]
+    for path in (("order_statistics", "maximum", "p_two_sided"),
+                 ("order_statistics", "minimum", "p_two_sided"), ("area", "d"),
+                 ("area", "p_value"), ("tests", "cvm", "p_value"), ("tests", "ks", "p_value"),
+                 ("vv20", "u_D"), ("vv20", "E")):
+        a, b = got, like
+        for key in path:
+            a, b = a[key], b[key]
+        assert _close(a, b), (path, a, b)
+
+
+def test_03_m_in_not_among_the_campaigns_torques_is_a_clear_error(runs):
+    from nbclient.exceptions import CellExecutionError
+
+    campaign = ROOT / "data" / "bench" / "multi-torque"
+    with pytest.raises(CellExecutionError, match=r"m_in = 5 N·m: the campaign's engagements are at"):
+        execute(NOTEBOOK_DIR / "03-validation.ipynb",
+                {**QUICK_03, "campaign": str(campaign), "m_in": 5.0})
