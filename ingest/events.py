@@ -24,10 +24,11 @@ loops run over candidate events only):
    either side (never peaks, never events; their samples counted and the event flagged);
 2. optional zero-phase Butterworth low-pass (``lowpass``, Hz; ``scipy.signal.sosfiltfilt``),
    recorded in ``recording.meta["processing"]``;
-2b. mains hum (50 / 60 Hz and harmonics) of more than twice the white noise is estimated
-   (:func:`ingest.trigger.mains_hum`, :func:`ingest.trigger.hum_estimate`, the engagements
-   left out) and taken out of what the statistic and the measurement see (``attrs["mains_hum"]``;
-   the flags still look at the raw samples);
+2b. mains hum (50 / 60 Hz and harmonics) is estimated (:func:`ingest.trigger.mains_hum`,
+   :func:`ingest.trigger.hum_estimate`, the engagements left out) and taken out of the
+   measurement where it is above half the white noise (``attrs["mains_hum"]``; the flags still
+   look at the raw samples), and out of what the statistic sees where it is above twice
+   (``attrs["mains_hum_in_statistic"]``);
 3. the statistic is the deviation of a short moving average (``smooth``) from a trailing
    straight-line baseline (``baseline`` seconds, ending ``guard`` seconds earlier, extrapolated):
    slow drift and slow load ramps cancel, a step or an impact does not. ``method="mad"``
@@ -269,7 +270,8 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         started: a trip or a record's next run, not an engagement taking up load), and ``quality``
         (their names joined by commas). ``df.attrs`` holds ``definition``, ``method``, ``options``, ``threshold``,
         ``statistic_sigma``, ``noise_sigma``, ``glitches``, ``mains_hum`` (the (Hz, N·m) lines
-        taken out), ``source``.
+        taken out of the measurement), ``mains_hum_in_statistic`` (those taken out of the
+        statistic too), ``source``.
     """
     if definition not in DEFINITIONS:
         raise ValueError(f"unknown amplitude definition {definition!r}; choose from {DEFINITIONS}")
@@ -349,18 +351,24 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
                                  zero_phase=True, function="scipy.signal.sosfiltfilt",
                                  applied_by="ingest.detect_events")
 
-    # 2b. mains hum above the white noise: taken out of what the statistic sees (not out of
-    #     the measurement). It passes the statistic's 5 ms smoothing almost whole (0.9 at 50 Hz)
-    #     where white noise is cut to 1/sqrt(5), and a sine's MAD-sigma is 1.5 x its RMS: hum of
-    #     1/8 of an engagement's peak (21 dB) hid it, and the record read "no engagement"
-    #     Only hum of more than twice the white noise (which raises the statistic's spread
-    #     3.7 x): the bundled campaigns' 0.15 N·m in 0.1 N·m is left in, and their results and
-    #     the tables of docs/detection-accuracy.md stand as they were
-    hum = mains_hum(x, fs, floor=2.0 * sigma_x) if sigma_x > 0 else []
+    # 2b. mains hum: taken out of the measurement where it is above half the white noise,
+    #     and out of what the statistic sees where it is above twice. Hum passes the
+    #     statistic's 5 ms smoothing almost whole (0.9 at 50 Hz) where white noise is cut to
+    #     1/sqrt(5), and a sine's MAD-sigma is 1.5 x its RMS: hum of 1/8 of an engagement's
+    #     peak (21 dB) hid it, and the record read "no engagement". In the measurement the
+    #     fit's modes took it up: at 20 dB with hum of 1.9 noise sigmas the peak was off by up
+    #     to 19 % (3 % with it taken out). The statistic keeps weaker hum (which raises its
+    #     spread up to 3.7 x): taken out, the statistic's lower spread found the bundled
+    #     multi-torque runs' ~1 N·m end-stop contacts as events in 8 runs, not 1
+    hum = mains_hum(x, fs, floor=0.5 * sigma_x) if sigma_x > 0 else []
     x_stat, hum_wave = x, None
     if hum:
         hum_wave = _hum_wave(x, fs, [f for f, _ in hum], opts)
-        x_stat = x - hum_wave
+        strong = [f for f, a in hum if a > 2.0 * sigma_x]
+        if len(strong) == len(hum):
+            x_stat = x - hum_wave
+        elif strong:
+            x_stat = x - _hum_wave(x, fs, strong, opts)
 
     if int(round(opts["window"] * fs)) < 20:
         raise ValueError(f"window {opts['window']} s holds fewer than 20 samples at "
@@ -430,8 +438,8 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
 
     channels = speed_channels(recording)
     if hum_wave is not None:
-        # measured without the hum: in the window it was a ~2.5 N·m sine on a 20 N·m peak
-        # (a 47 Hz engagement in 50 Hz hum measured 17 N·m, the fit's modes taking the beat)
+        # measured without the hum: in the window it was e.g. a 2.5 N·m sine on a 20 N·m
+        # peak (a 47 Hz engagement in 50 Hz hum measured 17 N·m, the fit's modes taking it)
         x, x_unfiltered = x - hum_wave, x_unfiltered - hum_wave
     rows = [
         measure_event(k, s, f_on, starts, t, x, x_raw, glitches, recording, opts,
@@ -456,12 +464,13 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         "noise_sigma": float(sigma_x),
         "glitches": int(len(glitches)),
         "mains_hum": [(round(f, 3), a) for f, a in hum],
+        "mains_hum_in_statistic": [(round(f, 3), a) for f, a in hum if a > 2.0 * sigma_x],
         "source": source,
         "columns": dict(COLUMN_UNITS),
     })
     recording.add_processing("detect_events", definition=definition, method=method,
                              threshold=thr, events=int(len(df)), glitches=int(len(glitches)),
-                             notched_hum_hz=[round(f, 3) for f, _ in hum],
+                             mains_hum_removed_hz=[round(f, 3) for f, _ in hum],
                              **{k: v for k, v in opts.items() if k != "threshold"})
     return df
 

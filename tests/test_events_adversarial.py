@@ -627,3 +627,24 @@ def test_the_hum_estimate_follows_the_hum_across_a_left_out_engagement(start, se
     keep = ((t < 2.35) | (t > 3.2)).astype(float)
     estimate = hum_estimate(x, 1000.0, [start], weight=keep)
     assert np.abs(estimate - hum).max() < 0.15 * 0.3
+
+
+def test_hum_of_one_to_two_noise_sigmas_is_taken_out_of_the_measurement():
+    """Hum of 1.9 white-noise sigmas at 20 dB (noise and hum together), 12 engagements of the
+    generator's shapes: left in the measurement (the statistic only took out hum above 2
+    sigmas) the fit's modes took it up and the peaks were off by up to 19 %; taken out,
+    the noise left is the white noise, and every peak is within 6 % (the table's white-noise
+    records at 20 dB: p95 4.7 %, max 6.1 %)."""
+    sigma, hum = 0.5, 0.95
+    rms = np.hypot(sigma, hum / np.sqrt(2.0))
+    errors = []
+    for seed in (100, 101):
+        shapes = et.random_shapes(6, np.random.default_rng(seed), amplitudes=(10 * rms, 10 * rms))
+        trace = et.engagement_trace(np.arange(6) * 10.0 + 3.0, shapes, duration=62.0,
+                                    noise=sigma, hum=hum, seed=seed - 100, speeds=False)
+        df = detect_events(trace.recording)
+        assert len(df) == 6
+        assert [f for f, _ in df.attrs["mains_hum"]] == pytest.approx([50.0], abs=0.3)
+        assert df.attrs["mains_hum_in_statistic"] == []
+        errors += list(df["amplitude_peak"].to_numpy() / trace.truth["amplitude_peak"] - 1)
+    assert np.max(np.abs(errors)) < 0.06
