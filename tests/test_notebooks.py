@@ -209,6 +209,15 @@ def test_03_validation(runs):
     assert full and all(v == result["verdict"] for v in full)
     assert result["n_trials"] == len(result["measured"]) == 20   # the bundled campaign
     assert result["mc_sensitivity"]["m"] == small["mc_sizes"]
+    # each row of the Monte Carlo size study is the Monte Carlo clutchbench report --n-mc m
+    # draws (stratified over m): the first m of the n_mc stratified draws, once used, are not one
+    from toolkit import engagement
+    bench = engagement.load_bench_params(None)
+    for m, mean, top in zip(result["mc_sensitivity"]["m"], result["mc_sensitivity"]["mean"],
+                            result["mc_sensitivity"]["max"]):
+        y = engagement.montecarlo(bench, n=m, seed=result["mc_seed"], m_in=result["m_in"]
+                                  ).samples[bench.compare["torque_meter"]].to_numpy()
+        assert _close(mean, y.mean()) and _close(top, y.max()), (m, mean, y.mean())
     # what the notebook calls failed is what the criteria call FAIL: a criterion that passed at
     # its Monte Carlo floor (passed None, state 'unresolved') was once listed as failed
     states = result["criteria_states"]
