@@ -368,3 +368,16 @@ def test_info_says_in_words_what_a_file_does_not_state(capsys, tmp_path):
     one.write_text("time [s],torque [N·m]\n0,1\n")
     code, out, _ = run(capsys, "info", one)
     assert code == 0 and "rate not stated / none measured (one sample)" in out
+
+
+@pytest.mark.parametrize("command", ["info", "detect"])
+def test_an_empty_file_argument_is_an_error_not_the_current_folder(capsys, tmp_path,
+                                                                   monkeypatch, command):
+    """``info ""`` (``info "$FILE"`` with FILE unset) read every recording of the current
+    folder, since Path("") is "."; now one line saying the argument is empty, exit 2."""
+    (tmp_path / "a.csv").write_bytes((DATA / "csv" / "plain_comma.csv").read_bytes())
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, command, "")
+    assert code == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "an empty FILE argument" in lines[0]

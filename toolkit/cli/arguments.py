@@ -189,6 +189,10 @@ def recording_files(names: list[str]) -> list[str]:
 
     out: list[str] = []
     for name in names:
+        if not name.strip():
+            # Path("") is the current folder: `info "$FILE"` with FILE unset read all of it
+            raise InputError("an empty FILE argument (an unset shell variable?); name a "
+                             "recording or a folder ('.' for the current one)")
         if Path(name).is_dir():
             out.extend(str(p) for p in expand_recordings([name]))
         else:
