@@ -382,8 +382,8 @@ def test_multi_torque_campaign_trend_and_u_pooling(tmp_path):
     amps = np.array([e["amplitude"] for e in r["events"]])
     tq = np.array([e["m_in"] for e in r["events"]])
     conds = {}
-    for i, lv in enumerate(levels):
-        mc = engagement.montecarlo(bp, n=60, seed=SEED + i, m_in=lv, progress=False)
+    for lv in levels:  # every torque from the report's seed
+        mc = engagement.montecarlo(bp, n=60, seed=SEED, m_in=lv, progress=False)
         conds[lv] = (amps[np.isclose(tq, lv)], mc.samples[section].to_numpy())
     want = _json(validate_campaign(conds, seed=SEED).to_dict())
     _close(want, camp, "campaign")
@@ -392,6 +392,12 @@ def test_multi_torque_campaign_trend_and_u_pooling(tmp_path):
     write_report(rep, tmp_path / "m")
     md = (tmp_path / "m" / "report.md").read_text(encoding="utf-8")
     assert md.count("## Like with like (M_in =") == 2 and "## Campaign over engaging torques" in md
+    # a torque's prediction does not depend on the campaign's other torques: the second
+    # torque's runs alone give it the same samples (with seed + level index it moved)
+    alone = build_report(runs[2:], n_mc=60, seed=SEED, band_points=20,
+                         validate_options=SMALL).results["conditions"]
+    assert [c["m_in"] for c in alone] == levels[1:]
+    assert alone[0]["like_with_like"]["predicted"] == r["conditions"][1]["like_with_like"]["predicted"]
 
 
 def test_shown_path_relative_inside_the_tree_absolute_outside(tmp_path):
@@ -426,3 +432,22 @@ def test_unresolved_criteria_are_listed_with_the_monte_carlo_size_that_decides(r
     for u in r["unresolved"]:
         assert f"--n-mc {u['n_mc_needed']}</code> or more decides it" in html
         assert f"`--n-mc {u['n_mc_needed']}` or more decides it" in md
+
+
+def test_a_step_that_sheds_load_is_left_out_of_the_validation(tmp_path):
+    """A recording whose step sheds the load (here a bundled run mirrored about its mid level:
+    a trip from the loaded to the unloaded level) is detected flagged 'unloading' and was
+    validated as an engagement; it is left out, with that reason, and the runs beside it are
+    validated as before."""
+    from ingest import read, write_csv
+
+    rec = read(RUNS[0])
+    torque = rec.data["torque"].to_numpy()
+    rec.data["torque"] = torque[:200].mean() + torque[-200:].mean() - torque
+    write_csv(rec, tmp_path / "trip.csv")
+    files = [*RUNS[1:], tmp_path / "trip.csv"]
+    r = build_report(files, m_in=6.0, n_mc=60, seed=SEED, band_points=20,
+                     validate_options=SMALL).results
+    assert [(e["file"].endswith("trip.csv"), "unloading" in e["reason"])
+            for e in r["excluded_events"]] == [(True, True)]
+    assert r["n_events"] == len(RUNS) - 1

@@ -55,9 +55,10 @@ from toolkit.validation.results import plain
 
 #: Event flags (``ingest.events``) that make an amplitude unusable, so the event is left out of
 #: the validation and listed as excluded: saturated (under-read peak), samples missing in the
-#: window, the record ending inside the window (the transient not seen whole), or two
-#: engagements too close to resolve (the amplitude is the pair's, not one engagement's).
-EXCLUDE_FLAGS = ("clipped", "dropout", "truncated", "merged_suspect")
+#: window, the record ending inside the window (the transient not seen whole), two
+#: engagements too close to resolve (the amplitude is the pair's, not one engagement's), or a
+#: step that sheds load (a trip, or runs joined end to end: not an engagement at all).
+EXCLUDE_FLAGS = ("clipped", "dropout", "truncated", "merged_suspect", "unloading")
 #: Packages whose versions go into the provenance.
 PACKAGES = ("clutchbench", "numpy", "scipy", "pandas", "statsmodels", "matplotlib", "jinja2",
             "pint", "mcap", "pyarrow")
@@ -322,8 +323,11 @@ def build_report(recordings: Sequence[str | Path] | None = None, *, params: str 
         b = engagement.band(bp, m_in=lv, n=band_points, definition=definition)
         model[lv] = {"band": b}
     lap("band")
-    for i, lv in enumerate(levels):
-        mc = engagement.montecarlo(bp, n=n_mc, seed=seed + i, m_in=lv, definition=definition,
+    # every torque from the one seed: a torque's prediction is then the same whichever other
+    # torques the campaign holds (with seed + level index it moved when one was left out, and
+    # seed s's second torque drew what seed s + 1's first did)
+    for lv in levels:
+        mc = engagement.montecarlo(bp, n=n_mc, seed=seed, m_in=lv, definition=definition,
                                    progress=progress, uncertain=unc)
         model[lv]["mc"] = mc
         model[lv]["samples"] = {s: _mc_column(mc.samples, s) for s in (section, paper_section)}
