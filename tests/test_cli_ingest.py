@@ -381,3 +381,21 @@ def test_an_empty_file_argument_is_an_error_not_the_current_folder(capsys, tmp_p
     assert code == 2 and out == ""
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "an empty FILE argument" in lines[0]
+
+
+@pytest.mark.parametrize("argv, word", [
+    (["--channel", "torque=torque", "--channel", "torque=speed drive"], "--channel: 'torque'"),
+    (["--channels", "torque=torque,torque=speed drive"], "--channel: 'torque'"),
+    (["--unit", "torque=N*m", "--unit", "torque=kN*m"], "--unit: 'torque'")])
+def test_a_reading_option_naming_one_column_twice_is_an_error(capsys, argv, word):
+    """``--channel torque=torque --channel 'torque=speed drive'`` kept the later one: the
+    torque read from the speed column, no word said. Two values for one key are now one line,
+    exit 2; the same value twice is harmless."""
+    path = DATA / "csv" / "plain_comma.csv"
+    code, out, err = run(capsys, "info", path, *argv)
+    assert code == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and word in lines[0] and "given twice" in lines[0]
+    code, _, _ = run(capsys, "info", path, "--channel", "torque=torque", "--channel",
+                     "torque=torque")
+    assert code == 0

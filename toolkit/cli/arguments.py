@@ -101,7 +101,8 @@ def pairs(items: list[str] | None, option: str, form: str,
           example: str) -> dict[str, str | None] | None:
     """``["torque=MD1 Torque", "speed_driven="]`` -> ``{"torque": "MD1 Torque", "speed_driven":
     None}`` (None: an empty right side); an item without ``=`` is an InputError naming
-    ``option`` and the ``form`` it takes."""
+    ``option`` and the ``form`` it takes; one key given two different values is an InputError
+    too (the later one silently replaced the earlier)."""
     if not items:
         return None
     out: dict[str, str | None] = {}
@@ -109,7 +110,11 @@ def pairs(items: list[str] | None, option: str, form: str,
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
             raise InputError(f"{option} {item!r}: expected {form}, e.g. {example}")
-        out[key.strip()] = value.strip() or None
+        key, value = key.strip(), value.strip() or None
+        if key in out and out[key] != value:
+            raise InputError(f"{option}: {key!r} given twice, as {out[key] or ''!r} and "
+                             f"{value or ''!r}; give it once")
+        out[key] = value
     return out
 
 
