@@ -270,3 +270,20 @@ def test_03_m_in_not_among_the_campaigns_torques_is_a_clear_error(runs):
     with pytest.raises(CellExecutionError, match=r"m_in = 5 N·m: the campaign's engagements are at"):
         execute(NOTEBOOK_DIR / "03-validation.ipynb",
                 {**QUICK_03, "campaign": str(campaign), "m_in": 5.0})
+
+
+def test_01_matches_each_true_engagement_to_one_detected_event(runs):
+    """Notebook 01 on a run of the multi-torque campaign (two engagements in one recording, and a
+    third detection: the end-stop contact at the end of the second meshing, flagged) checks
+    each true engagement against one detected event. The nearest-onset lookup once gave the
+    end-stop detection the second engagement's true amplitude, so the 'detected − true' table
+    showed a 46 N·m error that no amplitude had."""
+    campaign = ROOT / "data" / "bench" / "multi-torque"
+    result, _ = execute(NOTEBOOK_DIR / "01-ingest-and-detect.ipynb",
+                        {"campaign": str(campaign), "n_files": 1, "n_traces": 3})
+    labelled = [(got, true, noise) for got, true, noise in
+                zip(result["amplitude_csv"], result["label_amplitude"], result["noise"])
+                if true is not None]
+    assert len(labelled) == result["engagements_in_manifest"] == 2
+    for got, true, noise in labelled:
+        assert abs(got - true) <= 0.05 * true + 3 * noise, (got, true, noise)
