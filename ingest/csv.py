@@ -254,10 +254,16 @@ def read_csv(
             x0 = float(q.to("s").magnitude) if q is not None else 0.0
         raw_t = x0 + np.arange(n, dtype=np.float64) / nominal
         time_meta.update(form="rate", unit="s", rate=nominal)
+    header_issues: list[DataIssue] = []
     if start_time is None:
         text = _start_from_header(lay.header)
         if text:
             start_time = _parse_start(text, timezone, time_meta, path)
+            if start_time is None:  # said, not guessed (05/06/2024: May or June?)
+                header_issues.append(DataIssue(
+                    "header_unread", f"the header states a start time {text.strip()!r} in a "
+                    "form not read (read: ISO 8601, 2024/05/14 10:21:33, 14.05.2024 "
+                    "10:21:33); start_time left unset"))
 
     # ---- channels
     data_cols = [k for k in keep if k != tcol]
@@ -289,7 +295,7 @@ def read_csv(
         time_meta["unit"] = tunit
         if assumed:
             time_meta["unit_assumed"] = assumed
-    issues: list[DataIssue] = []
+    issues: list[DataIssue] = header_issues
     for out, c in zip(out_names, src_cols):
         arr = table.column(c)
         if arr.null_count:

@@ -53,6 +53,7 @@ ISSUE_KINDS = (
     "rate_mismatch",  # measured rate differs from the stated one by more than 1 %
     "truncated",  # the file ends mid-record (bench crash); data before the damage kept
     "header_mismatch",  # the header states something the data contradicts (e.g. sample count)
+    "header_unread",  # the header states a start time in a form not read: left unset
 )
 
 

@@ -295,6 +295,20 @@ def test_a_date_without_a_time_of_day_is_no_start_time(tmp_path):
     assert read_csv(path).meta["start_time"] is None
 
 
+@pytest.mark.parametrize("line", ["Date\t05/14/2024 10:21:33 AM", "Startzeit\t14/05/2024 10:21"])
+def test_a_header_start_in_a_form_not_read_is_reported(tmp_path, line):
+    """A start time the header states in a form not read (US or slashed day-first dates, which
+    the reader does not guess between) left start_time None without a word; it is now a
+    header_unread issue quoting the text, start_time still unset."""
+    text = _p("catman_ascii.txt").read_bytes().decode("latin-1")
+    path = tmp_path / "catman_us.txt"
+    path.write_bytes(text.replace("Startzeit\t14.05.2024 10:21:33", line).encode("latin-1"))
+    meta = read_csv(path).meta
+    assert meta["start_time"] is None
+    [issue] = [i for i in meta["issues"] if i["kind"] == "header_unread"]
+    assert repr(line.split("\t")[1]) in issue["message"] and "start" in issue["message"]
+
+
 def test_time_forms_in_meta():
     assert read_csv(_p("tab_ms_knm.tsv")).meta["time"] == {"column": "Time", "form": "relative",
                                                           "unit": "ms"}
