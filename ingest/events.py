@@ -24,11 +24,12 @@ loops run over candidate events only):
    either side (never peaks, never events; their samples counted and the event flagged);
 2. optional zero-phase Butterworth low-pass (``lowpass``, Hz; ``scipy.signal.sosfiltfilt``),
    recorded in ``recording.meta["processing"]``;
-2b. mains hum (50 / 60 Hz and harmonics) is estimated (:func:`ingest.trigger.mains_hum`,
+2b. mains hum (50 / 60 Hz and harmonics) and other stationary lines (records of 20 s or more)
+   are estimated (:func:`ingest.trigger.mains_hum`, :func:`ingest.trigger.stationary_lines`,
    :func:`ingest.trigger.hum_estimate`, the engagements left out) and taken out of the
-   measurement where it is above half the white noise (``attrs["mains_hum"]``; the flags still
-   look at the raw samples), and out of what the statistic sees where it is above twice
-   (``attrs["mains_hum_in_statistic"]``);
+   measurement where they are above half the white noise (``attrs["hum_lines"]``; the flags
+   still look at the raw samples), and out of what the statistic sees where above twice
+   (``attrs["hum_lines_in_statistic"]``);
 3. the statistic is the deviation of a short moving average (``smooth``) from a trailing
    straight-line baseline (``baseline`` seconds, ending ``guard`` seconds earlier, extrapolated):
    slow drift and slow load ramps cancel, a step or an impact does not. ``method="mad"``
@@ -77,7 +78,8 @@ from ingest.recording import IngestError, Recording
 from ingest.speed_sync import speed_channels
 from ingest.trigger import (bridge_dropouts, detrended_deviation, deviation_gain, find_glitches,
                             hysteresis_runs, hum_estimate, mains_hum, patch_glitches,
-                            resolution, robust_sigma, rounding_sigma, split_runs, sta_lta)
+                            resolution, robust_sigma, rounding_sigma, split_runs, sta_lta,
+                            stationary_lines)
 
 METHODS = ("mad", "sta_lta")
 #: N·m: a torque sample at or beyond this magnitude is an instrument's overflow code (SCPI
@@ -269,8 +271,8 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         (the level ends nearer zero than it started, and nearer zero than to where it
         started: a trip or a record's next run, not an engagement taking up load), and ``quality``
         (their names joined by commas). ``df.attrs`` holds ``definition``, ``method``, ``options``, ``threshold``,
-        ``statistic_sigma``, ``noise_sigma``, ``glitches``, ``mains_hum`` (the (Hz, N·m) lines
-        taken out of the measurement), ``mains_hum_in_statistic`` (those taken out of the
+        ``statistic_sigma``, ``noise_sigma``, ``glitches``, ``hum_lines`` (the (Hz, N·m) lines
+        taken out of the measurement), ``hum_lines_in_statistic`` (those taken out of the
         statistic too), ``source``.
     """
     if definition not in DEFINITIONS:
@@ -359,8 +361,14 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     #     fit's modes took it up: at 20 dB with hum of 1.9 noise sigmas the peak was off by up
     #     to 19 % (3 % with it taken out). The statistic keeps weaker hum (which raises its
     #     spread up to 3.7 x): taken out, the statistic's lower spread found the bundled
-    #     multi-torque runs' ~1 N·m end-stop contacts as events in 8 runs, not 1
-    hum = mains_hum(x, fs, floor=0.5 * sigma_x) if sigma_x > 0 else []
+    #     multi-torque runs' ~1 N·m end-stop contacts as events in 8 runs, not 1. Other
+    #     stationary lines are treated alike (a driven shaft's once-per-revolution ripple at
+    #     16.7 Hz, 2.5 N·m, hid a 20 N·m engagement; so did a rig's 2 Hz, 5 N·m load swing)
+    hum = []
+    if sigma_x > 0:
+        hum = mains_hum(x, fs, floor=0.5 * sigma_x)
+        hum = sorted(hum + stationary_lines(x, fs, 0.5 * sigma_x, known=[f for f, _ in hum]),
+                     key=lambda line: -line[1])
     x_stat, hum_wave = x, None
     if hum:
         hum_wave = _hum_wave(x, fs, [f for f, _ in hum], opts)
@@ -463,14 +471,14 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         "statistic_sigma": float(sigma_s),
         "noise_sigma": float(sigma_x),
         "glitches": int(len(glitches)),
-        "mains_hum": [(round(f, 3), a) for f, a in hum],
-        "mains_hum_in_statistic": [(round(f, 3), a) for f, a in hum if a > 2.0 * sigma_x],
+        "hum_lines": [(round(f, 3), a) for f, a in hum],
+        "hum_lines_in_statistic": [(round(f, 3), a) for f, a in hum if a > 2.0 * sigma_x],
         "source": source,
         "columns": dict(COLUMN_UNITS),
     })
     recording.add_processing("detect_events", definition=definition, method=method,
                              threshold=thr, events=int(len(df)), glitches=int(len(glitches)),
-                             mains_hum_removed_hz=[round(f, 3) for f, _ in hum],
+                             hum_lines_removed_hz=[round(f, 3) for f, _ in hum],
                              **{k: v for k, v in opts.items() if k != "threshold"})
     return df
 

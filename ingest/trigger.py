@@ -10,9 +10,9 @@ Vectorised numpy over the whole record (the per-event work is in :mod:`ingest.ev
   between the medians of the samples on either side;
 * :func:`find_glitches`: glitches of one sample (median-of-3 test, curvature, isolation) and
   bursts of two or three (chord, curvature, isolation); :func:`patch_glitches` bridges them;
-* :func:`mains_hum` and :func:`hum_estimate`: mains hum (50 / 60 Hz and harmonics) found
-  from the median of segment spectra, and estimated to be taken out of what the statistic is
-  computed on;
+* :func:`mains_hum`, :func:`stationary_lines` and :func:`hum_estimate`: mains hum (50 / 60
+  Hz and harmonics) and other stationary lines found from the median of segment spectra, and
+  estimated (by demodulation) to be taken out of the statistic and the measurement;
 * :func:`hysteresis_runs`: runs above an "off" level that reach an "on" level, quiet spells
   shorter than ``hold`` not splitting a run;
 * :func:`split_runs`: a run whose envelope rises again after its peak holds a second engagement;
@@ -152,6 +152,23 @@ def robust_sigma(x: np.ndarray, max_samples: int = 100_000) -> float:
 MAINS = (50.0, 60.0)
 
 
+def _median_spectrum(x: np.ndarray, fs: float, seg: int, max_segments: int):
+    """(frequencies, amplitudes, segments): the median over up to ``max_segments`` consecutive
+    segments of ``seg`` samples of their flat-top amplitude spectra, less their means (a line
+    of amplitude A reads A wherever it falls between bins); None if ``x`` is not finite."""
+    from scipy import signal
+
+    used = x[:seg * min(max_segments, len(x) // seg)]
+    if not np.isfinite(used).all():
+        return None
+    blocks = used.reshape(-1, seg)
+    window = signal.get_window("flattop", seg)
+    spectra = np.abs(np.fft.rfft((blocks - blocks.mean(axis=1, keepdims=True)) * window,
+                                 axis=1))
+    return (np.fft.rfftfreq(seg, 1.0 / fs), np.median(spectra, axis=0) * (2.0 / window.sum()),
+            len(blocks))
+
+
 def mains_hum(x: np.ndarray, fs: float, floor: float, max_segments: int = 8):
     """The mains-hum lines of ``x`` (sampled at ``fs`` Hz) of amplitude above ``floor``:
     a list of (frequency Hz, amplitude), strongest first, at 50 or 60 Hz and their 2nd and 3rd
@@ -166,23 +183,13 @@ def mains_hum(x: np.ndarray, fs: float, floor: float, max_segments: int = 8):
     frequency (the mains frequency wanders by well under 1 %). Records too short for three 1 s
     segments give none.
     """
-    from scipy import signal
-
-    n = len(x)
-    seg = int(min(4.0 * fs, n // 3))
+    seg = int(min(4.0 * fs, len(x) // 3))
     if seg < fs:
         return []
-    used = x[:seg * min(max_segments, n // seg)]
-    if not np.isfinite(used).all():
+    spectrum = _median_spectrum(x, fs, seg, max_segments)
+    if spectrum is None:
         return []
-    # the segments' flat-top amplitude spectra (a line of amplitude A reads A), less their
-    # means; their median over the segments
-    blocks = used.reshape(-1, seg)
-    window = signal.get_window("flattop", seg)
-    spectra = np.abs(np.fft.rfft((blocks - blocks.mean(axis=1, keepdims=True)) * window,
-                                 axis=1))
-    amp = np.median(spectra, axis=0) * (2.0 / window.sum())
-    f = np.fft.rfftfreq(seg, 1.0 / fs)
+    f, amp, _ = spectrum
     lines = []
     for mains in MAINS:
         for k in (1, 2, 3):
@@ -195,9 +202,41 @@ def mains_hum(x: np.ndarray, fs: float, floor: float, max_segments: int = 8):
     return sorted(lines, key=lambda line: -line[1])
 
 
+def stationary_lines(x: np.ndarray, fs: float, floor: float, known=(), max_segments: int = 8,
+                     f_lo: float = 1.0, f_hi: float = 250.0):
+    """Other lines than the mains' (a driven shaft's once-per-revolution ripple, 16.7 Hz at
+    1000 r/min; a test rig's load oscillating): the (frequency Hz, amplitude) of every narrow
+    peak of the median of eight 4 s segments' flat-top spectra (as :func:`mains_hum`) between
+    ``f_lo`` and ``min(f_hi, 0.45 fs)`` of amplitude above ``floor``, not within 2 Hz of a
+    frequency of ``known``, strongest first. Narrow: the largest bin within +-5 bins (the
+    window's main lobe), and more than 5 x the median of the bins 10-30 bins away either side
+    (an engagement's decaying oscillation, ~5 Hz wide, stays under that even where it is in
+    most segments). Only records of at least five 4 s segments (20 s): a shorter record's few,
+    short segments cannot tell an engagement from a line.
+    """
+    seg = int(round(4.0 * fs))
+    if len(x) < 5 * seg:
+        return []
+    spectrum = _median_spectrum(x, fs, seg, max_segments)
+    if spectrum is None:
+        return []
+    f, amp, _ = spectrum
+    top = min(f_hi, 0.45 * fs)
+    lines = []
+    for i in np.flatnonzero((f >= f_lo) & (f <= top) & (amp > floor)):
+        if amp[i] < amp[max(0, i - 5):i + 6].max():
+            continue
+        around = np.concatenate((amp[max(0, i - 30):max(0, i - 10)], amp[i + 11:i + 31]))
+        if len(around) and amp[i] > 5.0 * np.median(around) and \
+                all(abs(f[i] - k) > 2.0 for k in known):
+            lines.append((float(f[i]), float(amp[i])))
+    return sorted(lines, key=lambda line: -line[1])
+
+
 def hum_estimate(x: np.ndarray, fs: float, freqs, weight: np.ndarray | None = None,
                  span: float = 1.0) -> np.ndarray:
-    """The mains hum of ``x`` at the lines ``freqs`` (Hz, from :func:`mains_hum`), as an array
+    """The hum of ``x`` at the lines ``freqs`` (Hz, from :func:`mains_hum` or
+    :func:`stationary_lines`), as an array
     to subtract: each line demodulated (``x exp(-i 2 pi f t)``), averaged over a centred
     window of the whole number of its periods nearest ``span`` seconds (cut at the record's
     ends: no filter ringing there, where a notch filter's made events), and modulated back.
@@ -227,7 +266,9 @@ def hum_estimate(x: np.ndarray, fs: float, freqs, weight: np.ndarray | None = No
         # demodulate at the bin's frequency, refine it from the phase slope, demodulate again
         # (twice at most); modulated back at the frequency of the last demodulation
         for attempt in range(3):
-            half = max(1, int(round(0.5 * span * f)) * fs / f)  # samples, half the window
+            # samples, half the window: a whole number of periods, one at least (a line
+            # under 1 Hz got a window of 3 samples, i.e. the signal itself)
+            half = max(1, int(round(0.5 * span * f))) * fs / f
             lo = np.clip(np.arange(n) - int(round(half)), 0, n)
             hi = np.clip(np.arange(n) + int(round(half)) + 1, 0, n)
             z = (level_free * w) * np.exp(-2j * np.pi * f * t)

@@ -530,7 +530,7 @@ def test_engagements_in_strong_mains_hum_are_found(mains, frequency):
     assert np.allclose(df["onset_time"], [3.0, 9.0], atol=5e-3)
     # measured without the hum too (left in, the 47 Hz ones measured 17 N·m): the issue's 2 %
     assert np.allclose(df["amplitude_peak"], 20.0, rtol=0.02)
-    assert [f for f, _ in df.attrs["mains_hum"]] == pytest.approx([mains], abs=0.5)
+    assert [f for f, _ in df.attrs["hum_lines"]] == pytest.approx([mains], abs=0.5)
 
 
 @pytest.mark.parametrize("mains", [50.0, 60.0])
@@ -644,7 +644,35 @@ def test_hum_of_one_to_two_noise_sigmas_is_taken_out_of_the_measurement():
                                     noise=sigma, hum=hum, seed=seed - 100, speeds=False)
         df = detect_events(trace.recording)
         assert len(df) == 6
-        assert [f for f, _ in df.attrs["mains_hum"]] == pytest.approx([50.0], abs=0.3)
-        assert df.attrs["mains_hum_in_statistic"] == []
+        assert [f for f, _ in df.attrs["hum_lines"]] == pytest.approx([50.0], abs=0.3)
+        assert df.attrs["hum_lines_in_statistic"] == []
         errors += list(df["amplitude_peak"].to_numpy() / trace.truth["amplitude_peak"] - 1)
     assert np.max(np.abs(errors)) < 0.06
+
+
+@pytest.mark.parametrize("line_hz, size", [(16.67, 2.5), (2.0, 5.0)])
+def test_an_engagement_under_a_stationary_line_other_than_the_mains_is_found(line_hz, size):
+    """A driven shaft's once-per-revolution ripple (16.7 Hz at 1000 r/min, 2.5 N·m) or a rig's
+    load swinging at 2 Hz (5 N·m) under a 20 N·m engagement in 0.1 N·m of noise, 30 s: the
+    record read 'no engagement', as with strong mains hum. Such lines are found in the median
+    spectrum (records of 20 s or more) and taken out like the hum."""
+    trace = _one(13.0, 30.0, noise=0.1, hold=100.0, speeds=False, seed=2)
+    t = trace.recording.time
+    x = trace.recording.data["torque"].to_numpy() + size * np.sin(2 * np.pi * line_hz * t + 0.5)
+    df = detect_events(_rec(x))
+    assert len(df) == 1
+    assert df["onset_time"].iloc[0] == pytest.approx(13.0, abs=5e-3)
+    assert df["amplitude_peak"].iloc[0] == pytest.approx(trace.truth["amplitude_peak"].iloc[0],
+                                                         rel=0.02)
+    assert [f for f, _ in df.attrs["hum_lines"]] == pytest.approx([line_hz], abs=0.25)
+
+
+def test_no_stationary_line_is_read_into_regular_engagements():
+    """Engagements every 4 s, all at 25 Hz (one in every 4 s spectrum segment) are not a
+    line: nothing is taken out, and every one is found."""
+    shapes = et.random_shapes(8, np.random.default_rng(3), amplitudes=(20.0, 20.0))
+    shapes["frequency"] = 25.0
+    trace = et.engagement_trace(np.arange(8) * 4.0 + 2.0, shapes, duration=34.0, noise=0.1,
+                                hold=1.5, ramp=1.0, speeds=False, seed=3)
+    df = detect_events(trace.recording)
+    assert df.attrs["hum_lines"] == [] and len(df) == 8
