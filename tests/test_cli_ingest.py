@@ -399,3 +399,26 @@ def test_a_reading_option_naming_one_column_twice_is_an_error(capsys, argv, word
     code, _, _ = run(capsys, "info", path, "--channel", "torque=torque", "--channel",
                      "torque=torque")
     assert code == 0
+
+
+@pytest.mark.parametrize("argv, word", [
+    (["out.mcap", "--zstd-level", "30"], "--zstd-level 30"),
+    (["out.mcap", "--dialect", "tab"], "--dialect applies to CSV output"),
+    (["out.csv", "--zstd-level", "9"], "--zstd-level applies to MCAP output")])
+def test_convert_checks_its_output_options_before_reading(capsys, tmp_path, monkeypatch, argv,
+                                                           word):
+    """A bad --zstd-level was refused only after IN was read (a long wait for a large file), and
+    --dialect for an MCAP OUT or --zstd-level for a CSV OUT were ignored without a word. Each is
+    now one line before any reading."""
+    import toolkit.cli.convert as convert
+
+    def no_read(*args, **kwargs):
+        raise AssertionError("read before the output options were checked")
+
+    monkeypatch.setattr(convert, "read", no_read)
+    code, out, err = run(capsys, "convert", DATA / "csv" / "plain_comma.csv",
+                         tmp_path / argv[0], *argv[1:])
+    assert code == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and word in lines[0]
+    assert not (tmp_path / argv[0]).exists()

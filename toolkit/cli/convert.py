@@ -39,7 +39,7 @@ def register(subparsers) -> None:
     p.add_argument("--end", type=float, help="window end (exclusive), s (MCAP)")
     p.add_argument("--dialect", default=None, choices=list(CSV_DIALECTS),
                    help="CSV dialect written (default: tab for a .tsv file, else plain)")
-    p.add_argument("--zstd-level", type=int, default=DEFAULT_ZSTD_LEVEL, metavar="LEVEL",
+    p.add_argument("--zstd-level", type=int, default=None, metavar="LEVEL",
                    help=f"zstd level of the MCAP chunks written (default {DEFAULT_ZSTD_LEVEL}: "
                         "fast to read; 3 or more for smaller archives, docs/formats.md)")
     p.set_defaults(func=run)
@@ -56,13 +56,19 @@ def run(args: argparse.Namespace) -> int:
     if out.is_dir():  # refuse_overwrite would suggest --force, which cannot help
         raise InputError(f"{out} is a folder; OUT is the name of the file to write")
     refuse_overwrite(out, args.force)
+    # the output options before any reading (a large IN takes a while); one for the other
+    # output kind is an error, not ignored
+    if kind == "mcap" and args.dialect is not None:
+        raise InputError(f"--dialect applies to CSV output; {out} is written as MCAP")
+    if kind == "csv" and args.zstd_level is not None:
+        raise InputError(f"--zstd-level applies to MCAP output; {out} is written as CSV")
+    level = DEFAULT_ZSTD_LEVEL if args.zstd_level is None else args.zstd_level
+    if not -100 <= level <= 22:
+        raise InputError(f"--zstd-level {level}: zstd levels run from negative (fast, e.g. -1) "
+                         "to 22 (smallest)")
     rec = read(src, **reading_options(args), start=args.start, end=args.end)
     if kind == "mcap":
-        if not -100 <= args.zstd_level <= 22:
-            raise InputError(f"--zstd-level {args.zstd_level}: zstd levels run from negative "
-                             "(fast, e.g. -1) to 22 (smallest)")
-        replace_atomically(out, lambda tmp: write_mcap(rec, tmp, force=True,
-                                                       zstd_level=args.zstd_level))
+        replace_atomically(out, lambda tmp: write_mcap(rec, tmp, force=True, zstd_level=level))
     else:
         dialect = args.dialect or ("tab" if out.suffix.lower() == ".tsv" else "plain")
         replace_atomically(out, lambda tmp: write_csv(rec, tmp, dialect=dialect, force=True))
