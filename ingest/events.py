@@ -206,15 +206,15 @@ def _short_record_sigma(dev, sigma_s, floor, white, lo, hi, after, hold, lead, e
     return sigma_s
 
 
-def _hum_wave(x, fs, freqs, opts):
-    """The mains hum of ``x`` at ``freqs`` (:func:`ingest.trigger.hum_estimate`), estimated
-    with the engagements left out: an engagement oscillating near the hum's
+def _hum_wave(x, fs, freqs, opts, t):
+    """The hum of ``x`` (sampled at the times ``t``, s) at the lines ``freqs``
+    (:func:`ingest.trigger.hum_estimate`), estimated with the engagements left out: an engagement oscillating near the hum's
     frequency leaked into a first estimate over the whole record, and its subtraction left a
     ripple around the engagement that held the statistic up from half a second before it (the
     rise gate then dropped the event: 44-50 Hz engagements in 50 Hz hum were missed). The
     stretches the first estimate's statistic holds above 8 sigmas, from ``smooth`` before to
     ``window`` after, are left out of the second."""
-    wave = hum_estimate(x, fs, freqs)
+    wave = hum_estimate(x, fs, freqs, time=t)
     first = x - wave
     m = max(1, int(round(opts["smooth"] * fs)))
     b = max(10, int(round(opts["baseline"] * fs)))
@@ -231,7 +231,7 @@ def _hum_wave(x, fs, freqs, opts):
         keep[max(0, s - before):e + after] = 0.0
     if keep.sum() < 0.25 * len(x):  # mostly busy: nothing to tell the hum by
         return wave
-    return hum_estimate(x, fs, freqs, weight=keep)
+    return hum_estimate(x, fs, freqs, weight=keep, time=t)
 
 
 def detect_events(recording: Recording, *, definition: str = "peak", method: str = "mad",
@@ -371,12 +371,12 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
                      key=lambda line: -line[1])
     x_stat, hum_wave = x, None
     if hum:
-        hum_wave = _hum_wave(x, fs, [f for f, _ in hum], opts)
+        hum_wave = _hum_wave(x, fs, [f for f, _ in hum], opts, t)
         strong = [f for f, a in hum if a > 2.0 * sigma_x]
         if len(strong) == len(hum):
             x_stat = x - hum_wave
         elif strong:
-            x_stat = x - _hum_wave(x, fs, strong, opts)
+            x_stat = x - _hum_wave(x, fs, strong, opts, t)
 
     if int(round(opts["window"] * fs)) < 20:
         raise ValueError(f"window {opts['window']} s holds fewer than 20 samples at "

@@ -234,7 +234,7 @@ def stationary_lines(x: np.ndarray, fs: float, floor: float, known=(), max_segme
 
 
 def hum_estimate(x: np.ndarray, fs: float, freqs, weight: np.ndarray | None = None,
-                 span: float = 1.0) -> np.ndarray:
+                 span: float = 1.0, time: np.ndarray | None = None) -> np.ndarray:
     """The hum of ``x`` at the lines ``freqs`` (Hz, from :func:`mains_hum` or
     :func:`stationary_lines`), as an array
     to subtract: each line demodulated (``x exp(-i 2 pi f t)``), averaged over a centred
@@ -248,9 +248,13 @@ def hum_estimate(x: np.ndarray, fs: float, freqs, weight: np.ndarray | None = No
     of it (1/157 at 50 Hz), an engagement's oscillation at the line's frequency about its
     decay time over ``span`` of it. ``weight`` (0-1 per sample; None: all 1) leaves samples
     out of the averages, e.g. engagements, the hum across them interpolated from either side.
+    ``time`` (s; None: ``fs``'s regular grid) is when each sample was taken: the hum's phase
+    runs with time, not with the sample count, which a gap in the time axis (samples lost)
+    moves away from it (a 33 ms gap shifted 60 Hz hum by a fifth of a period, and the
+    estimate around it subtracted a hum of the wrong phase).
     """
     n = len(x)
-    t = np.arange(n) / fs
+    t = np.arange(n) / fs if time is None else np.asarray(time, dtype=np.float64) - time[0]
     hum = np.zeros(n)
     w = np.ones(n) if weight is None else np.asarray(weight, dtype=np.float64)
     cw = np.concatenate(([0.0], np.cumsum(w)))

@@ -676,3 +676,23 @@ def test_no_stationary_line_is_read_into_regular_engagements():
                                 hold=1.5, ramp=1.0, speeds=False, seed=3)
     df = detect_events(trace.recording)
     assert df.attrs["hum_lines"] == [] and len(df) == 8
+
+
+@pytest.mark.parametrize("mains", [50.0, 60.0])
+@pytest.mark.parametrize("gap_at", [1.7, 2.2])
+def test_hum_is_followed_across_a_gap_in_the_time_axis(mains, gap_at):
+    """33 samples lost from the time axis 0.3-0.8 s before an engagement in 2.5 N·m of hum: the
+    hum was estimated by sample count, whose phase the gap moved away from the time's, and
+    the wrong-phase hum subtracted around the gap held the statistic up into the engagement,
+    which the rise gate then dropped: 'no engagement'. The hum's phase now runs with time."""
+    trace = _one(2.5, 6.0, noise=0.1, speeds=False, seed=1, frequency=30.0)
+    t = trace.recording.time
+    x = trace.recording.data["torque"].to_numpy() + 2.5 * np.sin(2 * np.pi * mains * t + 0.3)
+    keep = ~((t > gap_at) & (t < gap_at + 0.033))
+    rec = Recording(pd.DataFrame({"torque": x[keep]}, index=pd.Index(t[keep], name="time")),
+                    {"source": "gap.csv"})
+    df = detect_events(rec)
+    assert len(df) == 1
+    assert df["onset_time"].iloc[0] == pytest.approx(2.5, abs=5e-3)
+    assert df["amplitude_peak"].iloc[0] == pytest.approx(trace.truth["amplitude_peak"].iloc[0],
+                                                         rel=0.02)
