@@ -269,6 +269,10 @@ def test_an_unknown_option_is_the_subcommands_usage_error_naming_it(files, capsy
     errors = [line for line in captured.err.splitlines() if "error:" in line]
     assert errors == ["clutchbench detect: error: unknown option --definiton "
                       "(did you mean --definition?)"]
+    # no suggestion that only shares the dashes (--out is not near --unit)
+    assert main(["detect", path, "--out", "x.csv"]) == 2
+    errors = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
+    assert errors == ["clutchbench detect: error: unknown option --out"]
     # an extra word that is no option is named as argparse names it
     assert main(["montecarlo", "--n", "2", "stray"]) == 2
     err = capsys.readouterr().err

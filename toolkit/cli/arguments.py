@@ -42,11 +42,12 @@ class SubcommandParser(argparse.ArgumentParser):
         if not options:
             return "unrecognized arguments: " + " ".join(extras)
         names = [a.partition("=")[0] for a in options]
-        known = [o for o in self._option_string_actions if o.startswith("--")]
+        # compared without the dashes, which every option shares ("--out" is no "--unit")
+        known = {o.lstrip("-"): o for o in self._option_string_actions if o.startswith("--")}
         hints = []
         for name in names:
-            close = difflib.get_close_matches(name, known, n=1)
-            hints.append(f"{name} (did you mean {close[0]}?)" if close else name)
+            close = difflib.get_close_matches(name.lstrip("-"), list(known), n=1)
+            hints.append(f"{name} (did you mean {known[close[0]]}?)" if close else name)
         return ("unknown option " if len(names) == 1 else "unknown options ") + ", ".join(hints)
 
 
