@@ -287,3 +287,24 @@ def test_01_matches_each_true_engagement_to_one_detected_event(runs):
     assert len(labelled) == result["engagements_in_manifest"] == 2
     for got, true, noise in labelled:
         assert abs(got - true) <= 0.05 * true + 3 * noise, (got, true, noise)
+
+
+@pytest.mark.parametrize("name", ["01-ingest-and-detect.ipynb", "03-validation.ipynb"])
+def test_every_figure_of_the_data_says_simulated_where_the_data_are(name):
+    """The figures of 01 and 03 draw a campaign's trials, which for the bundled campaigns are
+    SIMULATED (their manifests say so): each says it in its title when the files do, as the
+    report does (``toolkit.report_inputs.data_origin``). They once showed simulated trials as
+    'measured' with no word of it. The power figure draws the model alone."""
+    nb = nbformat.read(NOTEBOOK_DIR / name, as_version=4)
+    drawing = [c.source for c in nb.cells if c.cell_type == "code"
+               and ("plt.subplots(" in c.source or "_figure(" in c.source)
+               and "power_figure(" not in c.source]
+    assert drawing
+    for src in drawing:   # a title of each figure (of its first panel) begins with the tag
+        assert "title=f\"{simulated}" in src, src[:200]
+
+
+@pytest.mark.parametrize("name", ["01-ingest-and-detect.ipynb", "03-validation.ipynb"])
+def test_the_bundled_campaign_is_known_simulated(runs, name):
+    result, _ = run(runs, name)
+    assert result["simulated"] is True
