@@ -183,6 +183,8 @@ def test_02_model_and_band(runs):
         assert lo <= min(ends) + 1e-12 and max(ends) <= hi + 1e-12
     peaks = list(result["spline_peak"].values())
     assert peaks[1] > peaks[0] > 0  # a faster approach makes a larger impact (Fig. 5 vs 8)
+    # the prose says the spline torque does not depend on the shaft damping
+    assert result["spline_peak_spread_over_damping"] <= 1e-9 * max(peaks)
 
 
 def test_03_validation(runs):
