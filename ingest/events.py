@@ -19,8 +19,9 @@ loops run over candidate events only):
    (:func:`ingest.trigger.bridge_dropouts`); the measurement skips them and flags the event
    ``dropout``;
 1. single-sample glitches are found by a median-of-3 test with curvature and isolation checks,
-   bursts of two or three samples (at most ``glitch_width``, 3 ms) by the same tests against
-   the chord of their neighbours, and both bridged by a straight line between the samples
+   bursts of two samples or more (at most ``glitch_width``, 3 ms, and 64 samples) by the same
+   tests against the chord of their neighbours (from four samples on, also jumping in and
+   out: edge steps over 3 x any inside one), and both bridged by a straight line between the samples
    either side (never peaks, never events; their samples counted and the event flagged);
 2. optional zero-phase Butterworth low-pass (``lowpass``, Hz; ``scipy.signal.sosfiltfilt``),
    recorded in ``recording.meta["processing"]``;
@@ -105,7 +106,7 @@ DEFAULTS = {
     "lowpass": None,  # Hz, zero-phase Butterworth cut-off (order 4, applied forwards-backwards)
     "despike": True,
     "glitch_threshold": 8.0,  # |x - median3| in noise sigmas for a glitch
-    # s: bursts of bad samples up to this long (and up to 3 samples) are glitches too; 3 ms is
+    # s: bursts of bad samples up to this long (and 64 samples) are glitches too; 3 ms is
     # under a quarter period of the fastest mode of Fig. 12's range (50 Hz: 5 ms), and at a
     # low rate (200 Hz: 5 ms a sample) it leaves single samples only
     "glitch_width": 0.003,
@@ -327,7 +328,9 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     sigma_x = max(sigma_x, q_noise)
     glitches = np.zeros(0, dtype=np.int64)
     if opts["despike"]:
-        width = max(1, min(3, int(math.floor(float(opts["glitch_width"]) * fs + 1e-9))))
+        # in time, not samples: at 10 kHz a 1 ms burst (what 1 kHz sees as one sample) was an
+        # 'engagement' of 6.9 N·m when bursts were capped at 3 samples; at most 64 samples
+        width = max(1, min(64, int(math.floor(float(opts["glitch_width"]) * fs + 1e-9))))
         glitches = find_glitches(x, sigma_x, opts["glitch_threshold"], width=width)
         if len(nan_idx):
             # not in or next to a dropout: its tests there compare a real sample with the

@@ -424,6 +424,14 @@ def _glitch_runs(x: np.ndarray, cand: np.ndarray, w: int, lim: float) -> np.ndar
     ok &= (np.sign(d2) == sign).all(axis=1)
     ok &= np.abs(c - a) < np.abs(d1).min(axis=1)
     ok &= (np.abs(d2) < 1.4 * np.abs(d1)).all(axis=1)
+    if w >= 4:
+        # over 4 samples and more (a high rate's 1 ms burst) the next chord out no longer
+        # tells a smooth crest from a burst (a crest's ratio falls to ((w + 3) / (w + 1))^2,
+        # 1.13 at 30 samples): a burst also jumps in and out, its steps at the edges more than
+        # 3 x any step inside it, where a crest's edge steps are its steepest inside ones
+        inner = np.abs(np.diff(run, axis=1)).max(axis=1)
+        edges = np.minimum(np.abs(run[:, 0] - a), np.abs(c - run[:, -1]))
+        ok &= edges > 3.0 * inner
     return cand[ok]
 
 

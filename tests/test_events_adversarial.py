@@ -696,3 +696,34 @@ def test_hum_is_followed_across_a_gap_in_the_time_axis(mains, gap_at):
     assert df["onset_time"].iloc[0] == pytest.approx(2.5, abs=5e-3)
     assert df["amplitude_peak"].iloc[0] == pytest.approx(trace.truth["amplitude_peak"].iloc[0],
                                                          rel=0.02)
+
+
+@pytest.mark.parametrize("rate", [5000.0, 10000.0])
+def test_a_1_ms_burst_at_a_high_rate_is_a_glitch_not_an_engagement(rate):
+    """A 1 ms burst of +10 N·m, which at 1 kHz is one bad sample (removed), is 5-10 samples at
+    5-10 kHz: bursts were capped at 3 samples whatever glitch_width (3 ms) said, and it was an
+    'engagement' of 6.8-6.9 N·m, unflagged. The cap is in time now."""
+    trace = _one(3.0, 6.0, rate=rate, noise=0.1, speeds=False)
+    x = trace.recording.data["torque"].to_numpy().copy()
+    width = int(round(1e-3 * rate))
+    x[int(1.5 * rate):int(1.5 * rate) + width] += 10.0
+    df = detect_events(_rec(x, rate=rate))
+    assert len(df) == 1 and df["onset_time"].iloc[0] == pytest.approx(3.0, abs=5e-3)
+    assert df.attrs["glitches"] == width
+
+
+@pytest.mark.parametrize("rate", [5000.0, 10000.0])
+@pytest.mark.parametrize("frequency", [25.0, 50.0, 80.0])
+@pytest.mark.parametrize("noise", [0.001, 0.01])
+def test_smooth_crests_at_a_high_rate_are_not_bursts(rate, frequency, noise):
+    """Over 4 samples and more the next-chord-out test no longer tells a crest from a burst
+    (a 30-sample crest's ratio is 1.13, under its 1.4): a burst must also jump in and out (its
+    edge steps over 3 x any step inside it). Quiet engagements at 5-10 kHz keep their crests."""
+    shape = pd.DataFrame({"amplitude": [20.0], "frequency": [frequency], "impact": [0.15],
+                          "level_fraction": [0.4], "jump": [0.0], "c": [0.2], "sign": [1.0]})
+    trace = et.engagement_trace([2.0], shape, duration=4.0, rate=rate, noise=noise, seed=1,
+                                speeds=False)
+    df = detect_events(trace.recording)
+    assert len(df) == 1 and df.attrs["glitches"] == 0
+    assert df["amplitude_peak"].iloc[0] == pytest.approx(trace.truth["amplitude_peak"].iloc[0],
+                                                         rel=0.02)
