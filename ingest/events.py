@@ -13,16 +13,16 @@ The raw trace is kept for the flags.
 Detection (vectorised numpy over the whole record, the statistics in :mod:`ingest.trigger`;
 loops run over candidate events only):
 
-0. dropouts (NaN runs, and +-inf samples: a DAQ's out-of-range, as are instruments' overflow
-   codes of magnitude :data:`OVERFLOW_CODE` and more, SCPI's 9.9E37) are bridged, for the statistic
-   only, by a straight line between the medians of the samples either side
+0. dropouts (NaN runs, and +-inf samples: a DAQ's out-of-range, as are instruments'
+   overflow codes of magnitude :data:`OVERFLOW_CODE` and more, SCPI's 9.9E37) are bridged,
+   for the statistic only, by a straight line between the medians of the samples either side
    (:func:`ingest.trigger.bridge_dropouts`); the measurement skips them and flags the event
    ``dropout``;
 1. single-sample glitches are found by a median-of-3 test with curvature and isolation checks,
    bursts of two samples or more (at most ``glitch_width``, 3 ms, and 64 samples) by the same
    tests against the chord of their neighbours (from four samples on, also jumping in and
-   out: edge steps over 3 x any inside one), and both bridged by a straight line between the samples
-   either side (never peaks, never events; their samples counted and the event flagged);
+   out: edge steps over 3 x any inside one), and both bridged by a straight line between the
+   samples either side (never peaks, never events; their samples counted and the event flagged);
 2. optional zero-phase Butterworth low-pass (``lowpass``, Hz; ``scipy.signal.sosfiltfilt``),
    recorded in ``recording.meta["processing"]``;
 2b. mains hum (50 / 60 Hz and harmonics) and other stationary lines (records of 20 s or more)
@@ -209,10 +209,11 @@ def _short_record_sigma(dev, sigma_s, floor, white, lo, hi, after, hold, lead, e
 
 def _hum_wave(x, fs, freqs, opts, t):
     """The hum of ``x`` (sampled at the times ``t``, s) at the lines ``freqs``
-    (:func:`ingest.trigger.hum_estimate`), estimated with the engagements left out: an engagement oscillating near the hum's
-    frequency leaked into a first estimate over the whole record, and its subtraction left a
-    ripple around the engagement that held the statistic up from half a second before it (the
-    rise gate then dropped the event: 44-50 Hz engagements in 50 Hz hum were missed). The
+    (:func:`ingest.trigger.hum_estimate`), estimated with the engagements left out: an
+    engagement oscillating near the hum's frequency leaked into a first estimate over the
+    whole record, and its subtraction left a ripple around the engagement that held the
+    statistic up from half a second before it (the rise gate then dropped the event: 44-50
+    Hz engagements in 50 Hz hum were missed). The
     stretches the first estimate's statistic holds above 8 sigmas, from ``smooth`` before to
     ``window`` after, are left out of the second."""
     wave = hum_estimate(x, fs, freqs, time=t)
@@ -270,7 +271,8 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         ``glitch_removed``, ``fit_poor``, ``no_sync``, ``merged_suspect`` (a second step in the
         fit residual: two engagements too close to split, measured as one), ``unloading``
         (the level ends nearer zero than it started, and nearer zero than to where it
-        started: a trip or a record's next run, not an engagement taking up load), and ``quality``
+        started: a trip or a record's next run, not an engagement taking up load), and
+        ``quality``
         (their names joined by commas). ``df.attrs`` holds ``definition``, ``method``, ``options``, ``threshold``,
         ``statistic_sigma``, ``noise_sigma``, ``glitches``, ``hum_lines`` (the (Hz, N·m) lines
         taken out of the measurement), ``hum_lines_in_statistic`` (those taken out of the
