@@ -236,8 +236,8 @@ def stationary_lines(x: np.ndarray, fs: float, floor: float, known=(), max_segme
 def hum_estimate(x: np.ndarray, fs: float, freqs, weight: np.ndarray | None = None,
                  span: float = 1.0, time: np.ndarray | None = None) -> np.ndarray:
     """The hum of ``x`` at the lines ``freqs`` (Hz, from :func:`mains_hum` or
-    :func:`stationary_lines`), as an array
-    to subtract: each line demodulated (``x exp(-i 2 pi f t)``), averaged over a centred
+    :func:`stationary_lines`), as an array to subtract: each line demodulated
+    (``x exp(-i 2 pi f t)``), averaged over a centred
     window of the whole number of its periods nearest ``span`` seconds (cut at the record's
     ends: no filter ringing there, where a notch filter's made events), and modulated back.
 
@@ -258,13 +258,13 @@ def hum_estimate(x: np.ndarray, fs: float, freqs, weight: np.ndarray | None = No
     hum = np.zeros(n)
     w = np.ones(n) if weight is None else np.asarray(weight, dtype=np.float64)
     cw = np.concatenate(([0.0], np.cumsum(w)))
+    cx = np.concatenate(([0.0], np.cumsum(x)))
     for f0 in freqs:
         f = float(f0)
         # less its mean over one period of the line (which the mean does not hold): the load's
         # level and its steps, which leaked into averages over part of a window (at the edges
         # of a stretch left out) as much as their own size
         period = max(1, int(round(fs / f)))
-        cx = np.concatenate(([0.0], np.cumsum(x)))
         a = np.clip(np.arange(n) - period // 2, 0, n - period)
         level_free = x - (cx[a + period] - cx[a]) / period
         # demodulate at the bin's frequency, refine it from the phase slope, demodulate again
@@ -279,9 +279,9 @@ def hum_estimate(x: np.ndarray, fs: float, freqs, weight: np.ndarray | None = No
             cz = np.concatenate(([0.0], np.cumsum(z)))
             # windows at least half of whose samples are left in
             have = (cw[hi] - cw[lo]) >= 0.5 * (2 * int(round(half)) + 1)
-            if not have.any():
-                return hum
             mean = np.zeros(n, dtype=np.complex128)
+            if not have.any():  # no window to tell this line by: none subtracted
+                break
             mean[have] = (cz[hi] - cz[lo])[have] / (cw[hi] - cw[lo])[have]
             if not have.all():  # across stretches left out: interpolated from either side
                 i_have = np.flatnonzero(have)
