@@ -234,10 +234,18 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=Fal
     lay.delimiter, lay.n_fields, lay.data_line = d, nf, start
     lay.first_row = _cells(lines[start], d)
 
+    # data rows that all end in empty fields (a delimiter after the last value, "0,1,", as
+    # DAQ loops writing "value," per column do): a header without them is that much shorter
+    body = [row for row in (_cells(ln, d) for ln in lines[start:end] if not _blank(ln))
+            if len(row) == nf]  # (a last row cut short is not the table's: the parse names it)
+    empty_tail = 0
+    while empty_tail < nf - 1 and all(not row[nf - 1 - empty_tail].strip().strip('"')
+                                      for row in body):
+        empty_tail += 1
     # the header block: contiguous non-blank rows with the same field count above the data
     block: list[int] = []
     j = start - 1
-    while j >= 0 and not _blank(lines[j]) and len(_cells(lines[j], d)) >= nf and \
+    while j >= 0 and not _blank(lines[j]) and len(_cells(lines[j], d)) >= nf - empty_tail and \
             len(block) < 12:
         block.insert(0, j)
         j -= 1
@@ -255,6 +263,7 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=Fal
     pre_end = block[names_row] if names_row is not None else start
     if names_row is not None:
         lay.names = [c.strip().strip('"') for c in _cells(lines[block[names_row]], d)]
+        lay.names += [""] * (nf - len(lay.names))  # the empty trailing fields: no column
     else:
         lay.names = [f"column {k + 1}" for k in range(nf)]
     if unit_row is not None:

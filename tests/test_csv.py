@@ -411,6 +411,25 @@ def test_a_row_with_a_field_missing_or_extra_is_named_in_a_small_file(tmp_path, 
         read_csv(path)
 
 
+@pytest.mark.parametrize("header, row", [
+    ("Time [s],Torque [N·m]\n", "{t!r},{q!r},\n"),
+    ("Zeit\tDrehmoment\ns\tN·m\n", "{t!r}\t{q!r}\t\n"),
+    ("Time [s],Torque [N·m]\n", "{t!r},{q!r},,\n")])
+def test_data_rows_ending_in_a_delimiter_under_a_header_without_it(tmp_path, header, row):
+    """Rows that end in a delimiter ('0.001,2,', as DAQ loops writing 'value,' per column do)
+    under a header without it: the header had fewer fields than the rows, so it was not taken
+    for the header; it became a preamble line and the error was 'no time column and no sample
+    rate in the header'. The empty trailing fields are now no column, as under a header that
+    ends in the delimiter too."""
+    path = tmp_path / "trailing.csv"
+    path.write_text(header + "".join(row.format(t=k / 1000, q=float(k % 7)) for k in range(30)))
+    rec = read_csv(path)
+    assert list(rec.data.columns) == ["torque"]
+    np.testing.assert_array_equal(rec.time, np.arange(30) / 1000)
+    np.testing.assert_array_equal(rec.data["torque"], np.arange(30) % 7)
+    assert rec.meta["issues"] == []
+
+
 def test_preamble_in_header():
     h = read_csv(_p("preamble_rate_no_time.csv")).meta["header"]
     assert h["Test"] == "rapid engagement 7" and h["Bench"] == "SSS-3"
