@@ -139,6 +139,17 @@ def _sniff(path, head: bytes, complete: bool, *, encoding, delimiter, decimal) -
     return lay
 
 
+#: Lines after the data rows looked through for the last data row (a footer is short).
+_FOOTER_LINES = 20
+
+
+def _is_text(line: str, d: str) -> bool:
+    """A line of text, no data row: its first cell neither a value nor number-like (``12.5x``
+    is a bad cell of a data row, which the parse names)."""
+    first = _cells(line, d)[0].strip().strip('"')
+    return not _is_value(first) and not re.match(r"[+-]?[\d.,]", first)
+
+
 def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=False) -> None:
     # the delimiter that gives the longest trailing run of data rows with a constant field count
     end = len(lines)
@@ -148,11 +159,23 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=Fal
     for d in ([delimiter] if delimiter else _DELIMITERS):
         run, nf = 0, None
         i = end - 1
+        # text lines after the data (a footer: 'End of data', a summary block), found by a data
+        # row above them: the error of the layout if this delimiter is chosen (the run found
+        # none and 'no data rows' was said of a file full of them)
+        footer = None
+        k = i
+        while k > 0 and i - k < _FOOTER_LINES and (_blank(lines[k]) or _is_text(lines[k], d)):
+            k -= 1
+        if k < i and k > 0 and not _blank(lines[k - 1]) and \
+                len(_cells(lines[k], d)) == len(_cells(lines[k - 1], d)) >= 2 and \
+                _is_value(_cells(lines[k], d)[0]) and _is_value(_cells(lines[k - 1], d)[0]):
+            footer = next(j for j in range(k + 1, i + 1) if not _blank(lines[j]))
+            i = k
         # a data row with a field missing or extra (its first cell a value, the rows next to
         # it data): inside the table, the error of the layout if this delimiter is chosen (the
         # run stopped there and the rows above became a preamble: 'no time column')
         wrong = None
-        if unterminated and i > 0 and not _blank(lines[i - 1]) and \
+        if footer is None and unterminated and i > 0 and not _blank(lines[i - 1]) and \
                 len(_cells(lines[i], d)) < len(_cells(lines[i - 1], d)):
             i -= 1  # a row cut short by the end of the file: not the table; the parse names it
         elif i > 1 and not any(_blank(lines[k]) for k in (i - 1, i - 2)):
@@ -179,17 +202,19 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=Fal
                     continue
                 break
             if not _is_value(cells[0]):
-                # a bad first cell between data rows is data (the parse names it); else stop
+                # a bad first cell between data rows is data (the parse names it), and a
+                # number-like one in the last row ('12.5x'; the file was 'no data rows'); else
+                # stop
                 above = lines[i - 1] if i > 0 else ""
                 up = _cells(above, d) if not _blank(above) else []
-                if not (run and len(up) == nf and _is_value(up[0])):
+                if not ((run or not _is_text(line, d)) and len(up) == nf and _is_value(up[0])):
                     break
             run += 1
             i -= 1
         if nf and (nf >= 2 or delimiter) and run and (best is None or run > best[1]):
-            best = (d, run, nf, i + 1, wrong)
+            best = (d, run, nf, i + 1, wrong, footer)
         elif nf == 1 and run and single is None:
-            single = (d, run, nf, i + 1, None)
+            single = (d, run, nf, i + 1, None, None)
     if best is None and single is not None:
         # one column of values (a lone torque channel, the rate in the preamble): taken only
         # when no delimiter splits the rows, so "0,100" rows stay two columns, not 0.1 kN·m
@@ -222,11 +247,15 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=Fal
                               "script, a table of other things)")
         raise IngestError(path, "file is empty (blank lines and delimiters only)"
                           if any(ln.strip() for ln in lines) else "file is empty")
-    d, _, nf, start, wrong = best
+    d, _, nf, start, wrong, footer = best
     if wrong is not None:
         line, count = wrong
         raise IngestError(path, f"{count} field{'s' if count != 1 else ''} where the header "
                           f"has {nf}", where=f"line {line + 1}")
+    if footer is not None:
+        raise IngestError(path, f"{lines[footer].strip()!r} follows the data rows but is no "
+                          "data row (a footer?); delete the lines from here to the end to read "
+                          "the rows above", where=f"line {footer + 1}")
     # the first data row: skip blank lines forward
     while _blank(lines[start]):
         start += 1

@@ -430,6 +430,32 @@ def test_data_rows_ending_in_a_delimiter_under_a_header_without_it(tmp_path, hea
     assert rec.meta["issues"] == []
 
 
+@pytest.mark.parametrize("footer", ["End of data\n", "\nSummary,peak,3\nSamples,30\n"])
+def test_text_after_the_data_rows_is_named_not_taken_for_the_file(tmp_path, footer):
+    """A footer after the data ('End of data', a summary block) was taken for the end of the
+    table; no run of data rows ended the file, and the error said 'no data rows: the file has
+    text but no rows of numbers' of a file full of them. Now it names the footer's line."""
+    lines = "".join(f"{k / 1000!r},{k % 7}\n" for k in range(30))
+    path = tmp_path / "footer.csv"
+    path.write_text("Time [s],Torque [N·m]\n" + lines + footer)
+    first = 32 + footer.startswith("\n")
+    with pytest.raises(IngestError, match=rf"footer\.csv: line {first}: .* follows the data "
+                                          r"rows but is no data row"):
+        read_csv(path)
+
+
+def test_a_bad_first_cell_in_the_last_row_is_named(tmp_path):
+    """'12.5x' as the last row's time: the run of data rows the sniffer looks for ends the
+    file, so none was found, and the error was 'no data rows' of a file full of them. Now the
+    parse names the cell, as it does for such a cell between data rows."""
+    path = tmp_path / "last.csv"
+    path.write_text("Time [s],Torque [N·m]\n" + "".join(f"{k / 1000!r},{k % 7}\n"
+                                                       for k in range(30)) + "12.5x,4\n")
+    with pytest.raises(IngestError, match=r"last\.csv: line 32, column 1 .*non-numeric cell "
+                                          r"'12\.5x'"):
+        read_csv(path)
+
+
 def test_preamble_in_header():
     h = read_csv(_p("preamble_rate_no_time.csv")).meta["header"]
     assert h["Test"] == "rapid engagement 7" and h["Bench"] == "SSS-3"
