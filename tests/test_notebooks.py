@@ -158,6 +158,7 @@ def test_01_ingest_and_detect(runs):
     # one engagement per run in the bundled campaign (its manifest), found in both formats with
     # the same amplitude
     assert result["events_csv"] == result["events_mcap"] == result["engagements_in_manifest"]
+    assert result["engagements_missed"] == 0
     for a, b in zip(result["amplitude_csv"], result["amplitude_mcap"]):
         assert abs(a - b) <= 1e-6 * max(1.0, abs(a))
     # detected amplitudes against the manifest's labels (true torque at the meter after its
