@@ -194,8 +194,10 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=Fal
                 nf = len(cells)
             if len(cells) != nf:
                 above = lines[i - 1] if i > 0 else ""
-                if run and _is_value(cells[0]) and not _blank(above) and \
-                        len(_cells(above, d)) == nf:
+                up = _cells(above, d) if not _blank(above) else []
+                # a data row (below the header or between data rows), or a line of text
+                # between data rows ('# pause')
+                if run and len(up) == nf and (_is_value(cells[0]) or _is_value(up[0])):
                     wrong = (i, len(cells))
                     run += 1
                     i -= 1
@@ -250,6 +252,10 @@ def _sniff_table(path, lines, lay: _Layout, delimiter, decimal, unterminated=Fal
     d, _, nf, start, wrong, footer = best
     if wrong is not None:
         line, count = wrong
+        if _is_text(lines[line], d):
+            raise IngestError(path, f"{lines[line].strip()!r} between the data rows is no data "
+                              "row (a comment?); delete that line to read the file",
+                              where=f"line {line + 1}")
         raise IngestError(path, f"{count} field{'s' if count != 1 else ''} where the header "
                           f"has {nf}", where=f"line {line + 1}")
     if footer is not None:

@@ -444,6 +444,19 @@ def test_text_after_the_data_rows_is_named_not_taken_for_the_file(tmp_path, foot
         read_csv(path)
 
 
+def test_a_line_of_text_between_the_data_rows_is_named(tmp_path):
+    """'# pause' between data rows stopped the sniffer's run of data rows there; the rows
+    above, header included, became a preamble and the error was 'no time column and no sample
+    rate in the header'. Now the line is named."""
+    rows = [f"{k / 1000!r},{k % 7}\n" for k in range(30)]
+    rows.insert(12, "# pause\n")
+    path = tmp_path / "comment.csv"
+    path.write_text("Time [s],Torque [N·m]\n" + "".join(rows))
+    with pytest.raises(IngestError, match=r"comment\.csv: line 14: '# pause' between the data "
+                                          r"rows is no data row"):
+        read_csv(path)
+
+
 def test_a_bad_first_cell_in_the_last_row_is_named(tmp_path):
     """'12.5x' as the last row's time: the run of data rows the sniffer looks for ends the
     file, so none was found, and the error was 'no data rows' of a file full of them. Now the
