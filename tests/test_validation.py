@@ -10,6 +10,7 @@ import pytest
 from scipy import special, stats
 
 from toolkit.errors import InputError
+from toolkit.validation.campaign import u_pooling_reference
 from toolkit.validation import (Alternative, area_metric, area_reference, area_validation,
                                 band_fraction, bootstrap_intervals, deviation, extreme_cdf,
                                 modified_area, order_statistic, paper_deviations,
@@ -171,11 +172,11 @@ def test_area_reference_of_uniform_matches_direct_loop():
     rng = np.random.default_rng(2)
     y = np.sort(rng.uniform(0, 1, 500))  # area_reference draws from the sorted sample
     ref = area_reference(y, 10, n_sim=50, seed=4)
-    # both sides drawn, from two independent streams of the seed (one block of rows here)
+    # both sides drawn, from two independent streams of the seed, one double per index
     measured_rng, predicted_rng = (np.random.default_rng(s)
                                    for s in np.random.SeedSequence(4).spawn(2))
-    measured = measured_rng.choice(y, size=(50, 10), replace=True)
-    predicted = predicted_rng.choice(y, size=(50, 500), replace=True)
+    measured = y[np.floor(measured_rng.random((50, 10)) * y.size).astype(int)]
+    predicted = y[np.floor(predicted_rng.random((50, 500)) * y.size).astype(int)]
     direct = [stats.wasserstein_distance(a, b) for a, b in zip(measured, predicted)]
     assert ref == pytest.approx(direct, rel=1e-10)
 
@@ -342,6 +343,38 @@ def test_u_pooling_perfect_and_biased():
     assert u_values([0.0, 1.0, 5.0], [1.0, 2.0, 3.0, 4.0]) == pytest.approx([0.0, 0.125, 1.0])
 
 
+def test_u_pooling_reference_matches_a_direct_loop():
+    """Each simulation: per condition n measured and m predicted values drawn from the m
+    predicted samples (ties among them included), the measured ones' mid-point u-values under
+    the drawn prediction (u_values), pooled; the area against Uniform(0, 1)."""
+    rng = np.random.default_rng(21)
+    # ties, none; sorted, as the reference draws positions in the sorted sample
+    conds = [(4, np.sort(np.round(rng.normal(20, 3, 40), 0))), (6, np.sort(rng.normal(30, 3, 25)))]
+    ref = u_pooling_reference(conds, n_sim=30, seed=5)
+    # two streams per condition (measured, predicted), one double per index
+    streams = [np.random.default_rng(s) for s in np.random.SeedSequence(5).spawn(4)]
+    idx = [tuple(np.floor(streams[2 * c + side].random((30, size)) * y.size).astype(int)
+                 for side, size in ((0, n), (1, y.size)))
+           for c, (n, y) in enumerate(conds)]
+    direct = [uniform_area(np.concatenate([u_values(y[ix[i]], y[iy[i]])
+                                           for (_, y), (ix, iy) in zip(conds, idx)]))
+              for i in range(30)]
+    assert ref == pytest.approx(direct, rel=1e-12)
+
+
+def test_u_pooling_rejects_a_right_model_at_its_level_with_small_predictions():
+    """Two conditions of n = 10 trials against m = 30 predicted runs each, a right model, 400
+    campaigns: the pooled area test at 5 % rejects about 5 %. With the u-values' reference
+    drawn Uniform(0, 1) (the 30 predicted values taken as F itself) it rejected 10.3 %.
+    Tolerance: +-3.3 binomial standard errors of 400 campaigns (1.1 %)."""
+    rng = np.random.default_rng(3)
+    rejected = 0
+    for k in range(400):
+        conds = {lv: (rng.normal(20, 4, 10), rng.normal(20, 4, 30)) for lv in (3.0, 6.0)}
+        rejected += u_pooling(conds, n_sim=500, seed=k).area_p_value <= 0.05
+    assert 0.05 - 0.036 <= rejected / 400 <= 0.05 + 0.036
+
+
 def test_area_and_u_pooling_read_their_references_by_one_monte_carlo_p_value():
     """The area metric and the u-pooling each wrote the (1 + k)/(1 + K) p-value and its floor
     1/(1 + K) out; both now call monte_carlo_p_value. The numbers are those of the seeded
@@ -355,8 +388,7 @@ def test_area_and_u_pooling_read_their_references_by_one_monte_carlo_p_value():
     ref = area_reference(y, x.size, n_sim=300, seed=2)
     assert (a.p_value, a.p_value_floor) == ((1 + np.sum(ref >= a.d)) / 301, 1 / 301)
     u = u_pooling({6.0: (x, y)}, n_sim=300, seed=2)
-    draws = np.random.default_rng(2).uniform(size=(300, x.size))
-    uref = uniform_area(draws)
+    uref = u_pooling_reference([(x.size, y)], n_sim=300, seed=2)
     assert u.area_p_value == pytest.approx((1 + np.sum(uref >= u.area)) / 301, abs=1e-15)
     assert u.area_p_value_floor == 1 / 301
     assert monte_carlo_p_value(ref, ref.max() + 1.0) == (1 / 301, 1 / 301)

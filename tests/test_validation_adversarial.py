@@ -438,7 +438,8 @@ def test_the_blocks_change_no_number(monkeypatch):
     import toolkit.validation.twosample as twosample
 
     rng = np.random.default_rng(4)
-    x, y = rng.normal(20, 3, 300), rng.normal(20, 3, 500)
+    # odd sizes: a stream of Generator.integers drawn in odd-sized blocks shifts by half a word
+    x, y = rng.normal(20, 3, 301), rng.normal(20, 3, 499)
     runs = {}
     for size in (1 << 14, 1 << 40):  # many blocks, one block
         for module in (areametric, campaign, twosample):

@@ -89,6 +89,13 @@ def monte_carlo_p_value(reference: np.ndarray, observed: float) -> tuple[float, 
     return (1.0 + k) / (1.0 + reference.size), 1.0 / (1.0 + reference.size)
 
 
+def draw_indices(rng: np.random.Generator, m: int, size) -> np.ndarray:
+    """Uniform indices 0..m-1, one double per index, so that a stream drawn in blocks of rows
+    gives the same indices whatever the blocks (``Generator.integers`` drops half a 64-bit
+    word at the end of an odd-sized call, which shifts the next block's draws)."""
+    return np.minimum((rng.random(size) * m).astype(np.int64), m - 1)
+
+
 def area_reference(predicted, n: int, *, n_sim: int = 2000, seed: int = 0) -> np.ndarray:
     """Area metric of ``n`` draws from the prediction against ``m`` further draws from it,
     ``n_sim`` times (``m`` the prediction's size).
@@ -101,15 +108,15 @@ def area_reference(predicted, n: int, *, n_sim: int = 2000, seed: int = 0) -> np
     n, m = int(n), y.size
     measured_rng, predicted_rng = (np.random.default_rng(s)
                                    for s in np.random.SeedSequence(seed).spawn(2))
-    measured = np.sort(measured_rng.choice(y, size=(int(n_sim), n), replace=True), axis=1)
+    measured = np.sort(y[draw_indices(measured_rng, m, (int(n_sim), n))], axis=1)
     # in blocks of rows: the predicted draws and the exact area work on (rows, n + m) arrays,
     # which for thousands of trials would take gigabytes at once
     rows = max(1, ROW_BLOCK_ELEMENTS // (n + m))
     out = []
     for i in range(0, measured.shape[0], rows):
         block = measured[i:i + rows]
-        predicted_draws = np.sort(predicted_rng.choice(y, size=(block.shape[0], m)), axis=1)
-        out.append(quantile_area(block, predicted_draws))
+        predicted = np.sort(y[draw_indices(predicted_rng, m, (block.shape[0], m))], axis=1)
+        out.append(quantile_area(block, predicted))
     return np.concatenate(out)
 
 

@@ -13,6 +13,12 @@ It is compared with Uniform(0, 1) by the area metric ∫_0^1 |S_u(t) - t| dt (ex
 perfect-model reference simulated at the same n) and the one-sample KS test
 (``scipy.stats.kstest(u, "uniform")``). The mid-point ECDF u = (#{y < x} + #{y <= x}) / (2m) is
 used so that ties in the Monte Carlo samples do not bias u.
+
+The reference redraws, for each condition, both its n measured values and its m predicted ones
+from the prediction and takes their u-values, as the area metric's reference does
+(:mod:`toolkit.validation.areametric`): F is known only through m samples, so the observed u
+carry that sample's error and its 1/m steps. Uniform draws (F taken as exact) made the test
+reject a right model 10 % of the time at 5 % with m = 30 per condition.
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ import statsmodels.api as sm
 from scipy import stats
 
 from toolkit.errors import InputError
-from toolkit.validation.areametric import ROW_BLOCK_ELEMENTS, monte_carlo_p_value
+from toolkit.validation.areametric import ROW_BLOCK_ELEMENTS, draw_indices, monte_carlo_p_value
 from toolkit.validation.distribution import as_sample, ecdf
 from toolkit.validation.results import Result, fmt
 
@@ -94,6 +100,42 @@ def u_values(measured, predicted) -> np.ndarray:
     return 0.5 * (ecdf(y, x, side="left") + ecdf(y, x, side="right"))
 
 
+def u_pooling_reference(conditions, *, n_sim: int = 4000, seed: int = 0) -> np.ndarray:
+    """The pooled u-values' area for a perfect model, ``n_sim`` times.
+
+    ``conditions``: (n, predicted samples) per condition. Each simulation draws, per condition,
+    n measured and m predicted values from the m predicted samples (m their number) and takes
+    the measured ones' mid-point u-values under the drawn prediction; the area is that of all
+    conditions' u-values pooled. Draws are indices into the sample's distinct values, so the
+    u-values are counts (no sort of the m draws).
+    """
+    sides = []
+    for n, predicted in conditions:
+        values, cls = np.unique(as_sample(predicted, "predicted amplitudes"), return_inverse=True)
+        sides.append((int(n), cls.ravel(), values.size))
+    # two streams per condition (its measured and its predicted draws), each read in order
+    # across the blocks, so the blocks change no number
+    streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2 * len(sides))]
+    total = sum(n for n, _, _ in sides)
+    # bounded temporaries for thousands of trials: (rows, m) index draws and (rows, k) counts
+    rows = max(1, ROW_BLOCK_ELEMENTS // (total + max(c.size + k for _, c, k in sides)))
+    out = []
+    for start in range(0, int(n_sim), rows):
+        r = min(rows, int(n_sim) - start)
+        u = []
+        for c, (n, cls, k) in enumerate(sides):
+            m = cls.size
+            x = cls[draw_indices(streams[2 * c], m, (r, n))]
+            y = cls[draw_indices(streams[2 * c + 1], m, (r, m))]
+            rowx = np.arange(r)[:, None]
+            # below[:, j]: how many drawn predicted values are in the classes under j
+            below = np.bincount((rowx * (k + 1) + y + 1).ravel(),
+                                minlength=r * (k + 1)).reshape(r, k + 1).cumsum(axis=1)
+            u.append(0.5 * (below[rowx, x] + below[rowx, x + 1]) / m)
+        out.append(uniform_area(np.concatenate(u, axis=1)))
+    return np.concatenate(out)
+
+
 def u_pooling(conditions: Mapping[str, tuple], *, n_sim: int = 4000, seed: int = 0) -> UPooling:
     """Pool u-values over conditions.
 
@@ -108,9 +150,8 @@ def u_pooling(conditions: Mapping[str, tuple], *, n_sim: int = 4000, seed: int =
     u = np.concatenate([u_values(as_sample(m, f"measured amplitudes ({k})"), p)
                         for k, (m, p) in conditions.items()])
     area = float(uniform_area(u))
-    draws = np.random.default_rng(seed).uniform(size=(int(n_sim), u.size))
-    rows = max(1, ROW_BLOCK_ELEMENTS // u.size)  # bounded temporaries for thousands of trials
-    ref = np.concatenate([uniform_area(draws[i:i + rows]) for i in range(0, len(draws), rows)])
+    ref = u_pooling_reference([(np.size(m), p) for m, p in conditions.values()], n_sim=n_sim,
+                              seed=seed)
     ks = stats.kstest(u, "uniform")
     p, floor = monte_carlo_p_value(ref, area)
     return UPooling(int(u.size), [str(k) for k in conditions], u.tolist(), area,
