@@ -371,3 +371,13 @@ def test_the_terminal_counts_the_events_left_out_by_reason(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "left out: 1 event(s), 1 truncated (listed in the report; --keep-flagged keeps the " \
            "flagged ones)" in out
+
+
+def test_keep_flagged_help_names_every_flag_the_report_leaves_out(capsys):
+    """--keep-flagged's help listed the flags by hand and missed 'unloading' when it was added
+    to the flags the report leaves out; it is now written from the one tuple."""
+    from toolkit.report import EXCLUDE_FLAGS
+
+    assert main(["report", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert all(flag in text.split("--keep-flagged", 2)[2] for flag in EXCLUDE_FLAGS)

@@ -41,7 +41,7 @@ from toolkit import __version__
 # numbers formatted as the terminal does, and the one default of --n-mc: both live in the light
 # CLI modules, whose --help must not wait for this module's imports
 from toolkit.cli.output import format_value
-from toolkit.cli.report import DEFAULT_N_MC
+from toolkit.cli.report import DEFAULT_N_MC, EXCLUDE_FLAGS
 from toolkit.criteria import load_criteria
 from toolkit.errors import InputError
 from toolkit.report_inputs import (ROOT, check_distinct_runs, data_origin, engaging_torques,
@@ -53,12 +53,6 @@ from toolkit.validation.orderstats import samples_for_floor
 from toolkit.validation.paper import load_reported
 from toolkit.validation.results import plain
 
-#: Event flags (``ingest.events``) that make an amplitude unusable, so the event is left out of
-#: the validation and listed as excluded: saturated (under-read peak), samples missing in the
-#: window, the record ending inside the window (the transient not seen whole), two
-#: engagements too close to resolve (the amplitude is the pair's, not one engagement's), or a
-#: step that sheds load (a trip, or runs joined end to end: not an engagement at all).
-EXCLUDE_FLAGS = ("clipped", "dropout", "truncated", "merged_suspect", "unloading")
 #: Packages whose versions go into the provenance.
 PACKAGES = ("clutchbench", "numpy", "scipy", "pandas", "statsmodels", "matplotlib", "jinja2",
             "pint", "mcap", "pyarrow")

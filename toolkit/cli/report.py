@@ -26,6 +26,14 @@ from toolkit.errors import InputError
 #: (docs/validation.md Sec. 10 says when more are needed; the report names the number that
 #: decides an unresolved criterion)
 DEFAULT_N_MC = 2000
+#: Event flags (``ingest.events``) that make an amplitude unusable, so the event is left out of
+#: the validation and listed as excluded: saturated (under-read peak), samples missing in the
+#: window, the record ending inside the window (the transient not seen whole), two
+#: engagements too close to resolve (the amplitude is the pair's, not one engagement's), or a
+#: step that sheds load (a trip, or runs joined end to end: not an engagement at all).
+#: Here, not in toolkit.report, so that --keep-flagged's help names them without the report's
+#: imports; toolkit.report re-exports it.
+EXCLUDE_FLAGS = ("clipped", "dropout", "truncated", "merged_suspect", "unloading")
 
 
 def add_campaign_arguments(p: argparse.ArgumentParser) -> None:
@@ -60,13 +68,14 @@ def add_campaign_arguments(p: argparse.ArgumentParser) -> None:
     add_reading_arguments(p)
     add_topic_options(p)
     p.add_argument("--keep-flagged", action="store_true",
-                   help="keep events flagged clipped, dropout, truncated or merged_suspect in "
-                        "the validation (default: left out and listed as excluded)")
+                   help=f"keep events flagged {', '.join(EXCLUDE_FLAGS[:-1])} or "
+                        f"{EXCLUDE_FLAGS[-1]} in the validation (default: left out and listed as "
+                        "excluded)")
 
 
 def build(args: argparse.Namespace, *, figures: bool):
     from toolkit.cli.montecarlo import parse_uncertain
-    from toolkit.report import EXCLUDE_FLAGS, build_report
+    from toolkit.report import build_report
 
     n_mc = DEFAULT_N_MC if args.n_mc is None else args.n_mc
     if n_mc < 10:
