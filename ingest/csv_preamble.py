@@ -6,7 +6,9 @@ absolute start time they state. Used by :mod:`ingest.csv`.
 from __future__ import annotations
 
 import csv as _csv
+import difflib
 import re
+import zoneinfo
 from typing import Any
 
 import pandas as pd
@@ -190,8 +192,14 @@ def check_zone(path, timezone: str | None) -> None:
     try:
         pd.Timestamp("2000-01-01").tz_localize(timezone)
     except (LookupError, ValueError, TypeError):
-        raise IngestError(path, f"timezone={timezone!r}: unknown time zone (give an IANA name "
-                          "such as 'Europe/Berlin')") from None
+        # IANA names are case-sensitive ('europe/berlin' is unknown): name the one meant
+        names = {n.lower(): n for n in zoneinfo.available_timezones()}
+        close = names.get(str(timezone).lower()) or next(iter(difflib.get_close_matches(
+            str(timezone).lower(), list(names), n=1)), None)
+        hint = f"did you mean {names[close.lower()]!r}?" if close else \
+            "give an IANA name such as 'Europe/Berlin'"
+        raise IngestError(path, f"timezone={timezone!r}: unknown time zone; {hint} (command "
+                          "line: --timezone)") from None
 
 
 def _parse_start(text: str, timezone: str | None, time_meta: dict, path=None) -> str | None:

@@ -390,8 +390,15 @@ def test_an_unknown_zone_is_an_error_whatever_the_file(tmp_path):
     path = tmp_path / "start.csv"
     path.write_text("Start time: 2024-05-14 10:00:00\nSample rate: 1 kHz\n\nTorque [N·m]\n1\n2\n")
     for name in (path, _p("plain_comma.csv")):
-        with pytest.raises(IngestError, match=r"timezone='Europe/Berln': unknown time zone"):
+        with pytest.raises(IngestError, match=r"timezone='Europe/Berln': unknown time zone; "
+                                              r"did you mean 'Europe/Berlin'\? \(command line: "
+                                              r"--timezone\)"):
             read_csv(name, timezone="Europe/Berln")
+    # the names are case-sensitive: the one meant is named
+    with pytest.raises(IngestError, match=r"did you mean 'Europe/Berlin'\?"):
+        read_csv(path, timezone="europe/berlin")
+    with pytest.raises(IngestError, match=r"unknown time zone; give an IANA name"):
+        read_csv(path, timezone="Mars/Olympus")
 
 
 @pytest.mark.parametrize("index, row", [(25, "0.024"), (25, "0.024,3,9"), (49, "0.048"),
