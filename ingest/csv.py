@@ -233,7 +233,7 @@ def read_csv(
                 ints = _local_to_utc(path, ints, timezone, locate)
             t0 = int(ints.min())
             raw_t = (ints - t0).astype(np.float64) / 1e9
-            wall_clock = not tz_aware and not timezone  # naive stamps, taken as UTC
+            wall_clock = not tz_aware  # naive stamps, taken as UTC or localised
             stamp = pd.Timestamp(t0, unit="ns").tz_localize("UTC")
             if not tz_aware:
                 time_meta["timezone"] = timezone or "not stated; taken as UTC"
@@ -314,7 +314,7 @@ def read_csv(
             raw_t, values, out_names, path=path, locate=locate, sort=sort, nominal_rate=nominal)
     except IngestError:
         if wall_clock:  # a step back by an hour has a better explanation than "sort"
-            _check_wall_clock_hour(path, raw_t, locate)
+            _check_wall_clock_hour(path, raw_t, locate, timezone)
         raise
     issues += t_issues
     seg = lay.lvm.get("segment", {}) if lay.lvm else {}
@@ -393,16 +393,23 @@ def _iso_comma_times(path, text: pa.ChunkedArray, tz_aware: bool, locate) -> pa.
                           where=locate(i)) from None
 
 
-def _check_wall_clock_hour(path, t: np.ndarray, locate) -> None:
+def _check_wall_clock_hour(path, t: np.ndarray, locate, timezone: str | None = None) -> None:
     """Naive stamps that step back by about an hour are a wall clock across the end of
     daylight-saving time, not a time axis to sort: say so, and how to place them
     (``timezone=``), rather than the shared check's "pass sort=True", which would interleave
-    the two hours. Called only when that check has failed (no pass over a good axis)."""
+    the two hours. With ``timezone`` given the step is still there after placing the stamps in
+    it, so the clock kept another zone's DST (a New York logger read as Berlin). Called only
+    when that check has failed (no pass over a good axis)."""
     if len(t) < 2:
         return
     step = np.diff(t)
     i = int(np.argmin(step))
     if step[i] < 0 and abs(step[i] + 3600.0) <= 60.0:
+        if timezone:
+            raise IngestError(path, f"time steps back by {-step[i]:.6g} s as a clock does at "
+                              f"the end of daylight-saving time, but not when {timezone} "
+                              "changes its clock: are the times in another zone? (timezone=, "
+                              "command line: --timezone)", where=locate(i + 1))
         raise IngestError(path, f"time steps back by {-step[i]:.6g} s: naive local times across "
                           "the end of daylight-saving time? Give the logger's zone with "
                           "timezone='Europe/Berlin' (its IANA name; command line: --timezone)",

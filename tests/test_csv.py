@@ -371,6 +371,20 @@ def test_naive_times_the_zone_cannot_place_name_the_file_and_line(tmp_path):
         read_csv(gap, timezone="Europe/Berlin")
 
 
+def test_a_fall_back_in_another_zone_than_the_one_given_says_so(tmp_path):
+    """New York wall-clock times across its fall-back (2024-11-03) read with
+    timezone='Europe/Berlin' (which changed its clock a week before) still step back by an
+    hour; the error was the shared 'time goes backwards; pass sort=True', which would
+    interleave the two hours. Now it says the step is another zone's clock change."""
+    path = tmp_path / "ny.csv"
+    _wall_clock_file(path, "2024-11-03 05:59:59.995", 10, zone="America/New_York")
+    with pytest.raises(IngestError, match=r"ny\.csv: line 7: time steps back by 3600 s as a "
+                                          r"clock does .* not when Europe/Berlin changes"):
+        read_csv(path, timezone="Europe/Berlin")
+    utc = pd.date_range("2024-11-03 05:59:59.995", periods=10, freq="1ms", tz="UTC")
+    assert read_csv(path, timezone="America/New_York").meta["start_time"] == utc[0].isoformat()
+
+
 @pytest.mark.parametrize("start, word", [("2024-10-27 02:30:00", "repeated"),
                                          ("2024-03-31 02:30:00", "skipped")])
 def test_a_header_start_the_zone_cannot_place_is_an_ingest_error(tmp_path, start, word):
