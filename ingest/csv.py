@@ -296,13 +296,26 @@ def read_csv(
         if assumed:
             time_meta["unit_assumed"] = assumed
     issues: list[DataIssue] = header_issues
+    if relative and table.column(col[tcol]).null_count:
+        i = int(np.flatnonzero(np.isnan(raw_t))[0])
+        raise IngestError(path, "time is missing or not a number", where=locate(i))
+    foreign = _other_time_bases(path, raw_t, values, out_names, cmap,
+                                [src_index[cmap[out][0]] for out in out_names], tcol, names)
+    if foreign:
+        left_out = {out for group in foreign.values() for out in group}
+        issues.append(DataIssue("other_time_base", "; ".join(
+            f"{', '.join(repr(cmap[out][0]) for out in group)} sampled on the time column "
+            f"{clock!r}, not on {names[tcol]!r}" for clock, group in foreign.items())
+            + ": left out (one recording has one time axis; a multi-rate export holds one "
+            "per rate)"))
+        kept_j = [j for j, out in enumerate(out_names) if out not in left_out]
+        values = values[:, kept_j]
+        src_cols = [src_cols[j] for j in kept_j]
+        out_names = [out_names[j] for j in kept_j]
     for out, c in zip(out_names, src_cols):
         arr = table.column(c)
         if arr.null_count:
             issues += _marker_issues(path, lay, c, out, arr, raw_t, locate, kept)
-    if relative and table.column(col[tcol]).null_count:
-        i = int(np.flatnonzero(np.isnan(raw_t))[0])
-        raise IngestError(path, "time is missing or not a number", where=locate(i))
 
     # The parsed table is copied out: give its memory (and what the parse left in Arrow's
     # pool) back before the time-axis checks allocate their temporaries; this keeps the peak
@@ -339,13 +352,48 @@ def read_csv(
         "source": str(path), "format": lay.format, "sha256": digest,
         "fingerprint": pending.tagged_fingerprint,
         "nominal_rate": nominal, "measured_rate": rate_measured,
-        "start_time": start_time, "channels": cmap.meta(),
+        "start_time": start_time,
+        "channels": {out: entry for out, entry in cmap.meta().items() if out in out_names},
         "issues": [i.to_dict() for i in issues],
         "processing": [processing_step("read_csv", **params)],
         "header": lay.header, "encoding": lay.encoding,
         "delimiter": lay.delimiter, "decimal": lay.decimal, "time": time_meta,
     }
     return Recording(data, meta)
+
+
+def _other_time_bases(path, t, values, out_names, cmap, source, tcol, names) -> dict:
+    """Channels sampled on another time base than the time column ``tcol``: a further column
+    of time whose values are not ``t`` up to a constant offset (within half a step: a
+    sample belongs to the row whose time it is), and the columns after it up to the next time
+    column (catman's multi-rate export: each time channel, then its channels, the slower ones
+    padded with empty cells). Returns ``{its time column: [output names, itself first]}``;
+    the torque in such a group is an IngestError."""
+    if tcol is None or len(t) < 2:
+        return {}
+    step = float(np.median(np.abs(np.diff(t))))
+    clocks = sorted(source[j] for j, out in enumerate(out_names) if cmap.kinds[out] == "time")
+    bounds = sorted(set(clocks) | {tcol})
+    out: dict[str, list[str]] = {}
+    for j, name in enumerate(out_names):
+        if cmap.kinds[name] != "time":
+            continue
+        clock = values[:, j]
+        ok = np.isfinite(clock)
+        offset = clock[ok] - t[ok]
+        if not ok.any() or np.max(np.abs(offset - np.median(offset))) <= step / 2:
+            continue  # the same rows' clock (ms beside s, an offset): the same time base
+        start = source[j]
+        stop = next((b for b in bounds if b > start), len(names))
+        group = sorted((k for k, src in enumerate(source) if start <= src < stop),
+                       key=lambda k: source[k])
+        if "torque" in (out_names[k] for k in group):
+            raise IngestError(path, f"the torque column {cmap['torque'][0]!r} is sampled on the "
+                              f"time column {names[start]!r}, not on {names[tcol]!r}: read it "
+                              f"with time_column={names[start]!r} (command line: "
+                              "--time-column)")
+        out[names[start]] = [out_names[k] for k in group]
+    return out
 
 
 def _find_time_column(path, lay, names, units, keep, time_column) -> int | None:

@@ -54,6 +54,7 @@ ISSUE_KINDS = (
     "truncated",  # the file ends mid-record (bench crash); data before the damage kept
     "header_mismatch",  # the header states something the data contradicts (e.g. sample count)
     "header_unread",  # the header states a start time in a form not read: left unset
+    "other_time_base",  # columns on another time column (multi-rate export): left out
 )
 
 

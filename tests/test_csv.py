@@ -490,6 +490,55 @@ def test_a_bad_first_cell_in_the_last_row_is_named(tmp_path):
         read_csv(path)
 
 
+def _catman_multirate(path, slow_time="Zeit  2 - Messrate 100 Hz"):
+    """A catman multi-rate export: torque at 1 kHz beside a temperature at 100 Hz with its own
+    time channel, padded with empty cells after its five samples."""
+    lines = ["catman®Easy ASCII Export", "Datei\tD:\\x.BIN", "",
+             f"Zeit  1 - Standardmessrate\tMD1 Drehmoment\t{slow_time}\tTemperatur",
+             "s\tN·m\ts\t°C"]
+    for k in range(50):
+        slow = [_num(k / 100, ","), _num(20.5 + k, ",")] if k < 5 else ["", ""]
+        lines.append("\t".join([_num(k / 1000, ","), _num(float(k % 7), ",")] + slow))
+    path.write_bytes(("\n".join(lines) + "\n").encode("latin-1"))
+    return path
+
+
+def test_channels_on_another_time_base_are_left_out_and_reported(tmp_path):
+    """The temperature of a catman multi-rate export (100 Hz, its own time channel) was put on
+    the 1 kHz axis row by row: its sample at 0.01 s read as at 0.001 s, and so on, with only a
+    NaN run said. Such a group (a further time column not the time column's, up to a constant
+    offset, and the channels after it) is now left out with an other_time_base issue."""
+    rec = read_csv(_catman_multirate(tmp_path / "multi.txt"))
+    assert list(rec.data.columns) == ["torque"]
+    assert set(rec.meta["channels"]) == {"torque"}
+    np.testing.assert_array_equal(rec.data["torque"], np.arange(50) % 7)
+    [issue] = rec.meta["issues"]
+    assert issue["kind"] == "other_time_base"
+    assert "'Zeit  2 - Messrate 100 Hz'" in issue["message"] and "'Temperatur'" in issue["message"]
+
+
+def test_the_torque_on_another_time_base_than_the_chosen_one_is_an_error(tmp_path):
+    path = tmp_path / "two_bases.csv"
+    path.write_text("t_fast [s],Torque [N·m],t_slow [s],Temperature [degC]\n" + "".join(
+        f"{k / 1000!r},{k % 7},{k / 100!r},{20 + k}\n" for k in range(30)))
+    with pytest.raises(IngestError, match=r"two_bases\.csv: the torque column 'Torque' is "
+                                          r"sampled on the time column 't_fast'"):
+        read_csv(path, time_column="t_slow")
+    rec = read_csv(path)  # the first time column: the slow group is left out
+    assert list(rec.data.columns) == ["torque"]
+
+
+def test_a_second_time_column_on_the_same_base_is_kept(tmp_path):
+    """A second clock of the same rows (the time in ms beside the time in s, or offset by a
+    constant) is the same time base: kept as a channel, its group too."""
+    path = tmp_path / "two_clocks.csv"
+    path.write_text("Time [s],Torque [N·m],Clock [ms],Temperature [degC]\n" + "".join(
+        f"{k / 1000!r},{k % 7},{5000 + k},{20 + k}\n" for k in range(30)))
+    rec = read_csv(path)
+    assert list(rec.data.columns) == ["torque", "Clock", "Temperature"]
+    assert rec.meta["issues"] == []
+
+
 def test_preamble_in_header():
     h = read_csv(_p("preamble_rate_no_time.csv")).meta["header"]
     assert h["Test"] == "rapid engagement 7" and h["Bench"] == "SSS-3"
