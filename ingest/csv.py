@@ -369,10 +369,10 @@ def _other_time_bases(path, t, values, out_names, cmap, source, tcol, names) -> 
     column (catman's multi-rate export: each time channel, then its channels, the slower ones
     padded with empty cells). Returns ``{its time column: [output names, itself first]}``;
     the torque in such a group is an IngestError."""
-    if tcol is None or len(t) < 2:
+    clocks = sorted(source[j] for j, out in enumerate(out_names) if cmap.kinds[out] == "time")
+    if not clocks or tcol is None or len(t) < 2:
         return {}
     step = float(np.median(np.abs(np.diff(t))))
-    clocks = sorted(source[j] for j, out in enumerate(out_names) if cmap.kinds[out] == "time")
     bounds = sorted(set(clocks) | {tcol})
     out: dict[str, list[str]] = {}
     for j, name in enumerate(out_names):
