@@ -311,3 +311,18 @@ def test_every_figure_of_the_data_says_simulated_where_the_data_are(name):
 def test_the_bundled_campaign_is_known_simulated(runs, name):
     result, _ = run(runs, name)
     assert result["simulated"] is True
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=_ids(NOTEBOOKS))
+def test_every_parameter_says_what_it_is_on_its_own_line(path):
+    """``papermill --help-notebook NOTEBOOK`` (docs/notebooks.md) shows, for each parameter, the
+    comment on its own line and nothing else: 03's ``exclude_quality`` was explained only in
+    comment lines above it (its help was empty) and ``m_in``'s help stopped mid-sentence."""
+    nb = nbformat.read(path, as_version=4)
+    cell = next(c for c in nb.cells if "parameters" in c.metadata.get("tags", []))
+    lines = cell.source.splitlines()
+    for ln in lines:
+        if "=" in ln.split("#")[0]:
+            assert "#" in ln and ln.split("#", 1)[1].strip(), f"{path.name}: no help: {ln!r}"
+    # comment lines other than the cell's heading would be lost
+    assert [ln for ln in lines[1:] if ln.lstrip().startswith("#")] == [], path.name
