@@ -363,20 +363,22 @@ def read_csv(
 
 
 def _other_time_bases(path, t, values, out_names, cmap, source, tcol, names) -> dict:
-    """Channels sampled on another time base than the time column ``tcol``: a further column
-    of time whose values are not ``t`` up to a constant offset (within half a step: a
+    """Channels sampled on another time base than the time column ``tcol``: a further clock
+    (a column of time named as time) whose values are not ``t`` up to a constant offset (within half a step: a
     sample belongs to the row whose time it is), and the columns after it up to the next time
     column (catman's multi-rate export: each time channel, then its channels, the slower ones
     padded with empty cells). Returns ``{its time column: [output names, itself first]}``;
     the torque in such a group is an IngestError."""
-    clocks = sorted(source[j] for j, out in enumerate(out_names) if cmap.kinds[out] == "time")
+    # a clock: of time and named as one ('Pulse [ms]', a duration, is none)
+    is_clock = [cmap.kinds[out] == "time" and is_time_name(cmap[out][0]) for out in out_names]
+    clocks = sorted(source[j] for j in range(len(out_names)) if is_clock[j])
     if not clocks or tcol is None or len(t) < 2:
         return {}
     step = float(np.median(np.abs(np.diff(t))))
     bounds = sorted(set(clocks) | {tcol})
     out: dict[str, list[str]] = {}
-    for j, name in enumerate(out_names):
-        if cmap.kinds[name] != "time":
+    for j in range(len(out_names)):
+        if not is_clock[j]:
             continue
         clock = values[:, j]
         ok = np.isfinite(clock)

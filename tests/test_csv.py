@@ -519,23 +519,25 @@ def test_channels_on_another_time_base_are_left_out_and_reported(tmp_path):
 
 def test_the_torque_on_another_time_base_than_the_chosen_one_is_an_error(tmp_path):
     path = tmp_path / "two_bases.csv"
-    path.write_text("t_fast [s],Torque [N·m],t_slow [s],Temperature [degC]\n" + "".join(
+    path.write_text("time_fast [s],Torque [N·m],time_slow [s],Temperature [degC]\n" + "".join(
         f"{k / 1000!r},{k % 7},{k / 100!r},{20 + k}\n" for k in range(30)))
     with pytest.raises(IngestError, match=r"two_bases\.csv: the torque column 'Torque' is "
-                                          r"sampled on the time column 't_fast'"):
-        read_csv(path, time_column="t_slow")
+                                          r"sampled on the time column 'time_fast'"):
+        read_csv(path, time_column="time_slow")
     rec = read_csv(path)  # the first time column: the slow group is left out
     assert list(rec.data.columns) == ["torque"]
 
 
 def test_a_second_time_column_on_the_same_base_is_kept(tmp_path):
     """A second clock of the same rows (the time in ms beside the time in s, or offset by a
-    constant) is the same time base: kept as a channel, its group too."""
+    constant) is the same time base: kept as a channel, its group too; so is a duration (a
+    column of time not named as a clock) and what follows it."""
     path = tmp_path / "two_clocks.csv"
-    path.write_text("Time [s],Torque [N·m],Clock [ms],Temperature [degC]\n" + "".join(
-        f"{k / 1000!r},{k % 7},{5000 + k},{20 + k}\n" for k in range(30)))
+    path.write_text("Time [s],Torque [N·m],Time_ms [ms],Pulse [ms],Temperature [degC]\n" +
+                    "".join(f"{k / 1000!r},{k % 7},{5000 + k},{k % 3},{20 + k}\n"
+                            for k in range(30)))
     rec = read_csv(path)
-    assert list(rec.data.columns) == ["torque", "Clock", "Temperature"]
+    assert list(rec.data.columns) == ["torque", "Time_ms", "Pulse", "Temperature"]
     assert rec.meta["issues"] == []
 
 
