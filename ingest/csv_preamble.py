@@ -32,6 +32,8 @@ _START_KEYS = {"starttime", "start", "startzeit", "t0", "datetime", "recordingst
 #: start as ``Date<TAB>14.05.2024 10:21:33``); a date alone is one (LVM) only with a Time line.
 _DATE_KEYS = {"date", "datum", "datumuhrzeit", "datumzeit", "dateandtime", "startdate",
               "startdatum"}
+#: Keys of a time-of-day line, the start with a date line beside it.
+_TIME_KEYS = {"time", "uhrzeit", "zeit", "starttime", "startzeit", "starttimeofday"}
 _DATE = re.compile(r"\d{4}|\d{1,2}[./]\d{1,2}[./]\d{2,4}")
 _TIME_OF_DAY = re.compile(r"\d{1,2}:\d{2}")
 
@@ -173,13 +175,21 @@ def _start_from_header(header: dict) -> str | None:
     for key, value in header.items():
         if _norm_key(key) in _START_KEYS and value and _DATE.search(first(value)):
             return first(value)
-    low = {_norm_key(k): v for k, v in header.items()}
+    low = {_norm_key(k): v for k, v in header.items() if v}
     if "date" in low and "time" in low:
         return f"{first(low['date'])} {first(low['time'])}"
     for key, value in low.items():
-        if key in _DATE_KEYS and value and _DATE.search(first(value)) and \
+        if key in _DATE_KEYS and _DATE.search(first(value)) and \
                 _TIME_OF_DAY.search(first(value)):
             return first(value)
+    # a date line and a time-of-day line of other names ('Datum' + 'Uhrzeit', 'Date' +
+    # 'Start time')
+    day = next((first(v) for k, v in low.items() if k in _DATE_KEYS and _DATE.search(first(v))),
+               None)
+    clock = next((first(v) for k, v in low.items() if k in _TIME_KEYS and
+                  _TIME_OF_DAY.search(first(v)) and not _DATE.search(first(v))), None)
+    if day and clock:
+        return f"{day} {clock}"
     return None
 
 

@@ -268,7 +268,10 @@ def test_units_and_sources_in_meta():
 @pytest.mark.parametrize("line", ["Date\t14.05.2024 10:21:33", "Datum\t14.05.2024 10:21:33",
                                   "Datum/Uhrzeit\t14.05.2024 10:21:33",
                                   "Start date\t14.05.2024 10:21:33",
-                                  "Date:\t2024-05-14 10:21:33"])
+                                  "Date:\t2024-05-14 10:21:33",
+                                  # a date line and a time line of other names than LVM's
+                                  "Datum\t14.05.2024\nUhrzeit\t10:21:33",
+                                  "Date\t14.05.2024\nStart time\t10:21:33"])
 def test_catman_date_line_is_the_start_time(tmp_path, line):
     """catman writes its start date and time in one ``Date`` line; only a start key
     (``Startzeit``) or LVM's separate Date and Time lines were read, so the recording had no
