@@ -451,3 +451,19 @@ def test_a_step_that_sheds_load_is_left_out_of_the_validation(tmp_path):
     assert [(e["file"].endswith("trip.csv"), "unloading" in e["reason"])
             for e in r["excluded_events"]] == [(True, True)]
     assert r["n_events"] == len(RUNS) - 1
+
+
+def test_a_transient_the_speeds_do_not_sync_is_left_out_of_the_validation(tmp_path):
+    """A recording with speed channels whose driving side never catches the driven one (an end
+    stop's contact, a load bump, or speeds not to be trusted) has its transient flagged
+    no_sync; it was validated as an engagement. It is left out, with that reason."""
+    from ingest import read, write_csv
+
+    rec = read(RUNS[0])
+    rec.data["speed_drive"] = rec.data["speed_driven"] - 5.0
+    write_csv(rec, tmp_path / "nosync.csv")
+    r = build_report([*RUNS[1:], tmp_path / "nosync.csv"], m_in=6.0, n_mc=60, seed=SEED,
+                     band_points=20, validate_options=SMALL).results
+    assert [(e["file"].endswith("nosync.csv"), "no_sync" in e["reason"])
+            for e in r["excluded_events"]] == [(True, True)]
+    assert r["n_events"] == len(RUNS) - 1
