@@ -69,8 +69,11 @@ def _parse(path, lay: _Layout, col, types, include, markers, fingerprint=None) -
                 src = HashingReader(raw, fingerprint) if fingerprint is not None else raw
                 if attempt != "fast":
                     src = _LvmCommentCut(src, lay.delimiter.encode(), lay.n_fields, comment)
-                return pacsv.read_csv(pa.PythonFile(src, mode="r"), read_options=read_opts,
-                                      parse_options=parse_opts, convert_options=conv)
+                table = pacsv.read_csv(pa.PythonFile(src, mode="r"), read_options=read_opts,
+                                       parse_options=parse_opts, convert_options=conv)
+                if attempt != "fast":  # the marker pass reads the body the same way
+                    lay.lvm["comment_cut"] = True
+                return table
         except (pa.ArrowInvalid, UnicodeDecodeError) as exc:
             error = exc
     _diagnose(path, lay, col, types, set(markers))
@@ -264,12 +267,20 @@ def _marker_issues(path, lay, cname, out, arr, time, locate, kept=None) -> list[
                                   encoding=lay.encoding)
     conv = pacsv.ConvertOptions(column_types={cname: pa.string()}, include_columns=[cname],
                                 null_values=[], strings_can_be_null=False)
-    with pa.OSFile(str(path)) as fh:
-        fh.seek(lay.data_offset)
-        raw = pacsv.read_csv(fh, read_options=read_opts, convert_options=conv,
-                             parse_options=pacsv.ParseOptions(
-                                 delimiter=lay.delimiter,
-                                 invalid_row_handler=_blank_row_skipper(lay.delimiter)))
+    parse = pacsv.ParseOptions(delimiter=lay.delimiter,
+                               invalid_row_handler=_blank_row_skipper(lay.delimiter))
+    if lay.lvm.get("comment_cut"):  # an LVM the first parse read through the comment cut
+        with open(path, "rb", buffering=0) as fh:
+            fh.seek(lay.data_offset)
+            src = _LvmCommentCut(fh, lay.delimiter.encode(), lay.n_fields,
+                                 lay.lvm["comment_index"])
+            raw = pacsv.read_csv(pa.PythonFile(src, mode="r"), read_options=read_opts,
+                                 convert_options=conv, parse_options=parse)
+    else:
+        with pa.OSFile(str(path)) as fh:
+            fh.seek(lay.data_offset)
+            raw = pacsv.read_csv(fh, read_options=read_opts, convert_options=conv,
+                                 parse_options=parse)
     isnull = arr.is_null().to_numpy(zero_copy_only=False)
     text = raw.column(cname).to_numpy(zero_copy_only=False)
     if kept is not None:

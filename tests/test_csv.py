@@ -544,6 +544,26 @@ def test_a_second_time_column_on_the_same_base_is_kept(tmp_path):
     assert rec.meta["issues"] == []
 
 
+def test_lvm_with_comments_on_some_rows_and_an_error_marker(tmp_path):
+    """An LVM whose Comment column holds text on some rows only is read by a line-by-line
+    pass; the second, narrow parse that tells DAQ markers from empty cells read the raw body
+    and failed on those rows: an ArrowInvalid traceback for such a file with one NaN cell. It
+    now reads the body as the first parse did."""
+    lines = _p("labview.lvm").read_text().split("\n")
+    head = next(i for i, line in enumerate(lines) if line.startswith("X_Value")) + 1
+    lines[head + 2] += "\tvalve opened"
+    cells = lines[head + 4].split("\t")
+    lines[head + 4] = "\t".join([cells[0], "NaN"] + cells[2:])
+    path = tmp_path / "comments.lvm"
+    path.write_text("\n".join(lines))
+    rec = read_csv(path)
+    torque = rec.data["torque"].to_numpy()
+    assert np.flatnonzero(np.isnan(torque)).tolist() == [4]
+    np.testing.assert_allclose(np.delete(torque, 4), np.delete(TORQUE, 4), rtol=1e-12)
+    [marker] = [i for i in rec.meta["issues"] if i["kind"] == "error_marker"]
+    assert marker["channel"] == "torque" and "'NaN'" in marker["message"]
+
+
 def test_preamble_in_header():
     h = read_csv(_p("preamble_rate_no_time.csv")).meta["header"]
     assert h["Test"] == "rapid engagement 7" and h["Bench"] == "SSS-3"
