@@ -334,7 +334,12 @@ def scan_data_issues(
                                     "sample within the scatter cannot be told from it"))
         gaps = np.flatnonzero(step > limit)
     for i in gaps[:max_listed]:
-        missing = int(round(step[i] / dt_nom)) - 1
+        steps = float(step[i]) / dt_nom
+        if not math.isfinite(steps) or steps > 2.0 ** 53:  # a wild time (9e306 s): no count
+            issues.append(DataIssue("gap", f"a step of {float(step[i]):.6g} s",
+                                    start=float(time[i]), end=float(time[i + 1])))
+            continue
+        missing = int(round(steps)) - 1
         issues.append(DataIssue("gap", f"{missing} sample(s) missing",
                                 start=float(time[i]), end=float(time[i + 1]), count=missing))
     if len(gaps) > max_listed:

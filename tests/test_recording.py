@@ -65,6 +65,16 @@ def test_gaps_nan_runs_and_rate_mismatch_are_reported_not_repaired():
     assert np.isnan(v[10:13, 0]).all()  # never interpolated
 
 
+def test_a_wild_time_is_a_gap_without_a_count_not_an_overflow():
+    """A time of 9e306 s (a mangled cell, sorted to the end with sort=True) made the sample
+    count of its gap infinite: an OverflowError traceback from int(). The gap is reported with
+    its step and no count."""
+    t = np.array([0.0, 0.001, 0.002, 9e306])
+    issues = scan_data_issues(t, np.zeros((4, 1)), ["torque"], nominal_rate=1000.0)
+    [gap] = [i for i in issues if i.kind == "gap"]
+    assert gap.count is None and "9e+306 s" in gap.message and gap.end == 9e306
+
+
 # ---- the same object whatever the format (issue 2, item 1) -----------------------------------
 from pathlib import Path  # noqa: E402
 
