@@ -26,6 +26,7 @@ The pieces, one idea each: :mod:`ingest.csv_sniff` (step 1), :mod:`ingest.csv_pr
 from __future__ import annotations
 
 import csv as _csv
+import re
 from pathlib import Path
 from typing import Any
 
@@ -333,7 +334,12 @@ def read_csv(
     seg = lay.lvm.get("segment", {}) if lay.lvm else {}
     if "Samples" in seg:
         samples = seg["Samples"] if isinstance(seg["Samples"], list) else [seg["Samples"]]
-        stated = {int(float(s)) for s in samples if str(s).strip()}
+        samples = [str(s).strip() for s in samples if str(s).strip()]
+        counts = [s for s in samples if re.fullmatch(r"\d+(\.0*)?", s)]
+        if len(counts) < len(samples):  # '2s5': a float() ValueError traceback
+            issues.append(DataIssue("header_mismatch", f"the LVM header's Samples "
+                                    f"{samples} are not all counts of rows"))
+        stated = {int(float(s)) for s in counts}
         if stated and stated != {n}:
             issues.append(DataIssue("header_mismatch", f"the LVM header states Samples "
                                     f"{sorted(stated)} but the file has {n} data rows",

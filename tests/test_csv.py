@@ -544,6 +544,19 @@ def test_a_second_time_column_on_the_same_base_is_kept(tmp_path):
     assert rec.meta["issues"] == []
 
 
+def test_an_lvm_samples_tag_that_is_no_count_is_reported(tmp_path):
+    """'Samples<TAB>2s5' (a garbled LVM header) was a float() ValueError traceback; it is a
+    header_mismatch issue, the data read."""
+    text = _p("labview.lvm").read_text()
+    assert "Samples\t25\t25\t25\t\n" in text
+    path = tmp_path / "samples.lvm"
+    path.write_text(text.replace("Samples\t25\t25\t25\t\n", "Samples\t2s5\t25\t25\t\n"))
+    rec = read_csv(path)
+    np.testing.assert_allclose(rec.data["torque"], TORQUE, rtol=1e-12)
+    messages = [i["message"] for i in rec.meta["issues"] if i["kind"] == "header_mismatch"]
+    assert any("'2s5'" in m and "not all counts" in m for m in messages)
+
+
 def test_lvm_with_comments_on_some_rows_and_an_error_marker(tmp_path):
     """An LVM whose Comment column holds text on some rows only is read by a line-by-line
     pass; the second, narrow parse that tells DAQ markers from empty cells read the raw body
