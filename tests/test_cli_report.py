@@ -367,7 +367,11 @@ def test_the_terminal_counts_the_events_left_out_by_reason(tmp_path, capsys):
     (tmp_path / "cut-000.csv").write_text("\n".join(cut) + "\n", encoding="utf-8")
     for run in (1, 2, 3):  # a record ending inside the engagement's window: truncated
         shutil.copy(src / f"run-00{run}.csv", tmp_path)
-    assert main(["validate", str(tmp_path), "--n-mc", "20"]) == 0
+    # out of their folder only run-002's header states the torque: --m-in for the rest
+    assert main(["validate", str(tmp_path), "--n-mc", "20"]) == 2
+    assert "2 recording(s) state no engaging torque (cut-000.csv, run-001.csv, run-003.csv)" \
+        not in capsys.readouterr().err
+    assert main(["validate", str(tmp_path), "--n-mc", "20", "--m-in", "6"]) == 0
     out = capsys.readouterr().out
     assert "left out: 1 event(s), 1 truncated (listed in the report; --keep-flagged keeps the " \
            "flagged ones)" in out

@@ -83,7 +83,8 @@ def test_no_recordings_means_the_bundled_paper_campaign():
 def test_engaging_torque_precedence_override_manifest_header_default(tmp_path):
     """--m-in beats everything; else the manifest entry of the same file nearest in onset time
     (its set torque m_in_set before m_in); else the recording header; else the parameter set's
-    m_in; the sources are said."""
+    m_in where no event's torque is stated; the sources are said. Some stated and some not is an
+    error naming the silent files: the parameter set's torque was put among the stated ones."""
     _touch(tmp_path, "a.csv", "b.csv", "c.csv")
     (tmp_path / "manifest.json").write_text(json.dumps({"engagements": [
         {"file": "a.csv", "onset_time": 1.0, "m_in_set": 6.0, "m_in": 6.04},
@@ -93,9 +94,15 @@ def test_engaging_torque_precedence_override_manifest_header_default(tmp_path):
                            "onset_time": [1.1, 4.8, 1.0, 1.0]})
     recs = {str(tmp_path / "b.csv"): SimpleNamespace(meta={"header": {"engaging_torque": 7.5}}),
             str(tmp_path / "c.csv"): SimpleNamespace(meta={"header": {}})}
-    got, source = engaging_torques(events, recs, default=4.0)
-    np.testing.assert_array_equal(got, [6.0, 9.0, 7.5, 4.0])
-    assert source == "bench parameter set m_in, manifest.json, recording header"
+    got, source = engaging_torques(events.iloc[:3], recs, default=4.0)
+    np.testing.assert_array_equal(got, [6.0, 9.0, 7.5])
+    assert source == "manifest.json, recording header"
+    with pytest.raises(InputError, match=r"1 recording\(s\) state no engaging torque \(c\.csv\) "
+                                         r"while the others' is stated.*give --m-in"):
+        engaging_torques(events, recs, default=4.0)
+    got, source = engaging_torques(events.iloc[3:], recs, default=4.0)
+    np.testing.assert_array_equal(got, [4.0])
+    assert source == "bench parameter set m_in"
     got, source = engaging_torques(events, recs, default=4.0, override=3.0)
     np.testing.assert_array_equal(got, [3.0] * 4)
     assert source == "command line (--m-in)"

@@ -228,7 +228,9 @@ def engaging_torques(events: pd.DataFrame, recordings: dict, default: float,
     In order: ``override`` (the ``--m-in`` option); the campaign's ``manifest.json`` (the
     engagement of the same file nearest in onset time; its set torque ``m_in_set``, else
     ``m_in``); the recording's header (``m_in`` / ``engaging_torque``); the bench parameter
-    set's ``m_in``.
+    set's ``m_in``, only where no event's torque is stated: a campaign where some files state
+    it and others do not is an error naming the silent ones (the bench file's torque put
+    among stated ones would validate those runs at a torque nobody set).
     """
     if override is not None:
         return np.full(len(events), float(override)), "command line (--m-in)"
@@ -255,8 +257,16 @@ def engaging_torques(events: pd.DataFrame, recordings: dict, default: float,
         if v is not None:
             out[i] = v
             sources.add("recording header")
-    if np.isnan(out).any():
-        out[np.isnan(out)] = default
+    missing = np.isnan(out)
+    if missing.any() and sources:
+        silent = sorted({Path(str(f)).name for f in events.loc[missing, "file"]})
+        raise InputError(f"{len(silent)} recording(s) state no engaging torque "
+                         f"({', '.join(silent[:5])}{' ...' if len(silent) > 5 else ''}) while "
+                         f"the others' is stated (in {', '.join(sorted(sources))}): the bench "
+                         f"file's {default:g} N·m would be taken for them without a word; give "
+                         "--m-in N·m, or state the torque for every recording")
+    if missing.any():
+        out[missing] = default
         sources.add(DEFAULT_TORQUE_SOURCE)
     return out, ", ".join(sorted(sources))
 
