@@ -165,6 +165,27 @@ def test_uncertain_is_repeatable_and_leaves_the_recordings_alone(tmp_path, capsy
     _one_error_line(capsys.readouterr().err, "nosuch")
 
 
+@pytest.mark.parametrize("command", ["report", "validate"])
+def test_recordings_may_follow_options_as_for_detect(command, tmp_path, capsys, monkeypatch):
+    """``report --n-mc 100 a.csv --seed 1 b.csv`` was 'unrecognized arguments: b.csv'
+    (argparse takes the positionals in one run), while detect, info and convert take files
+    after options; now every recording reaches build_report, in order."""
+    import toolkit.report
+
+    seen = {}
+
+    def fake_build_report(recordings, **kw):  # the chain itself is tested in test_report.py
+        seen.update(kw, recordings=recordings)
+        raise toolkit.errors.InputError("stop here")
+
+    monkeypatch.setattr(toolkit.report, "build_report", fake_build_report)
+    out = ["--out", str(tmp_path / "o")] if command == "report" else []
+    assert main([command, "--n-mc", "100", RUNS[0], "--seed", "1", RUNS[1], *out,
+                 RUNS[2]]) == 2
+    _one_error_line(capsys.readouterr().err, "stop here")
+    assert seen["recordings"] == RUNS and seen["n_mc"] == 100 and seen["seed"] == 1
+
+
 def test_report_without_n_mc_runs_the_library_default(tmp_path, capsys, monkeypatch):
     """The CLI's --n-mc default and build_report's n_mc default were two 2000s typed in two
     modules: a report from the command line and one from the library could differ in size."""

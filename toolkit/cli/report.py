@@ -17,8 +17,8 @@ import shlex
 import sys
 from pathlib import Path
 
-from toolkit.cli.arguments import (add_reading_arguments, add_topic_options, reading_options,
-                                    seed)
+from toolkit.cli.arguments import (add_reading_arguments, add_topic_options, intermix,
+                                    reading_options, seed)
 from toolkit.cli.output import print_json
 from toolkit.errors import InputError
 
@@ -142,6 +142,7 @@ def register(subparsers) -> None:
                    help="output directory (default reports/example)")
     p.add_argument("--force", action="store_true", help="overwrite an existing report in DIR")
     p.add_argument("--json", action="store_true", help="print results.json to stdout as well")
+    intermix(p)  # recordings after options, as detect, info and convert take them
     p.set_defaults(func=run)
 
 

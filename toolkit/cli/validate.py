@@ -18,7 +18,7 @@ import pandas as pd
 
 from ingest.channels import split_name_unit
 from ingest.units import UnitError, si_factor
-from toolkit.cli.arguments import reading_options
+from toolkit.cli.arguments import intermix, reading_options
 from toolkit.cli.output import print_json
 from toolkit.cli.report import (add_campaign_arguments, build, print_left_out,
                                 print_torque_source, print_unresolved)
@@ -33,6 +33,7 @@ def register(subparsers) -> None:
     p.add_argument("--measured", metavar="FILE", help="measured amplitudes (N·m), CSV or JSON")
     p.add_argument("--predicted", metavar="FILE", help="predicted amplitude samples (N·m)")
     p.add_argument("--json", action="store_true", help="machine-readable JSON")
+    intermix(p)  # recordings after options, as detect, info and convert take them
     p.set_defaults(func=run)
 
 
