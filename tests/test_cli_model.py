@@ -116,6 +116,16 @@ def test_band_json_equals_api(capsys, bp, tmp_path):
     bad(capsys, "band", "--n", "3", "--out", str(out), match="--force")
 
 
+def test_band_m_in_repeated_keeps_every_torque(capsys):
+    """``--m-in`` was nargs="+" with the default store action: ``--m-in 6 --m-in 9`` (as synth
+    and the other repeatable options take it) kept only 9, one band, silently. Both forms now
+    give the same two bands."""
+    repeated = run_json(capsys, "band", "--n", "2", "--m-in", "6", "--m-in", "9")
+    listed = run_json(capsys, "band", "--n", "2", "--m-in", "6", "9")
+    assert [b["m_in"] for b in repeated["bands"]] == [6.0, 9.0]
+    assert repeated == listed
+
+
 @pytest.mark.parametrize("argv, match", [
     (("--n", "1"), "--n 1"), (("--m-in", "6", "-2"), "--m-in -2.0"),
     (("--out", "band.parquet"), "write a .csv")])

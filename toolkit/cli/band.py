@@ -24,8 +24,10 @@ def register(subparsers) -> None:
         "band", help="amplitude of every section against ω_r over [0, ω_rmax] (Fig. 8-9)",
         description=__doc__.split("\n\n", 1)[1])
     add_bench_arguments(p)
-    p.add_argument("--m-in", type=float, nargs="+", metavar="N·m",
-                   help="engaging machine torque(s) (default: the parameter set's, 6)")
+    # extend: repeated (--m-in 6 --m-in 9) kept only the last under nargs="+" alone
+    p.add_argument("--m-in", type=float, nargs="+", action="extend", metavar="N·m",
+                   help="engaging machine torque(s), after one flag or repeated (default: the "
+                        "parameter set's, 6)")
     p.add_argument("--n", type=int, default=200, metavar="N",
                    help="ω_r points, evenly spaced, both ends included (default 200)")
     p.add_argument("--out", type=Path, metavar="band.csv", help="write the curves to this CSV")
