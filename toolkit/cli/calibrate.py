@@ -19,6 +19,7 @@ from pathlib import Path
 from toolkit.bench_calibration import (DRIVEN_ROTOR_READINGS, calibrate_bench, compare_readings,
                                        rewrite_params_text, with_readings)
 from toolkit.calibrate import paper_targets, sensitivity
+from toolkit.cli.arguments import comma_list
 from toolkit.cli.output import check_output_file, print_json, print_table
 from toolkit.cli.simulate import check_bench_step, write_atomic
 from toolkit.engagement import load_bench_params
@@ -35,6 +36,8 @@ SHAPE_TARGET = ("shaft responses 59.31 / 12.54 N*m (Sec. 2.2), band 12.51-32.91 
 #: Newmark steps of the scan (coarse: the candidates are ranked, 3 % amplitude error on the
 #: driving side's stiff section) and of the final check of the chosen set (the model's own step).
 SCAN_DT, VERIFY_DT = 5e-4, 1e-4
+#: Candidate ratchet tooth counts scanned when --z-p is not given.
+DEFAULT_Z_P = "1,2,4,8,16,24,32,40,48,56,64"
 
 
 def register(subparsers) -> None:
@@ -42,10 +45,14 @@ def register(subparsers) -> None:
         "calibrate", help="fit the clutch parameters to the paper's reported numbers",
         description=__doc__.split("\n\n")[0].split(": ", 1)[1])
     p.add_argument("--params", metavar="FILE", help="bench parameter file (default bundled)")
-    p.add_argument("--z-p", default="1,2,4,8,16,24,32,40,48,56,64", metavar="LIST",
-                   help="candidate ratchet tooth counts, comma separated (default %(default)s)")
-    p.add_argument("--driven-rotor", default=",".join(DRIVEN_ROTOR_READINGS), metavar="LIST",
-                   help="sections tried as the paper's driven-end rotor (default %(default)s)")
+    # extend: repeated (--z-p 8 --z-p 16) kept only the last under the default store action;
+    # no default list, which extend would add to (run fills the defaults in)
+    p.add_argument("--z-p", action="extend", type=comma_list, metavar="LIST",
+                   help="candidate ratchet tooth counts, comma separated or repeated (default "
+                        f"{DEFAULT_Z_P})")
+    p.add_argument("--driven-rotor", action="extend", type=comma_list, metavar="LIST",
+                   help="sections tried as the paper's driven-end rotor, comma separated or "
+                        f"repeated (default {','.join(DRIVEN_ROTOR_READINGS)})")
     p.add_argument("--t2-max", type=float, default=1.0, metavar="S",
                    help="meshing must end before this, s (Sec. 2.2: 'less than 1 s')")
     p.add_argument("--dt", type=float, default=SCAN_DT, help="Newmark step of the scan, s")
@@ -131,7 +138,8 @@ def _command(args) -> str:
     parts = ["clutchbench calibrate"]
     if args.params:
         parts.append(f"--params {args.params}")
-    parts.append(f"--z-p {args.z_p} --driven-rotor {args.driven_rotor} --t2-max {args.t2_max:g} --dt {args.dt:g} "
+    parts.append(f"--z-p {','.join(args.z_p)} --driven-rotor {','.join(args.driven_rotor)} "
+                 f"--t2-max {args.t2_max:g} --dt {args.dt:g} "
                  f"--dt-verify {args.dt_verify:g}")
     if args.out:
         parts.append(f"--out {args.out} --force")
@@ -139,12 +147,17 @@ def _command(args) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.z_p is None:
+        args.z_p = comma_list(DEFAULT_Z_P)
+    if args.driven_rotor is None:
+        args.driven_rotor = list(DRIVEN_ROTOR_READINGS)
+    given = ",".join(args.z_p)
     try:
-        z_p = [float(v) for v in args.z_p.split(",") if v.strip()]
+        z_p = [float(v) for v in args.z_p]
     except ValueError as exc:
-        raise InputError(f"--z-p {args.z_p!r}: not a comma-separated list of numbers") from exc
+        raise InputError(f"--z-p {given!r}: not a comma-separated list of numbers") from exc
     if not z_p or any(v < 1 or v != int(v) for v in z_p):
-        raise InputError(f"--z-p {args.z_p!r}: tooth counts must be whole numbers >= 1")
+        raise InputError(f"--z-p {given!r}: tooth counts must be whole numbers >= 1")
     if not args.t2_max > 0:
         raise InputError(f"--t2-max {args.t2_max}: the limit on the meshing time must be > 0 s")
     out = Path(args.out) if args.out else None
@@ -169,7 +182,7 @@ def run(args: argparse.Namespace) -> int:
         if tty:
             print(f"  z_p = {row['z_p']:g}: cost {row['cost']:.4g}", file=sys.stderr)
 
-    sections = [v.strip() for v in args.driven_rotor.split(",") if v.strip()]
+    sections = args.driven_rotor
     unknown = [v for v in sections if v not in bp.section_names]
     if not sections or unknown:
         raise InputError(f"--driven-rotor: unknown sections {unknown}; sections: "
