@@ -21,6 +21,7 @@ What is checked:
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import shlex
 
@@ -467,6 +468,26 @@ def test_synth_refuses_a_folder_holding_other_recordings(tmp_path, capsys):
     own = tmp_path / "own"
     assert main(["synth", "--out", str(own), "--trials", "1", "--seed", "3"]) == 0
     assert main(["synth", "--out", str(own), "--trials", "1", "--seed", "3", "--force"]) == 0
+
+
+def test_synth_force_does_not_delete_a_measured_campaigns_listed_runs(tmp_path, capsys):
+    """A folder of real bench runs with its own manifest.json in synth's layout ('files' with
+    'names', as report reads it) but no SIMULATED statement: every run it listed counted as
+    the simulated campaign's own, so `synth --out FOLDER --force` deleted the real recordings
+    and wrote its manifest over theirs. A manifest that does not say SIMULATED is not a
+    simulated campaign's: the folder is refused and nothing is touched."""
+    out = tmp_path / "bench"
+    out.mkdir()
+    for name in ("run-000.csv", "real-run.csv"):
+        (out / name).write_text("time_s,torque_Nm\n0,0\n0.001,0\n", encoding="utf-8")
+    (out / "manifest.json").write_text(json.dumps({
+        "data": "measured on bench 2, 2026-05-14",
+        "files": [{"names": ["run-000.csv"]}, {"names": ["real-run.csv"]}]}), encoding="utf-8")
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert main(["synth", "--out", str(out), "--trials", "1", "--seed", "3", "--force"]) == 2
+    err = capsys.readouterr().err
+    assert "manifest.json" in err and "SIMULATED" in err and "choose another --out" in err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
 
 
 def test_synth_m_in_repeated_keeps_every_torque(tmp_path):

@@ -479,17 +479,25 @@ def _refuse_foreign_recordings(out_dir: Path, manifest_path: Path, targets: list
     Written beside them, the SIMULATED runs would mix with (say) real bench recordings, and the
     folder's manifest would then describe only some of its recordings; ``--force`` overwrites
     a campaign, it does not make a foreign folder one. The campaign's own files are those its
-    present manifest lists and the ones about to be written."""
+    present manifest lists, if that manifest says SIMULATED as this module writes it (a
+    measured campaign's manifest in the same layout made its real runs 'own', and --force
+    deleted them), and the ones about to be written."""
     if not out_dir.is_dir():
         return
     own = {p.name for p in targets}
     if manifest_path.exists():
         try:
-            listed = json.loads(manifest_path.read_text(encoding="utf-8")).get("files", [])
+            manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
+            listed = manifest.get("files", [])
             own |= {nm for f in listed for nm in f.get("names", [])}
         except (json.JSONDecodeError, AttributeError, TypeError, UnicodeDecodeError) as exc:
             raise InputError(f"{manifest_path}: not a campaign manifest ({exc}); write the "
                              f"simulated campaign to another folder") from None
+        data = manifest.get("data")
+        if not (isinstance(data, str) and data.strip().upper().startswith("SIMULATED")):
+            raise InputError(f"{manifest_path}: the manifest of a campaign not SIMULATED (its "
+                             f"'data' is {data!r}); a SIMULATED campaign is written to a new "
+                             f"or empty folder, or over its own: choose another --out")
     foreign = sorted(f.name for f in out_dir.iterdir() if f.is_file()
                      and f.suffix.lower() in RECORDING_SUFFIXES and f.name not in own)
     if foreign:
