@@ -351,7 +351,10 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     if opts["lowpass"] is not None:
         cutoff = float(opts["lowpass"])
         if not 0 < cutoff < fs / 2:
-            raise ValueError(f"lowpass cut-off {cutoff} Hz must lie in (0, {fs / 2:g}) Hz")
+            # the rate to 10 digits: ':g' gave 6, so a 1000.0004 Hz file said '(0, 500)' while
+            # it took 500 and refused 500.0003
+            raise ValueError(f"lowpass cut-off {cutoff} Hz must be below half the measured "
+                             f"sample rate ({fs:.10g} Hz / 2 = {fs / 2:.10g} Hz)")
         sos = signal.butter(4, cutoff, fs=fs, output="sos")
         x = signal.sosfiltfilt(sos, x)
         recording.add_processing("lowpass", filter="butterworth", order=4, cutoff_hz=cutoff,

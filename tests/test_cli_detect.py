@@ -292,3 +292,23 @@ def test_files_may_follow_options_as_for_info_and_convert(files, capsys):
     assert code == 0 and err == ""
     code, together, _ = _json(capsys, ["detect", a, b, "--json"])
     assert split == together and len(split["events"]) == 5
+
+
+def test_the_cut_off_error_names_the_measured_rate_and_the_bound_it_checks(tmp_path, capsys):
+    """On a file measured at 1000.0004 Hz the cut-off error said 'must lie in (0, 500) Hz' (the
+    half rate to 6 digits) while --lowpass 500 passed and 500.0003 was refused; it names the
+    measured rate and the bound the check uses."""
+    import re
+
+    rate = 1000.0004
+    trace = et.engagement_trace([], et.random_shapes(0, np.random.default_rng(0)),
+                                duration=3.0, rate=rate, noise=0.2, seed=1)
+    path = tmp_path / "odd-rate.csv"
+    write_csv(trace.recording, path)
+    assert main(["detect", str(path), "--lowpass", "500.0003"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "odd-rate.csv" in lines[0] and str(rate) in lines[0], lines
+    bound = float(re.search(r"= ([0-9.]+) Hz\)", lines[0]).group(1))
+    assert bound == pytest.approx(rate / 2, rel=1e-9)
+    assert 500 < bound < 500.0003  # what is refused is above it, what passes below
+    assert main(["detect", str(path), "--lowpass", "500"]) == 0
