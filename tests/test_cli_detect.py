@@ -118,7 +118,7 @@ def test_unreadable_files_exit_2_with_one_line(files, tmp_path, capsys):
     # a bad option for the file: one line too
     assert main(["detect", good, "--lowpass", "900"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "two.csv" in err[0] and "cut-off" in err[0]
+    assert len(err) == 1 and "two.csv" in err[0] and "--lowpass cut-off" in err[0]
 
 
 def test_csv_output_refuses_to_overwrite(files, tmp_path, capsys):
@@ -185,19 +185,20 @@ def test_csv_output_never_replaces_an_input_file(files, tmp_path, capsys):
     assert src.read_bytes() == before
 
 
-@pytest.mark.parametrize("argv, word", [(["--window", "-1"], "window"),
-                                        (["--window", "0"], "window"),
-                                        (["--sensor-range", "0"], "sensor_range"),
-                                        (["--lowpass", "-5"], "lowpass")])
-def test_an_option_out_of_range_is_one_line_before_any_file_is_read(files, capsys, argv, word):
+@pytest.mark.parametrize("argv", [["--window", "-1"], ["--window", "0"],
+                                  ["--sensor-range", "0"], ["--lowpass", "-5"]])
+def test_an_option_out_of_range_is_one_line_before_any_file_is_read(files, capsys, argv):
     """``--window -1`` ended in an IndexError traceback, ``--window 0`` in a LinAlgError, and
     ``--sensor-range 0`` flagged every sample clipped and measured 0 N·m; now one line
-    naming the option, exit 2, said once however many files."""
+    naming the option as the command line spells it (it said 'sensor_range must be ...', the
+    Python API's name), exit 2, said once however many files."""
     paths = [str(files["three.csv"][0]), str(files["two.csv"][0])]
     assert main(["detect", *paths, *argv]) == 2
     captured = capsys.readouterr()
     err = captured.err.strip().splitlines()
-    assert len(err) == 1 and word in err[0] and "Traceback" not in captured.err
+    assert len(err) == 1 and "Traceback" not in captured.err
+    assert err[0].startswith(f"clutchbench detect: error: {argv[0]} must be "), err[0]
+    assert "None" not in err[0]  # the API's default, which no flag gives
     assert captured.out == ""
 
 

@@ -13,6 +13,7 @@ with no engagement says so and adds no row (exit 0).
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from pathlib import Path
 
@@ -63,13 +64,27 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+#: detect_events' options this command sets, by the flag that sets them.
+OPTION_FLAGS = {"lowpass": "--lowpass", "window": "--window", "sensor_range": "--sensor-range"}
+
+
 def _options(args) -> dict:
     opts = {}
-    for key in ("lowpass", "window", "sensor_range"):
+    for key in OPTION_FLAGS:
         value = getattr(args, key)
         if value is not None:
             opts[key] = value
     return opts
+
+
+def _as_flags(message: str) -> str:
+    """detect_events' error about one of its options with the option named as the command line
+    spells it ('sensor_range must be ...' -> '--sensor-range must be ...'): the user gave a
+    flag, and the API's name is not one (nor is its None, which no flag can give)."""
+    key = re.match(r"\w+", message)
+    if key and key.group() in OPTION_FLAGS:
+        return OPTION_FLAGS[key.group()] + message[key.end():].replace(" (or None)", "")
+    return message
 
 
 def run(args: argparse.Namespace) -> int:
@@ -86,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
     try:  # an option out of range is the same error for every file: said once, before reading
         validate_options(opts)
     except ValueError as exc:
-        raise InputError(str(exc)) from None
+        raise InputError(_as_flags(str(exc))) from None
     reading = reading_options(args)
     frames, errors, files = [], [], {}
     for name in recording_files(args.files):
@@ -98,8 +113,10 @@ def run(args: argparse.Namespace) -> int:
             # recording cannot take such as the cut-off): an error of this file, the others
             # are still searched
             line = _one_line(exc)
-            if not isinstance(exc, BAD_INPUT) and name not in line:
-                line = f"{name}: {line}"
+            if not isinstance(exc, BAD_INPUT):  # an option the file cannot take
+                line = _as_flags(line)
+                if name not in line:
+                    line = f"{name}: {line}"
             errors.append({"file": name, "error": line})
             print(f"clutchbench detect: error: {line}", file=sys.stderr)
             continue
