@@ -27,7 +27,8 @@ loops run over candidate events only):
    recorded in ``recording.meta["processing"]``;
 2b. mains hum (50 / 60 Hz and harmonics) and other stationary lines (records of 20 s or more)
    are estimated (:func:`ingest.trigger.mains_hum`, :func:`ingest.trigger.stationary_lines`,
-   :func:`ingest.trigger.hum_estimate`, the engagements left out) and taken out of the
+   :func:`ingest.trigger.hum_estimate`, the engagements left out; a peak that is mostly gone
+   between the engagements, their own ringing, is dropped) and taken out of the
    measurement where they are above half the white noise (``attrs["hum_lines"]``; the flags
    still look at the raw samples), and out of what the statistic sees where above twice
    (``attrs["hum_lines_in_statistic"]``);
@@ -207,15 +208,25 @@ def _short_record_sigma(dev, sigma_s, floor, white, lo, hi, after, hold, lead, e
     return sigma_s
 
 
-def _hum_wave(x, fs, freqs, opts, t):
-    """The hum of ``x`` (sampled at the times ``t``, s) at the lines ``freqs``
-    (:func:`ingest.trigger.hum_estimate`), estimated with the engagements left out: an
-    engagement oscillating near the hum's frequency leaked into a first estimate over the
-    whole record, and its subtraction left a ripple around the engagement that held the
-    statistic up from half a second before it (the rise gate then dropped the event: 44-50
-    Hz engagements in 50 Hz hum were missed). The
+def _hum_wave(x, fs, lines, opts, t):
+    """The hum of ``x`` (sampled at the times ``t``, s) at the ``lines`` ((Hz, amplitude) from
+    the median spectrum; :func:`ingest.trigger.hum_estimate`), estimated with the engagements
+    left out, and the lines it holds. An engagement oscillating near the hum's frequency
+    leaked into a first estimate over the whole record, and its subtraction left a ripple
+    around the engagement that held the statistic up from half a second before it (the rise
+    gate then dropped the event: 44-50 Hz engagements in 50 Hz hum were missed). The
     stretches the first estimate's statistic holds above 8 sigmas, from ``smooth`` before to
-    ``window`` after, are left out of the second."""
+    ``window`` after, are left out of the second.
+
+    A line whose estimate there (between the engagements) is under 0.3 of its amplitude in
+    the median spectrum is no line and is dropped: lightly damped engagements (10 % left after
+    1-1.5 s) in most spectrum segments (every 4 s) make a narrow peak at their own frequency,
+    and subtracted as a line, its estimate across each engagement (from the rings either side)
+    took 1-2.5 % off every peak. Their rings leave 0.01-0.2 of the peak between them; a line
+    runs on between the engagements (ratio ~1; 0.43 for 0.3 N·m of hum under 20 N·m
+    engagements at 50 Hz every 4 s, whose own ringing doubles the spectrum's peak).
+    """
+    freqs = [f for f, _ in lines]
     wave = hum_estimate(x, fs, freqs, time=t)
     first = x - wave
     m = max(1, int(round(opts["smooth"] * fs)))
@@ -224,7 +235,7 @@ def _hum_wave(x, fs, freqs, opts, t):
     dev = np.abs(detrended_deviation(first, m, b, g))
     busy = dev > 8.0 * robust_sigma(dev)
     if not busy.any():
-        return wave
+        return wave, list(lines)
     # widened: from `smooth` before each busy sample to `window` after it
     before, after = m, int(round(opts["window"] * fs))
     edges = np.diff(np.concatenate(([0], busy.astype(np.int8), [0])))
@@ -232,8 +243,15 @@ def _hum_wave(x, fs, freqs, opts, t):
     for s, e in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
         keep[max(0, s - before):e + after] = 0.0
     if keep.sum() < 0.25 * len(x):  # mostly busy: nothing to tell the hum by
-        return wave
-    return hum_estimate(x, fs, freqs, weight=keep, time=t)
+        return wave, list(lines)
+    between = keep > 0
+    wave, held = np.zeros(len(x)), []
+    for f, a in lines:  # one line at a time: hum_estimate sums them so, in this order
+        line = hum_estimate(x, fs, [f], weight=keep, time=t)
+        if math.sqrt(2.0 * float(np.mean(np.square(line[between])))) >= 0.3 * a:
+            wave += line
+            held.append((f, a))
+    return wave, held
 
 
 def detect_events(recording: Recording, *, definition: str = "peak", method: str = "mad",
@@ -377,14 +395,17 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         hum = mains_hum(x, fs, floor=0.5 * sigma_x)
         hum = sorted(hum + stationary_lines(x, fs, 0.5 * sigma_x, known=[f for f, _ in hum]),
                      key=lambda line: -line[1])
-    x_stat, hum_wave = x, None
+    x_stat, hum_wave, stat_lines = x, None, []
     if hum:
-        hum_wave = _hum_wave(x, fs, [f for f, _ in hum], opts, t)
-        strong = [f for f, a in hum if a > 2.0 * sigma_x]
-        if len(strong) == len(hum):
+        hum_wave, hum = _hum_wave(x, fs, hum, opts, t)
+        stat_lines = [(f, a) for f, a in hum if a > 2.0 * sigma_x]
+        if len(stat_lines) == len(hum):
             x_stat = x - hum_wave
-        elif strong:
-            x_stat = x - _hum_wave(x, fs, strong, opts, t)
+        elif stat_lines:
+            wave, stat_lines = _hum_wave(x, fs, stat_lines, opts, t)
+            x_stat = x - wave
+        if not hum:
+            hum_wave = None
 
     if int(round(opts["window"] * fs)) < 20:
         raise ValueError(f"window {opts['window']} s holds fewer than 20 samples at "
@@ -480,7 +501,7 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         "noise_sigma": float(sigma_x),
         "glitches": int(len(glitches)),
         "hum_lines": [(round(f, 3), a) for f, a in hum],
-        "hum_lines_in_statistic": [(round(f, 3), a) for f, a in hum if a > 2.0 * sigma_x],
+        "hum_lines_in_statistic": [(round(f, 3), a) for f, a in stat_lines],
         "source": source,
         "columns": dict(COLUMN_UNITS),
     })

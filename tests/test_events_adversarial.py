@@ -678,6 +678,23 @@ def test_no_stationary_line_is_read_into_regular_engagements():
     assert df.attrs["hum_lines"] == [] and len(df) == 8
 
 
+@pytest.mark.parametrize("frequency", [25.0, 50.0])
+def test_lightly_damped_regular_engagements_are_not_read_as_a_line(frequency):
+    """Engagements every 4 s ringing long (10 % left after 1.5 s) make a narrow peak at their
+    frequency in the median spectrum: it was taken for a 3.3 N·m line (a stationary one at
+    25 Hz, mains hum at 50 Hz), and subtracting it took 2.1-2.5 % off every peak, silently.
+    Between the engagements that 'line' is mostly gone (0.2 of its size): not a line, nothing
+    taken out, the peaks as the generator's truth (within 1 %; 0.3 % without the hum pass)."""
+    shapes = pd.DataFrame({"amplitude": [20.0] * 8, "frequency": [frequency] * 8,
+                           "impact": [1.5] * 8, "level_fraction": [0.4] * 8, "jump": [0.2] * 8,
+                           "c": [0.2] * 8, "sign": [1.0] * 8})
+    trace = et.engagement_trace(np.arange(8) * 4.0 + 2.0, shapes, duration=34.0, noise=0.1,
+                                hold=1.5, ramp=1.0, speeds=False, seed=2)
+    df = detect_events(trace.recording)
+    assert len(df) == 8 and df.attrs["hum_lines"] == []
+    assert np.allclose(df["amplitude_peak"], trace.truth["amplitude_peak"], rtol=0.01)
+
+
 @pytest.mark.parametrize("mains", [50.0, 60.0])
 @pytest.mark.parametrize("gap_at", [1.7, 2.2])
 def test_hum_is_followed_across_a_gap_in_the_time_axis(mains, gap_at):
