@@ -629,6 +629,23 @@ def test_the_hum_estimate_follows_the_hum_across_a_left_out_engagement(start, se
     assert np.abs(estimate - hum).max() < 0.15 * 0.3
 
 
+def test_a_line_with_no_window_to_tell_it_by_leaves_the_other_lines_estimated():
+    """Stretches of 0.6 s left in every 2.5 s: a 1 Hz line's 2 s windows never hold half their
+    samples, a 50 Hz line's 1 s windows do. The 1 Hz line given first ended the whole estimate
+    (4c940b8 fixed it without a test): the 50 Hz hum after it was not estimated at all. Now the
+    1 Hz line is skipped alone and the 50 Hz estimate is the one made without it."""
+    from ingest.trigger import hum_estimate
+
+    fs = 1000.0
+    t = np.arange(int(12 * fs)) / fs
+    hum = 0.5 * np.sin(2 * np.pi * 50.0 * t + 0.7)
+    x = hum + 0.05 * np.random.default_rng(3).standard_normal(len(t))
+    keep = ((t % 2.5) < 0.6).astype(float)
+    alone = hum_estimate(x, fs, [50.0], weight=keep)
+    assert np.abs(alone - hum).max() < 0.1 * 0.5  # the estimate is of the hum
+    assert np.array_equal(hum_estimate(x, fs, [1.0, 50.0], weight=keep), alone)
+
+
 def test_hum_of_one_to_two_noise_sigmas_is_taken_out_of_the_measurement():
     """Hum of 1.9 white-noise sigmas at 20 dB (noise and hum together), 12 engagements of the
     generator's shapes: left in the measurement (the statistic only took out hum above 2
