@@ -271,6 +271,12 @@ def engaging_torques(events: pd.DataFrame, recordings: dict, default: float,
     return out, ", ".join(sorted(sources))
 
 
+def says_simulated(statement) -> bool:
+    """Whether a manifest's or a header's ``data`` statement marks the data simulated: a
+    string beginning with ``SIMULATED`` (any case), as :mod:`toolkit.synth` writes it."""
+    return isinstance(statement, str) and statement.strip().upper().startswith("SIMULATED")
+
+
 def data_origin(paths: Sequence[Path], recordings: dict) -> dict:
     """Whether the campaign is simulated, from what its files say about themselves.
 
@@ -295,7 +301,7 @@ def data_origin(paths: Sequence[Path], recordings: dict) -> dict:
         header = rec.meta.get("header")
         if isinstance(header, dict) and isinstance(header.get("data"), str):
             sources[label[str(k)]] = header["data"]
-    simulated = [k for k, v in sources.items() if v.strip().upper().startswith("SIMULATED")]
+    simulated = [k for k, v in sources.items() if says_simulated(v)]
     if simulated:
         first = simulated[0]
         statement = (f"The trials in this report are SIMULATED, not measurements ({Path(first).name} "
@@ -308,4 +314,4 @@ def data_origin(paths: Sequence[Path], recordings: dict) -> dict:
 
 
 __all__ = ["RECORDING_SUFFIXES", "ROOT", "data_origin", "default_campaign", "engaging_torques",
-           "expand_recordings", "file_labels", "shown_path"]
+           "expand_recordings", "file_labels", "says_simulated", "shown_path"]

@@ -60,7 +60,7 @@ import scipy
 from ingest.amplitude import amplitude
 from toolkit.daq import SensorChain, data_sha256, to_recording
 from toolkit.errors import InputError
-from toolkit.report_inputs import RECORDING_SUFFIXES
+from toolkit.report_inputs import RECORDING_SUFFIXES, says_simulated
 from toolkit.synth_bench import (DEFAULT_SPREADS, FINE_DT, BenchTruth, SimulatedEngagement, Spread,
                                  draw_engagement, engagement_draws, load_bench, meter_section,
                                  motor_ripple, read_sign, run_engagement)
@@ -494,7 +494,7 @@ def _refuse_foreign_recordings(out_dir: Path, manifest_path: Path, targets: list
             raise InputError(f"{manifest_path}: not a campaign manifest ({exc}); write the "
                              f"simulated campaign to another folder") from None
         data = manifest.get("data")
-        if not (isinstance(data, str) and data.strip().upper().startswith("SIMULATED")):
+        if not says_simulated(data):
             raise InputError(f"{manifest_path}: the manifest of a campaign not SIMULATED (its "
                              f"'data' is {data!r}); a SIMULATED campaign is written to a new "
                              f"or empty folder, or over its own: choose another --out")
