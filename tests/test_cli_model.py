@@ -4,6 +4,7 @@ written numbers equal to the API's at the same inputs (no number is typed in her
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -97,6 +98,43 @@ def test_simulate_bad_input(capsys, argv, match):
 def test_simulate_omega_r_exclusive(capsys):
     code, _, err = run(capsys, "simulate", "--omega-r", "0", "--omega-r-max")
     assert code == 2 and "not allowed with" in err
+
+
+@pytest.mark.parametrize("argv", [
+    ("simulate", "--m-t", "1e12"),
+    # finite before: a 71658 N·m 'peak' where solve_ivp gives the bench's 230 N·m
+    ("simulate", "--m-t", "1e6"),
+    ("band", "--n", "2", "--m-t", "1e12"), ("montecarlo", "--n", "2", "--m-t", "1e12")])
+def test_a_working_torque_the_solver_cannot_follow_is_one_line_naming_the_option(capsys, argv):
+    """``simulate --m-t 1e12`` ended in a RuntimeError traceback (the meshing solution not
+    finite) after a screen of overflow warnings, and 1e6 printed a wrong amplitude: the load
+    law makes the driven speed's equation too stiff for the solver's RK4 steps. One line
+    now, exit 2, naming --m-t and why."""
+    line = bad(capsys, *argv, match=f"--m-t {float(argv[-1]):g}: ")
+    assert "too stiffly" in line and "stability limit" in line
+
+
+def test_synth_names_the_option_not_its_trials_varied_torque(capsys, tmp_path):
+    """synth varies M_T per trial about --m-t: the error said 'm_t = 1.00345e+12 N·m', a
+    value nobody typed, and no option."""
+    line = bad(capsys, "synth", "--out", str(tmp_path / "c"), "--trials", "1", "--m-t", "1e12",
+               match="clutchbench synth: error: --m-t 1e+12: ")
+    assert "too stiffly" in line
+
+
+def test_a_parameter_files_unsolvable_working_torque_names_the_file(capsys, tmp_path):
+    import shutil
+
+    src = Path(bundled("params", "bench.toml"))
+    for name in ("bench.toml", "bench-driving.toml", "bench-driven.toml"):
+        shutil.copy(src.parent / name, tmp_path / name)
+    bench = tmp_path / "bench.toml"
+    text = bench.read_text(encoding="utf-8")
+    assert text.count("m_t = { value = 12.0,") == 1
+    bench.write_text(text.replace("m_t = { value = 12.0,", "m_t = { value = 1e12,"),
+                     encoding="utf-8")
+    line = bad(capsys, "simulate", "--params", str(bench), match=f"{bench}: [conditions] m_t = ")
+    assert "too stiffly" in line
 
 
 # -- band -----------------------------------------------------------------------------------------

@@ -59,6 +59,40 @@ from toolkit.errors import InputError
 #: travel). RK4's stability interval on the negative real axis ends at -2.785; at 1 a residual
 #: of the decay is damped by |R(-1)| = 0.375 per step.
 _RK4_STIFF_STEP = 1.0
+#: End of classical RK4's stability interval on the negative real axis (|R(z)| = 1 at
+#: z = -2.785): a decaying mode whose rate times the step lies beyond it grows instead.
+_RK4_STABLE = 2.785
+
+
+def _check_load_stiffness(cp: ClutchParams, h_c1, omega_s, m_t, steps, phase: str,
+                          sane=None) -> None:
+    """An InputError naming ``m_t`` where the load law makes the driven speed's equation too
+    stiff for the steps taken (an absurd working torque, not a bench's).
+
+    The propeller law C1 = M_T((ω_s/ω_0)² - 1) (Eq. (10)-(11)) holds ω_s with
+    dC1/dω_s = 2 M_T ω_s/ω_0², a decay of ω_s at rate λ = |∂(dω_s/dt)/∂C1| · |dC1/dω_s|
+    (``h_c1``: ∂(dω_s/dt)/∂C1 of Eq. (15)'s inverse). Explicit RK4 is unstable for
+    λ·Δt > 2.785: M_T = 1e6 N·m on the bench gave a 71658 N·m spline 'peak' (solve_ivp:
+    230 N·m), 1e12 a non-finite solution. The bench's 12 N·m has λ·Δt ~ 1e-4. ``h_c1`` and
+    ``omega_s`` (n, k) at the start of each of the (n, k) ``steps`` (s); ``m_t`` (n,).
+    ``sane`` (n, k): the steps whose start the solution can be trusted at (the steps and
+    speeds after another instability are its numbers, not the load's)."""
+    if cp.load_law == "constant":  # C1 = 0: no hold on ω_s
+        return
+    omega_0 = _arr(cp.omega_0, len(m_t))[:, None]
+    rate = np.abs(h_c1) * 2.0 * np.abs(m_t)[:, None] * np.abs(omega_s) / omega_0 ** 2
+    with np.errstate(invalid="ignore"):
+        product = np.where(np.isfinite(rate * steps), rate * steps, 0.0)
+    if sane is not None:
+        product = np.where(sane, product, 0.0)
+    if np.any(product > _RK4_STABLE):
+        # the first such step: the ones after it are the instability's own numbers
+        k, j = (int(v[0]) for v in np.nonzero(product > _RK4_STABLE))
+        raise InputError(
+            f"m_t = {m_t[k]:g} N·m: the load law holds the driven speed too stiffly for the "
+            f"solver (in the {phase}, rate {rate[k, j]:.3g} 1/s x RK4 step {steps[k, j]:.3g} "
+            f"s = {product[k, j]:.3g}, beyond RK4's stability limit {_RK4_STABLE}): not a "
+            "working torque the model can be solved at")
 
 def _rk4(f, s0, h, nsteps, v0):
     """Classical RK4 for ``d state / d v = f(v, state)`` (state: tuple of (n,) arrays).
@@ -253,6 +287,16 @@ def solve_meshing(cp: ClutchParams, omega_r, m_in, m_t, *, t_end=None, tail: flo
     t_p = np.where(Lp <= LR, t_b1, t_b2)
     t_1 = np.where(LR < Lp, t_b1, t_b2)
     t_p = np.where(Lp >= L, np.nan, t_p)
+    # before the finiteness check below: an unstable ω_s is the working torque's doing, if
+    # no step before it was past the dashpot's stability (a step count too small for the
+    # dashpot's decay, whose blow-up makes the later steps' times and speeds nonsense)
+    h_c3 = np.stack([segs[k].hC[:, 3] for k in range(3)], axis=1)[:, seg_all]  # (n, nodes)
+    lam_x = np.stack([2.0 * np.abs((segs[k].hF[:, 2] - segs[k].hF[:, 3]) * crr * segs[k].dash)
+                      / r for k in range(3)], axis=1)[:, seg_all]  # 1/m, as for the steps above
+    dashpot_unstable = lam_x[:, :-1] * np.diff(x_all, axis=1) > _RK4_STABLE
+    sane = np.cumsum(dashpot_unstable, axis=1) == 0
+    _check_load_stiffness(cpn, h_c3[:, :-1], ws_all[:, :-1], M_T, np.diff(t_all, axis=1),
+                          "meshing phase", sane)
     bad = ~(np.isfinite(t2) & np.all(np.isfinite(u_all), axis=1)
             & np.all(np.isfinite(ws_all), axis=1))
     if np.any(bad):
@@ -270,6 +314,8 @@ def solve_meshing(cp: ClutchParams, omega_r, m_in, m_t, *, t_end=None, tail: flo
     t_stop = float(np.max(t2) + tail) if t_end is None else float(t_end)
     t_stop = np.maximum(t_stop, t2 + 1e-9)
     hl = (t_stop - t2) / n_lock
+    _check_load_stiffness(cpn, locked.hC[:, 3, None], w_lock[:, None], M_T, hl[:, None],
+                          "locked phase")
 
     def fl(_t, st_):
         (ws,) = st_

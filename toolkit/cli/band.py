@@ -15,7 +15,8 @@ import pandas as pd
 
 from toolkit import engagement
 from toolkit.cli.output import check_output_file, format_value, print_json, print_table
-from toolkit.cli.simulate import add_bench_arguments, bench_from_args, check_m_in, write_atomic
+from toolkit.cli.simulate import (add_bench_arguments, bench_from_args, check_m_in, naming_m_t,
+                                  write_atomic)
 from toolkit.errors import InputError
 
 
@@ -45,8 +46,9 @@ def run(args: argparse.Namespace) -> int:
         if args.out.suffix.lower() != ".csv":
             raise InputError(f"--out {args.out}: write a .csv file")
         check_output_file(args.out, args.force)  # before any work
-    bands = [engagement.band(bp, m_in=lv, n=args.n, m_t=args.m_t, dt=args.dt,
-                             definition=args.definition) for lv in levels]
+    with naming_m_t(args.m_t, bp.to_dict()["path"]):
+        bands = [engagement.band(bp, m_in=lv, n=args.n, m_t=args.m_t, dt=args.dt,
+                                 definition=args.definition) for lv in levels]
     if args.out is not None:
         frame = pd.concat([b.to_frame().assign(m_in=b.m_in) for b in bands], ignore_index=True)
         write_atomic(args.out, lambda p: frame.to_csv(p, index=False, float_format="%.9g"),

@@ -16,7 +16,8 @@ from pathlib import Path
 from toolkit import engagement
 from toolkit.cli.arguments import seed
 from toolkit.cli.output import check_output_file, format_value, print_json, print_table
-from toolkit.cli.simulate import add_bench_arguments, bench_from_args, check_m_in, write_atomic
+from toolkit.cli.simulate import (add_bench_arguments, bench_from_args, check_m_in, naming_m_t,
+                                  write_atomic)
 from toolkit.errors import InputError
 
 FORMATS = {".parquet": "parquet", ".pq": "parquet", ".csv": "csv"}
@@ -77,9 +78,10 @@ def run(args: argparse.Namespace) -> int:
         if fmt is None:
             raise InputError(f"--out {args.out}: write .parquet or .csv")
         check_output_file(args.out, args.force)  # before any work
-    mc = engagement.montecarlo(bp, n=args.n, seed=args.seed, m_in=m_in, m_t=args.m_t,
-                               uncertain=unc, dt=args.dt, definition=args.definition,
-                               progress=False if args.no_progress else None)
+    with naming_m_t(args.m_t, bp.to_dict()["path"]):
+        mc = engagement.montecarlo(bp, n=args.n, seed=args.seed, m_in=m_in, m_t=args.m_t,
+                                   uncertain=unc, dt=args.dt, definition=args.definition,
+                                   progress=False if args.no_progress else None)
     if args.out is not None:
         frame = mc.to_frame()
         if fmt == "parquet":

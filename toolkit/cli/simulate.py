@@ -11,7 +11,11 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+
+import numpy as np
 
 from ingest.amplitude import DEFINITIONS
 from ingest.atomic import replace_atomically
@@ -58,6 +62,24 @@ def check_m_in(value: float) -> float:
     return float(value)
 
 
+@contextmanager
+def naming_m_t(option: float | None, params: str | None = None) -> Iterator[None]:
+    """The model's refusal of a working torque ('m_t = 1e+12 N·m: why', toolkit.clutch) named
+    as the user set it: ``--m-t`` when given (``option``, its value), else the parameter file
+    ``params`` whose [conditions] m_t it is. The solver's overflow warnings on the way to the
+    refusal are not printed: it checks its solution itself, and the error is one line."""
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            yield
+    except InputError as exc:
+        text = str(exc)
+        if not text.startswith("m_t = "):
+            raise
+        if option is not None:  # (synth's trials vary it about the value given)
+            raise InputError(f"--m-t {option:g}: {text.partition(': ')[2]}") from None
+        raise InputError(f"{params}: [conditions] {text}") from None
+
+
 def write_atomic(path: Path, write, force: bool) -> None:
     """Write via a temporary file in the same directory, then rename (never half a file)."""
     path = Path(path)
@@ -96,8 +118,9 @@ def run(args: argparse.Namespace) -> int:
     if not 0.0 <= w <= wmax * (1 + 1e-12):
         raise InputError(f"--omega-r {w}: outside [0, ω_rmax = {wmax:.6g} rad/s] (Eq. (19) for "
                          f"M_in = {m_in:g} N·m)")
-    res = engagement.simulate(bp, omega_r=min(w, wmax), m_in=m_in, m_t=args.m_t, dt=args.dt,
-                              definition=args.definition)
+    with naming_m_t(args.m_t, bp.to_dict()["path"]):
+        res = engagement.simulate(bp, omega_r=min(w, wmax), m_in=m_in, m_t=args.m_t,
+                                  dt=args.dt, definition=args.definition)
     if args.traces is not None:
         frame = res.to_frame()
         frame.columns = [f"{c} [s]" if c == "time" else f"{c} [N*m]" for c in frame.columns]

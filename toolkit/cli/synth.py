@@ -56,6 +56,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from toolkit.cli.simulate import naming_m_t
     from toolkit.synth import simulate_campaign, simulate_preset
 
     if args.m_in is None:
@@ -73,10 +74,11 @@ def run(args) -> int:
     else:
         if args.out is None:
             raise InputError("--out DIR is required (or --preset NAME)")
-        campaign = simulate_campaign(
-            args.out, trials=args.trials, m_in=args.m_in, m_t=args.m_t, seed=args.seed,
-            format=args.format, engagements_per_file=args.engagements_per_file,
-            params=args.params, force=args.force, only=args.only)
+        with naming_m_t(args.m_t):
+            campaign = simulate_campaign(
+                args.out, trials=args.trials, m_in=args.m_in, m_t=args.m_t, seed=args.seed,
+                format=args.format, engagements_per_file=args.engagements_per_file,
+                params=args.params, force=args.force, only=args.only)
     if args.json:
         print_json(campaign.manifest)
         return 0
