@@ -108,6 +108,25 @@ def test_engaging_torque_precedence_override_manifest_header_default(tmp_path):
     assert source == "command line (--m-in)"
 
 
+def test_a_silent_recording_is_named_apart_from_a_stated_one_of_the_same_name(tmp_path):
+    """Two campaigns' run-000.csv, one stating its torque in the header and one not: the error
+    named the silent one 'run-000.csv', which is also the stated one's name, so it did not say
+    which file to fix. It names it as the report does (file_labels: by path where two share a
+    name)."""
+    from toolkit.report_inputs import shown_path
+
+    stated, silent = tmp_path / "bench-a" / "run-000.csv", tmp_path / "bench-b" / "run-000.csv"
+    for p in (stated, silent):
+        p.parent.mkdir()
+        p.write_text("", encoding="utf-8")
+    events = pd.DataFrame({"file": [str(stated), str(silent)], "onset_time": [1.0, 1.0]})
+    recs = {str(stated): SimpleNamespace(meta={"header": {"m_in": 6.0}}),
+            str(silent): SimpleNamespace(meta={"header": {}})}
+    with pytest.raises(InputError) as err:
+        engaging_torques(events, recs, default=4.0)
+    assert f"({shown_path(silent)})" in str(err.value)
+
+
 def test_the_same_samples_under_two_names_are_one_run_given_twice(tmp_path):
     """A byte copy under another name, and a run's MCAP conversion under another stem, passed
     the path-and-stem check and each engagement counted twice (a new-user walkthrough: 10

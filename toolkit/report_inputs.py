@@ -259,7 +259,8 @@ def engaging_torques(events: pd.DataFrame, recordings: dict, default: float,
             sources.add("recording header")
     missing = np.isnan(out)
     if missing.any() and sources:
-        silent = sorted({Path(str(f)).name for f in events.loc[missing, "file"]})
+        label = file_labels(dict.fromkeys(str(f) for f in events["file"]))  # as the report
+        silent = sorted({label[str(f)] for f in events.loc[missing, "file"]})
         raise InputError(f"{len(silent)} recording(s) state no engaging torque "
                          f"({', '.join(silent[:5])}{' ...' if len(silent) > 5 else ''}) while "
                          f"the others' is stated (in {', '.join(sorted(sources))}): the bench "
