@@ -10,6 +10,9 @@ Examples::
 from __future__ import annotations
 
 import argparse
+import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from toolkit.cli.arguments import seed
@@ -55,8 +58,22 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+@contextmanager
+def naming_only(only: list[int] | None) -> Iterator[None]:
+    """simulate_campaign's refusal of a run index ('only=[99]: file indices run from 0 to 19')
+    named as the option it came from."""
+    try:
+        yield
+    except InputError as exc:
+        text = str(exc)
+        if only is None or not text.startswith("only="):
+            raise
+        raise InputError(f"--only {' '.join(map(str, only))}: {text.partition(': ')[2]}") \
+            from None
+
+
 def run(args) -> int:
-    from toolkit.cli.simulate import naming_m_t
+    from toolkit.cli.simulate import check_m_in, naming_m_t
     from toolkit.synth import simulate_campaign, simulate_preset
 
     if args.m_in is None:
@@ -70,11 +87,23 @@ def run(args) -> int:
         if explicit:
             raise InputError(f"--preset {args.preset} fixes its own options; drop "
                              f"{', '.join(explicit)}")
-        campaign = simulate_preset(args.preset, args.out, force=args.force, only=args.only)
+        with naming_only(args.only):
+            campaign = simulate_preset(args.preset, args.out, force=args.force, only=args.only)
     else:
         if args.out is None:
             raise InputError("--out DIR is required (or --preset NAME)")
-        with naming_m_t(args.m_t):
+        # checked here, not by simulate_campaign, whose errors name its keywords
+        # ('trials and engagements_per_file must be at least 1'), not the options
+        for flag, count in (("--trials", args.trials),
+                            ("--engagements-per-file", args.engagements_per_file)):
+            if count < 1:
+                raise InputError(f"{flag} {count}: give at least 1")
+        for m_in in args.m_in:
+            check_m_in(m_in)
+        if not 0 < args.m_t < math.inf:
+            raise InputError(f"--m-t {args.m_t}: the working torque must be a finite value > "
+                             "0 N·m")
+        with naming_m_t(args.m_t), naming_only(args.only):
             campaign = simulate_campaign(
                 args.out, trials=args.trials, m_in=args.m_in, m_t=args.m_t, seed=args.seed,
                 format=args.format, engagements_per_file=args.engagements_per_file,
