@@ -23,6 +23,7 @@ Vectorised numpy over the whole record (the per-event work is in :mod:`ingest.ev
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -233,8 +234,37 @@ def stationary_lines(x: np.ndarray, fs: float, floor: float, known=(), max_segme
     return sorted(lines, key=lambda line: -line[1])
 
 
+#: Samples per block of :func:`hum_estimate` (each computed with a margin either side): its
+#: arrays, about ten complex or integer ones per sample, then take ~45 MB whatever the record's
+#: length; over a whole hour at 1 kHz they took 580 MB, at 10 kHz about 6 GB.
+HUM_BLOCK = 1 << 18
+
+
 def hum_estimate(x: np.ndarray, fs: float, freqs, weight: np.ndarray | None = None,
                  span: float = 1.0, time: np.ndarray | None = None) -> np.ndarray:
+    """The hum of ``x`` at the lines ``freqs``, block by block (:data:`HUM_BLOCK` samples),
+    each block estimated with ``4 span`` seconds of the record either side, which hold every
+    average and the interpolation across a left-out engagement that reach into it; each block
+    refines the line's frequency on its own (a mains frequency that wanders is followed).
+    See :func:`_hum_estimate_whole` for the estimate itself; a record of up to a block and
+    its margins is estimated whole, as one block.
+    """
+    n = len(x)
+    margin = int(math.ceil(4.0 * span * fs))
+    if n <= HUM_BLOCK + 2 * margin:
+        return _hum_estimate_whole(x, fs, freqs, weight, span, time)
+    out = np.empty(n)
+    for start in range(0, n, HUM_BLOCK):
+        stop = min(n, start + HUM_BLOCK)
+        a, b = max(0, start - margin), min(n, stop + margin)
+        part = _hum_estimate_whole(x[a:b], fs, freqs, None if weight is None else weight[a:b],
+                                   span, None if time is None else time[a:b])
+        out[start:stop] = part[start - a:stop - a]
+    return out
+
+
+def _hum_estimate_whole(x: np.ndarray, fs: float, freqs, weight: np.ndarray | None = None,
+                        span: float = 1.0, time: np.ndarray | None = None) -> np.ndarray:
     """The hum of ``x`` at the lines ``freqs`` (Hz, from :func:`mains_hum` or
     :func:`stationary_lines`), as an array to subtract: each line demodulated
     (``x exp(-i 2 pi f t)``), averaged over a centred

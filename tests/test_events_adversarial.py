@@ -761,3 +761,38 @@ def test_smooth_crests_at_a_high_rate_are_not_bursts(rate, frequency, noise):
     assert len(df) == 1 and df.attrs["glitches"] == 0
     assert df["amplitude_peak"].iloc[0] == pytest.approx(trace.truth["amplitude_peak"].iloc[0],
                                                          rel=0.02)
+
+
+def test_the_hum_estimate_goes_block_by_block_in_bounded_memory(monkeypatch):
+    """hum_estimate held about ten full-length complex and integer arrays per line: 580 MB for
+    an hour at 1 kHz, about 6 GB at 10 kHz. It now works in blocks with margins. Blocks of
+    20 000 samples on a 150 s record (50.03 Hz hum and its harmonic, noise, load steps, left-out
+    stretches across block joints) give the one-block estimate within 1e-3 N·m (0.07 % of the
+    hum); and
+    2 M samples take under 100 MB (the whole record at once: ~320 MB)."""
+    import tracemalloc
+
+    from ingest import trigger
+
+    fs, n = 1000.0, 150_000
+    t = np.arange(n) / fs
+    rng = np.random.default_rng(8)
+    hum = 1.0 * np.cos(2 * np.pi * 50.03 * t + 0.4) + 0.4 * np.cos(2 * np.pi * 100.06 * t)
+    x = hum + rng.normal(0.0, 0.1, n) + 12.0 * (t > 37.0) - 12.0 * (t > 91.5)
+    keep = np.ones(n)
+    for s in (19_500, 37_000, 59_800, 91_500):  # across the joints of 20 000-sample blocks too
+        keep[s - 100:s + 600] = 0.0
+    whole = trigger._hum_estimate_whole(x, fs, [50.0, 100.0], weight=keep, time=t)
+    monkeypatch.setattr(trigger, "HUM_BLOCK", 20_000)
+    blocked = trigger.hum_estimate(x, fs, [50.0, 100.0], weight=keep, time=t)
+    assert np.max(np.abs(blocked - whole)) < 1e-3  # measured 9e-5
+    assert np.sqrt(np.mean((blocked - hum) ** 2)) < 0.05
+    monkeypatch.undo()
+    big = np.cos(2 * np.pi * 50.0 * np.arange(2_000_000) / fs)
+    tracemalloc.start()
+    try:
+        trigger.hum_estimate(big, fs, [50.0])
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 100 * 2**20, f"{peak / 2**20:.0f} MB"
