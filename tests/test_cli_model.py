@@ -122,7 +122,9 @@ def test_synth_names_the_option_not_its_trials_varied_torque(capsys, tmp_path):
     assert "too stiffly" in line
 
 
-def test_a_parameter_files_unsolvable_working_torque_names_the_file(capsys, tmp_path):
+@pytest.fixture
+def absurd_m_t_bench(tmp_path):
+    """A copy of the bundled bench set with [conditions] m_t = 1e12 N·m."""
     import shutil
 
     src = Path(bundled("params", "bench.toml"))
@@ -133,7 +135,22 @@ def test_a_parameter_files_unsolvable_working_torque_names_the_file(capsys, tmp_
     assert text.count("m_t = { value = 12.0,") == 1
     bench.write_text(text.replace("m_t = { value = 12.0,", "m_t = { value = 1e12,"),
                      encoding="utf-8")
-    line = bad(capsys, "simulate", "--params", str(bench), match=f"{bench}: [conditions] m_t = ")
+    return bench
+
+
+@pytest.mark.parametrize("argv", [
+    ("simulate",), ("band", "--n", "2"), ("montecarlo", "--n", "2"), ("paper",),
+    ("calibrate", "--sensitivity"),
+    ("validate", str(Path(bundled("bench", "paper-20"))), "--n-mc", "20"),
+    ("report", str(Path(bundled("bench", "paper-20"))), "--n-mc", "20", "--out", "{tmp}")])
+def test_a_parameter_files_unsolvable_working_torque_names_the_file(capsys, tmp_path, argv,
+                                                                      absurd_m_t_bench):
+    """The bench file's m_t, where no --m-t was given: a RuntimeError traceback before; the
+    one line names the file (report, validate, paper and calibrate said 'm_t = ...' of no file,
+    after a screen of overflow warnings)."""
+    argv = [a.replace("{tmp}", str(tmp_path / "out")) for a in argv]
+    line = bad(capsys, *argv, "--params", str(absurd_m_t_bench),
+               match=f"{absurd_m_t_bench}: [conditions] m_t = 1e+12 N·m: ")
     assert "too stiffly" in line
 
 

@@ -21,7 +21,7 @@ from toolkit.bench_calibration import (DRIVEN_ROTOR_READINGS, calibrate_bench, c
 from toolkit.calibrate import paper_targets, sensitivity
 from toolkit.cli.arguments import comma_list
 from toolkit.cli.output import check_output_file, print_json, print_table
-from toolkit.cli.simulate import check_bench_step, write_atomic
+from toolkit.cli.simulate import check_bench_step, naming_m_t, write_atomic
 from toolkit.engagement import load_bench_params
 from toolkit.errors import InputError
 
@@ -172,6 +172,12 @@ def run(args: argparse.Namespace) -> int:
     bp = with_readings(load_bench_params(args.params), **overrides)
     check_bench_step(bp, args.dt, "--dt", SCAN_DT)
     check_bench_step(bp, args.dt_verify, "--dt-verify", VERIFY_DT)
+    with naming_m_t(None, bp.to_dict()["path"]):  # the bench file's working torque
+        return _calibrate(bp, args, z_p, out)
+
+
+def _calibrate(bp, args: argparse.Namespace, z_p: list[float], out: Path | None) -> int:
+    """The work of :func:`run`, its options checked."""
     if args.sensitivity:
         return _sensitivity(bp, args)
     if args.readings:

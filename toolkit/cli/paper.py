@@ -20,7 +20,7 @@ import numpy as np
 
 from toolkit.calibrate import model_outputs, paper_targets, reported
 from toolkit.cli.output import print_json, print_table
-from toolkit.cli.simulate import check_bench_step
+from toolkit.cli.simulate import check_bench_step, naming_m_t
 from toolkit.engagement import BenchParams, band, load_bench_params
 from toolkit.errors import InputError
 from toolkit.newmark import DEFAULT_DT
@@ -267,7 +267,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--n must be >= 2")
     bp = load_bench_params(args.params)
     check_bench_step(bp, args.dt, "--dt")
-    rows = ledger(bp, n=args.n, dt=args.dt)
+    with naming_m_t(None, bp.to_dict()["path"]):
+        rows = ledger(bp, n=args.n, dt=args.dt)
     counts = {}
     for r in rows:
         counts[r["verdict"]] = counts.get(r["verdict"], 0) + 1

@@ -77,18 +77,22 @@ def add_campaign_arguments(p: argparse.ArgumentParser) -> None:
 
 def build(args: argparse.Namespace, *, figures: bool):
     from toolkit.cli.montecarlo import parse_uncertain
+    from toolkit.cli.simulate import naming_m_t
     from toolkit.report import build_report
+    from toolkit.resources import bundled
 
     n_mc = DEFAULT_N_MC if args.n_mc is None else args.n_mc
     if n_mc < 10:
         raise InputError(f"--n-mc {n_mc}: needs at least 10 samples")
-    return build_report(args.recordings or None, params=args.params, criteria=args.criteria,
-                        n_mc=n_mc, seed=args.seed, m_in=args.m_in, section=args.section,
-                        paper_section=args.paper_section, definition=args.definition,
-                        figures=figures, exclude_flags=() if args.keep_flagged else EXCLUDE_FLAGS,
-                        uncertain=parse_uncertain(args.uncertain),
-                        read_options=reading_options(args),
-                        command=" ".join(shlex.quote(a) for a in ["clutchbench", *sys.argv[1:]]))
+    # the working torque is the bench file's: a refusal of it names the file
+    with naming_m_t(None, args.params or bundled("params", "bench.toml")):
+        return build_report(
+            args.recordings or None, params=args.params, criteria=args.criteria, n_mc=n_mc,
+            seed=args.seed, m_in=args.m_in, section=args.section,
+            paper_section=args.paper_section, definition=args.definition, figures=figures,
+            exclude_flags=() if args.keep_flagged else EXCLUDE_FLAGS,
+            uncertain=parse_uncertain(args.uncertain), read_options=reading_options(args),
+            command=" ".join(shlex.quote(a) for a in ["clutchbench", *sys.argv[1:]]))
 
 
 def print_torque_source(results: dict) -> None:
