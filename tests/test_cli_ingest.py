@@ -333,7 +333,28 @@ def test_a_text_only_option_for_an_mcap_file_is_one_line(capsys, command):
     assert code == 2 and "Traceback" not in err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "json_single.mcap" in lines[0]
-    assert "option(s) timezone apply to text files (CSV, LVM, catman) only" in lines[0]
+    assert "option(s) --timezone apply to text files (CSV, LVM, catman) only" in lines[0]
+
+
+@pytest.mark.parametrize("argv, flags", [
+    (["info", "{csv}", "--topic", "/x"], "--topic/--topics"),
+    (["detect", "{csv}", "--topics", "/x,/y"], "--topic/--topics"),
+    (["convert", "{csv}", "{out}", "--start", "1", "--end", "2"], "--end, --start"),
+    (["info", "{mcap}", "--time-column", "t", "--timezone", "Europe/Berlin"],
+     "--time-column, --timezone")])
+def test_options_for_the_other_format_are_named_as_typed(capsys, tmp_path, argv, flags):
+    """The refusal of options for the other format named ingest.read's keywords ('option(s)
+    time_column, timezone apply to text files ...', 'option(s) topics apply to MCAP files
+    only'), not the flags given; it names the flags now (the API's message is unchanged,
+    test_formats)."""
+    src = tmp_path / "x.csv"
+    src.write_text("time [s],Torque [N*m]\n0,1\n0.001,2\n0.002,3\n0.003,4\n", encoding="utf-8")
+    names = {"{csv}": str(src), "{out}": str(tmp_path / "y.mcap"),
+             "{mcap}": str(DATA / "mcap" / "json_single.mcap")}
+    code, _, err = run(capsys, *[names.get(a, a) for a in argv])
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1, err
+    assert f"option(s) {flags} apply to " in lines[0], lines[0]
 
 
 def test_rate_and_time_column_options_read_a_file_that_states_neither(capsys, tmp_path):
