@@ -135,7 +135,9 @@ def main() -> int:
         "",
         f"Target {'met' if met else 'NOT met'} by the default ({full_s:.3f} s, "
         f"{full_s / cumsum_s:.1f} x cumsum); {load}. The whole-record pass (dropouts bridged, "
-        "glitch search, the one-cumsum detrended statistic in cache-sized blocks, MAD, hysteresis) "
+        "glitch search, the median spectra that look for hum and other lines, the one-cumsum "
+        "detrended statistic in cache-sized blocks, MAD, hysteresis; this hour's hum is under "
+        "half the noise and left in) "
         f"takes {whole_s / cumsum_s:.0f} cumsum passes. The rest is per engagement: the default "
         f"fits every one (ingest/transient_fit.py: variable projection, Levenberg-Marquardt with "
         f"Kaufman's analytic Jacobian on onset, decay rates and frequencies, the onset grid one "
