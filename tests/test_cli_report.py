@@ -192,7 +192,7 @@ def test_report_without_n_mc_runs_the_library_default(tmp_path, capsys, monkeypa
     import inspect
 
     import toolkit.report
-    from toolkit.cli.report import DEFAULT_N_MC
+    from toolkit.report_defaults import DEFAULT_N_MC
 
     seen = {}
 

@@ -41,7 +41,7 @@ from toolkit import __version__
 # numbers formatted as the terminal does, and the one default of --n-mc: both live in the light
 # CLI modules, whose --help must not wait for this module's imports
 from toolkit.cli.output import format_value
-from toolkit.cli.report import DEFAULT_N_MC, EXCLUDE_FLAGS
+from toolkit.report_defaults import DEFAULT_N_MC, EXCLUDE_FLAGS
 from toolkit.criteria import load_criteria
 from toolkit.errors import InputError
 from toolkit.report_inputs import (ROOT, check_distinct_runs, data_origin, engaging_torques,

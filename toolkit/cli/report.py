@@ -21,21 +21,7 @@ from toolkit.cli.arguments import (add_reading_arguments, add_topic_options, int
                                     reading_options, seed)
 from toolkit.cli.output import print_json
 from toolkit.errors import InputError
-
-#: Monte Carlo samples per engaging torque when --n-mc is not given, and build_report's default
-#: (docs/validation.md Sec. 10 says when more are needed; the report names the number that
-#: decides an unresolved criterion)
-DEFAULT_N_MC = 2000
-#: Event flags (``ingest.events``) that make an amplitude unusable, so the event is left out of
-#: the validation and listed as excluded: saturated (under-read peak), samples missing in the
-#: window, the record ending inside the window (the transient not seen whole), two
-#: engagements too close to resolve (the amplitude is the pair's, not one engagement's), a
-#: step that sheds load (a trip, or runs joined end to end: not an engagement at all), or a
-#: transient whose recording has speed channels that show no catching-up of the driving side
-#: (an end stop's contact, a load bump: not an engagement, or speeds not to be trusted).
-#: Here, not in toolkit.report, so that --keep-flagged's help names them without the report's
-#: imports; toolkit.report re-exports it.
-EXCLUDE_FLAGS = ("clipped", "dropout", "truncated", "merged_suspect", "unloading", "no_sync")
+from toolkit.report_defaults import DEFAULT_N_MC, EXCLUDE_FLAGS
 
 
 def add_campaign_arguments(p: argparse.ArgumentParser) -> None:

@@ -1,0 +1,21 @@
+"""What a validation report does unless told otherwise: its Monte Carlo size and the event
+flags that leave an event out.
+
+A module of its own, with no imports, so that both the report (``toolkit.report``) and the
+command line (``toolkit.cli.report``, whose ``--help`` must not wait for the report's imports)
+read them from below: nothing imports the layer above it (DESIGN.md).
+"""
+
+#: Monte Carlo samples per engaging torque when --n-mc is not given, and build_report's default
+#: (docs/validation.md Sec. 10 says when more are needed; the report names the number that
+#: decides an unresolved criterion)
+DEFAULT_N_MC = 2000
+
+#: Event flags (``ingest.events``) that make an amplitude unusable, so the event is left out of
+#: the validation and listed as excluded: saturated (under-read peak), samples missing in the
+#: window, the record ending inside the window (the transient not seen whole), two
+#: engagements too close to resolve (the amplitude is the pair's, not one engagement's), a
+#: step that sheds load (a trip, or runs joined end to end: not an engagement at all), or a
+#: transient whose recording has speed channels that show no catching-up of the driving side
+#: (an end stop's contact, a load bump: not an engagement, or speeds not to be trusted).
+EXCLUDE_FLAGS = ("clipped", "dropout", "truncated", "merged_suspect", "unloading", "no_sync")
