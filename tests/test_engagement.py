@@ -301,3 +301,19 @@ def test_montecarlo_progress_bar_when_asked(bp, capsys):
 def test_montecarlo_bad_n(bp):
     with pytest.raises(InputError, match="n >= 1"):
         eng.montecarlo(bp, n=0)
+
+
+def test_a_window_too_long_to_hold_is_an_input_error_before_the_arrays():
+    """An engaging torque of 1e-9 N·m meshes for 5e4 s (5e8 steps of 1e-4 s) and a step of
+    1e-9 s makes 1.1e9 of them for the bench's 1.1 s window: both ended in the process killed
+    for memory. They are InputErrors saying the window, its steps and the way out; the bench's
+    own engagements hold 1.2e7 samples per batch of 1000 trials, far under the limit."""
+    bp = eng.load_bench_params(None)
+    with pytest.raises(InputError, match=r"window, 5002\d\.\d s .*M_in = 1e-09 N·m.*"
+                                         r"larger engaging torque or step"):
+        eng.simulate(bp, m_in=1e-9)
+    with pytest.raises(InputError, match=r"1,1\d\d,\d{3},\d{3} steps of dt = 1e-09 s, for each "
+                                         r"of 2 trials"):
+        eng.montecarlo(bp, n=2, dt=1e-9, progress=False)
+    own = eng._loads(bp, bp.clutch, np.zeros(3), bp.m_in, bp.m_t, 1e-4)[2]
+    assert 1000 * own.max() < eng.MAX_LOAD_SAMPLES / 10

@@ -412,6 +412,8 @@ def simulate(params=None, omega_r: float = 0.0, m_in: float | None = None,
         raise InputError(f"{given}: the simulated window ends at or before meshing is complete "
                          f"(t2 = {mr.t2:.6g} s, dashpot onset t1 = {mr.t1:.6g} s)")
     steps = int(math.floor(stop / dt + 1e-9)) + 1
+    # the section histories of both lines, the load and the time: ~10 arrays of this length
+    _check_window(10, steps, stop, dt, mr.t2, m_in, what="arrays held")
     time = dt * np.arange(steps)
     ts = mr.torque(time)
     secs = _run_lines(bp, ts[None, :], np.asarray(mr.jumps)[None, :], dt, keep=True)
@@ -419,6 +421,28 @@ def simulate(params=None, omega_r: float = 0.0, m_in: float | None = None,
                             sections={k: v[0] for k, v in secs.items()}, meshing=mr,
                             definition=definition or bp.definition, omega_r=float(omega_r),
                             m_in=m_in, m_t=m_t, dt=dt)
+
+
+#: Samples of T_s (trials x time steps) one batch may hold: 2.5e8 float64 are 2 GB; a single
+#: trial's simulation holds about ten arrays of its steps (sections, load, time). The bench's
+#: engagement is ~1.2 s, 12 000 steps at the default 1e-4 s (1.2e7 for a batch of 1000).
+MAX_LOAD_SAMPLES = 250_000_000
+
+
+def _check_window(rows: int, steps: int, stop: float, dt: float, t2: float, m_in, *,
+                  what: str = "trials") -> None:
+    """An InputError, before the arrays are made, where a window is too long to hold: a tiny
+    engaging torque meshes for hours (M_in = 1e-9 N·m: t2 = 5e4 s), a tiny step makes billions
+    of them; either ended in the process being killed for memory."""
+    if rows * steps > MAX_LOAD_SAMPLES:
+        m = np.atleast_1d(np.asarray(m_in, dtype=float))
+        torque = f"{m.min():g}" if m.min() == m.max() else f"{m.min():g}-{m.max():g}"
+        raise InputError(
+            f"the simulated window, {stop:.6g} s (meshing complete at t2 = {t2:.6g} s with "
+            f"M_in = {torque} N·m, then the tail), is {steps:,} steps of dt = {dt:g} s"
+            f"{f', for each of {rows} {what}' if rows > 1 else ''}: over the "
+            f"{MAX_LOAD_SAMPLES:,} samples a batch may hold; it needs a larger engaging torque "
+            f"or step")
 
 
 #: Trials whose full section-torque histories are held at once ('overshoot' amplitudes).
@@ -436,6 +460,9 @@ def _loads(bp: BenchParams, cp: ClutchParams, omega_r: np.ndarray, m_in, m_t, dt
     """
     mb = solve_meshing(cp, omega_r, m_in, m_t, tail=bp.tail)
     own = np.floor((mb.t2 + bp.tail) / dt + 1e-9).astype(int) + 1
+    longest = int(np.argmax(own))
+    _check_window(own.size, int(own[longest]), float(np.ravel(mb.t2)[longest] + bp.tail), dt,
+                  float(np.ravel(mb.t2)[longest]), m_in)
     ts = mb.sample_torque(dt * np.arange(int(own.max())))
     return mb, ts, own
 
