@@ -373,6 +373,13 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
             # it took 500 and refused 500.0003
             raise ValueError(f"lowpass cut-off {cutoff} Hz must be below half the measured "
                              f"sample rate ({fs:.10g} Hz / 2 = {fs / 2:.10g} Hz)")
+        if cutoff < 1e-4 * fs:
+            # scipy's design failed outright ('Singular matrix') near 1e-10 of the rate; far
+            # above that a filter settling over 1/cutoff s smears every engagement window
+            raise ValueError(f"lowpass cut-off {cutoff:g} Hz is under 1e-4 of the sample rate "
+                             f"({1e-4 * fs:.4g} Hz at {fs:.10g} Hz): the filter would take "
+                             f"~{1 / cutoff:.3g} s to settle and remove the engagements' 10-50 "
+                             "Hz transient itself")
         sos = signal.butter(4, cutoff, fs=fs, output="sos")
         x = signal.sosfiltfilt(sos, x)
         recording.add_processing("lowpass", filter="butterworth", order=4, cutoff_hz=cutoff,

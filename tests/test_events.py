@@ -489,6 +489,11 @@ def test_lowpass_recorded_in_processing_trail(clean):
     np.testing.assert_allclose(df["amplitude_peak"], clean.truth["amplitude_peak"], rtol=AMP_TOL)
     with pytest.raises(ValueError, match="cut-off 600"):
         detect_events(rec, lowpass=600.0)
+    # a near-zero cut-off was scipy's 'Singular matrix' (1e-7 Hz at 1 kHz), far under any
+    # transient: refused naming the floor
+    with pytest.raises(ValueError, match=r"cut-off 1e-07 Hz is under 1e-4 of the sample rate "
+                                         r"\(0\.1 Hz at 1000 Hz\)"):
+        detect_events(rec, lowpass=1e-7)
 
 
 def test_detect_campaign_one_table(tmp_path, clean):
