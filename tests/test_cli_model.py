@@ -259,3 +259,16 @@ def test_a_bad_seed_is_a_usage_error_not_a_traceback(capsys, tmp_path, command, 
         if command != "validate" else run(capsys, command, "--seed", value)
     assert code == 2 and f"argument --seed: {match}" in err.strip().splitlines()[-1]
     assert "Traceback" not in err and not (tmp_path / "o").exists()
+
+
+def test_synth_refused_mid_run_leaves_no_folder_it_made(capsys, tmp_path):
+    """A trial the model refuses (here its working torque) stopped synth after it had made the
+    --out folder, so an empty (or half-written, with no manifest) campaign folder stayed. A
+    folder synth made goes with the failure; one that was there stays, empty as it was."""
+    bad(capsys, "synth", "--out", str(tmp_path / "new"), "--trials", "1", "--m-t", "1e12",
+        match="clutchbench synth: error: --m-t 1e+12: ")
+    assert not (tmp_path / "new").exists()
+    (tmp_path / "there").mkdir()
+    bad(capsys, "synth", "--out", str(tmp_path / "there"), "--trials", "1", "--m-t", "1e12",
+        match="clutchbench synth: error: --m-t 1e+12: ")
+    assert (tmp_path / "there").is_dir() and not any((tmp_path / "there").iterdir())

@@ -31,6 +31,7 @@ import pytest
 from ingest import detect_events, read
 from toolkit.cli import main
 from toolkit.daq import SensorChain, data_sha256
+from toolkit.errors import InputError
 from toolkit.resources import bundled
 from toolkit.synth import (CSV_DIALECTS, DEFAULT_SPREADS, PRESETS, BenchTruth, engagement_draws,
                            load_campaign)
@@ -512,3 +513,30 @@ def test_synth_only_repeated_keeps_every_run(tmp_path):
                  "--only", "2"]) == 0
     written = sorted(p.name for p in out.iterdir() if p.name.startswith("run-"))
     assert written == ["run-000.csv", "run-002.csv"]
+
+
+def test_a_campaign_refused_mid_run_takes_back_the_runs_it_wrote(tmp_path, monkeypatch):
+    """The second run refused by the model (any error) after the first was written left
+    run-000.csv without a manifest in a folder that was there before: the next synth into it
+    refused it as a recording not its own. What the failed call wrote goes; the folder and
+    what was in it stay."""
+    import toolkit.synth as synth
+
+    there = tmp_path / "there"
+    there.mkdir()
+    (there / "notes.md").write_text("mine\n", encoding="utf-8")
+    calls = {"n": 0}
+    real = synth.run_engagement
+
+    def refuse_the_second(e, truth):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise InputError("refused")
+        return real(e, truth)
+
+    monkeypatch.setattr(synth, "run_engagement", refuse_the_second)
+    with pytest.raises(InputError, match="refused"):
+        synth.simulate_campaign(there, trials=2, seed=3)
+    assert sorted(p.name for p in there.iterdir()) == ["notes.md"]
+    monkeypatch.undo()
+    assert synth.simulate_campaign(there, trials=2, seed=3).manifest["options"]["trials"] == 2

@@ -48,7 +48,9 @@ import json
 import math
 import platform
 import shlex
-from collections.abc import Sequence
+import shutil
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -377,100 +379,120 @@ def simulate_campaign(out_dir: str | Path, *, trials: int = 20, m_in: float | Se
                 raise FileExistsError(f"{p} exists; pass force=True (--force) to overwrite it")
     _refuse_foreign_recordings(out_dir, manifest_path, targets)
     ps, line_ps, params_label = load_bench(params)
+    with _removed_on_failure(out_dir, targets):
+        if force and manifest_path.exists():  # remove the recordings the old manifest listed
+            try:
+                old = json.loads(manifest_path.read_text(encoding="utf-8"))
+                for f in old.get("files", []):
+                    for nm in f.get("names", []):
+                        if Path(nm).name == nm and (out_dir / nm).exists():
+                            (out_dir / nm).unlink()
+            except (json.JSONDecodeError, AttributeError, TypeError):
+                pass
+        name = name or preset or out_dir.name
+        files_meta, engagements_meta = [], []
+        bar = tqdm(total=sum(len(layout[f]) for f in wanted), desc=f"synth {name}",
+                   unit="engagement", disable=None)
+        for f in wanted:
+            engs = []
+            for j, m in layout[f]:
+                e = draw_engagement(j, m, m_t, ps, line_ps, truth, seed)
+                run_engagement(e, truth)
+                engs.append(e)
+                bar.update(1)
+            header = {"data": "SIMULATED by toolkit.synth (not a measurement)", "campaign": name,
+                      "run": f, "generator": f"{GENERATOR} {GENERATOR_VERSION}", "seed": seed,
+                      "m_in_set": layout[f][0][1], "m_t_set": float(m_t)}
+            t, out, meter_true, labels, ripple_info, ripple_rms = _build_file(
+                f, engs, truth, chain, seed, header)
+            rec = to_recording(out, header)
+            dialect = CSV_DIALECTS[f % len(CSV_DIALECTS)]
+            sha = {}
+            for nm in names[f]:
+                path = out_dir / nm
+                if nm.endswith(".csv"):
+                    write_csv(rec, path, dialect=dialect, force=True)
+                    sha[nm] = hashlib.sha256(path.read_bytes()).hexdigest()
+                else:
+                    write_mcap(rec, path, force=True, trail=dict(MCAP_TRAIL, path=nm))
+            files_meta.append({
+                "run": f, "names": names[f], "csv_dialect": dialect if "csv" in exts else None,
+                "sha256": sha, "data_sha256": data_sha256(rec), "samples": int(len(rec.data)),
+                "duration": float(rec.duration), "engagements": [e.index for e in engs],
+                "defects": out.defects, "clipped_samples": out.clipped,
+                "daq": {"offset": out.offset, "slope": out.slope, "hum_phase": out.hum_phase},
+                "ripple": ripple_info, "ripple_rms_at_meter": ripple_rms,
+                "seed": {"entropy": seed, "daq_spawn_key": [1, f], "bench_spawn_key": [2, f]}})
+            for k, (e, amps) in enumerate(zip(engs, labels)):
+                d = dict(e.draws)
+                row = {"engagement": e.index, "file": names[f][0], "files": names[f], "run": f,
+                       "index_in_file": k, "m_in_set": e.m_in_set, "m_t_set": e.m_t_set}
+                row.update({key: d.pop(key) for key in (
+                    "onset_time", "sync_time", "contact_time", "t2_time", "phi_r", "phi_r_max",
+                    "omega_r", "omega_r_max", "m_in", "m_t")})
+                row["amplitudes"] = amps
+                row.update(d)
+                engagements_meta.append(row)
+        bar.close()
+        command = _command(out_dir, trials, m_list, m_t, seed, format, per_file,
+                           params_label.get("path"), preset)
+        manifest = {
+            "data": "SIMULATED: recordings of a simulated test bench (toolkit.synth), not "
+                    "measurements; see docs/example-data.md",
+            "campaign": name,
+            "generator": {"name": GENERATOR, "version": GENERATOR_VERSION},
+            "command": command,
+            "seed": seed,
+            "options": {"trials": trials, "m_in": m_list, "m_t": float(m_t), "format": format,
+                        "engagements_per_file": per_file, "only": None if only is None
+                        else list(wanted)},
+            "params": params_label,
+            "units": {"time": "s", "torque": "N·m", "speed": "rad/s", "angle": "rad",
+                      "parameters": "SI (value_si, si_unit)"},
+            "amplitude": {"definition": AMPLITUDE_DEFINITION, "window": AMPLITUDE_WINDOW,
+                          "pre_window": PRE_WINDOW, "post_window": POST_WINDOW,
+                          "groups": {
+                              "meter": "true torque at the meter (reading sign: positive when the "
+                                       "clutch drives the gearbox), before any sensor effect",
+                              "meter_sensed": "the same after the meter's bandwidth only (no noise,"
+                                              " drift, range or quantisation)",
+                              "model": "the reference model alone with the trial's drawn "
+                                       "parameters and omega_r (EngagementResult.amplitudes, "
+                                       "from rest, whole simulated span)",
+                              "<side>.<section>": "true section torque (model sign) of the rotors "
+                                                  "the paper compares"}},
+            "sensor_chain": chain.to_dict(),
+            "bench_truth": truth.to_dict(),
+            "files": files_meta,
+            "engagements": engagements_meta,
+            "environment": {"python": platform.python_version(), "numpy": np.__version__,
+                            "scipy": scipy.__version__, "pandas": pd.__version__},
+        }
+        text = json.dumps(manifest, indent=1, ensure_ascii=False, allow_nan=False)
+        # whole or not at all: a half-written manifest would be a campaign without its labels
+        replace_atomically(manifest_path,
+                           lambda tmp: Path(tmp).write_text(text + "\n", encoding="utf-8"))
+        return Campaign(path=out_dir, manifest=manifest)
+
+
+@contextmanager
+def _removed_on_failure(out_dir: Path, targets: list[Path]) -> Iterator[None]:
+    """Make ``out_dir``; if the block fails (the model refusing a drawn trial mid-run, say),
+    remove what it made: the folder if it was not there, else the ``targets`` that were not.
+    The runs written so far, without a manifest, were a campaign with no labels, which the
+    next synth into the folder refused as recordings not its own."""
+    created = not out_dir.exists()
+    new = [p for p in targets if not p.exists()]
     out_dir.mkdir(parents=True, exist_ok=True)
-    if force and manifest_path.exists():  # remove the recordings the old manifest listed
-        try:
-            old = json.loads(manifest_path.read_text(encoding="utf-8"))
-            for f in old.get("files", []):
-                for nm in f.get("names", []):
-                    if Path(nm).name == nm and (out_dir / nm).exists():
-                        (out_dir / nm).unlink()
-        except (json.JSONDecodeError, AttributeError, TypeError):
-            pass
-    name = name or preset or out_dir.name
-    files_meta, engagements_meta = [], []
-    bar = tqdm(total=sum(len(layout[f]) for f in wanted), desc=f"synth {name}", unit="engagement",
-               disable=None)
-    for f in wanted:
-        engs = []
-        for j, m in layout[f]:
-            e = draw_engagement(j, m, m_t, ps, line_ps, truth, seed)
-            run_engagement(e, truth)
-            engs.append(e)
-            bar.update(1)
-        header = {"data": "SIMULATED by toolkit.synth (not a measurement)", "campaign": name,
-                  "run": f, "generator": f"{GENERATOR} {GENERATOR_VERSION}", "seed": seed,
-                  "m_in_set": layout[f][0][1], "m_t_set": float(m_t)}
-        t, out, meter_true, labels, ripple_info, ripple_rms = _build_file(
-            f, engs, truth, chain, seed, header)
-        rec = to_recording(out, header)
-        dialect = CSV_DIALECTS[f % len(CSV_DIALECTS)]
-        sha = {}
-        for nm in names[f]:
-            path = out_dir / nm
-            if nm.endswith(".csv"):
-                write_csv(rec, path, dialect=dialect, force=True)
-                sha[nm] = hashlib.sha256(path.read_bytes()).hexdigest()
-            else:
-                write_mcap(rec, path, force=True, trail=dict(MCAP_TRAIL, path=nm))
-        files_meta.append({
-            "run": f, "names": names[f], "csv_dialect": dialect if "csv" in exts else None,
-            "sha256": sha, "data_sha256": data_sha256(rec), "samples": int(len(rec.data)),
-            "duration": float(rec.duration), "engagements": [e.index for e in engs],
-            "defects": out.defects, "clipped_samples": out.clipped,
-            "daq": {"offset": out.offset, "slope": out.slope, "hum_phase": out.hum_phase},
-            "ripple": ripple_info, "ripple_rms_at_meter": ripple_rms,
-            "seed": {"entropy": seed, "daq_spawn_key": [1, f], "bench_spawn_key": [2, f]}})
-        for k, (e, amps) in enumerate(zip(engs, labels)):
-            d = dict(e.draws)
-            row = {"engagement": e.index, "file": names[f][0], "files": names[f], "run": f,
-                   "index_in_file": k, "m_in_set": e.m_in_set, "m_t_set": e.m_t_set}
-            row.update({key: d.pop(key) for key in (
-                "onset_time", "sync_time", "contact_time", "t2_time", "phi_r", "phi_r_max",
-                "omega_r", "omega_r_max", "m_in", "m_t")})
-            row["amplitudes"] = amps
-            row.update(d)
-            engagements_meta.append(row)
-    bar.close()
-    command = _command(out_dir, trials, m_list, m_t, seed, format, per_file,
-                       params_label.get("path"), preset)
-    manifest = {
-        "data": "SIMULATED: recordings of a simulated test bench (toolkit.synth), not "
-                "measurements; see docs/example-data.md",
-        "campaign": name,
-        "generator": {"name": GENERATOR, "version": GENERATOR_VERSION},
-        "command": command,
-        "seed": seed,
-        "options": {"trials": trials, "m_in": m_list, "m_t": float(m_t), "format": format,
-                    "engagements_per_file": per_file, "only": None if only is None
-                    else list(wanted)},
-        "params": params_label,
-        "units": {"time": "s", "torque": "N·m", "speed": "rad/s", "angle": "rad",
-                  "parameters": "SI (value_si, si_unit)"},
-        "amplitude": {"definition": AMPLITUDE_DEFINITION, "window": AMPLITUDE_WINDOW,
-                      "pre_window": PRE_WINDOW, "post_window": POST_WINDOW,
-                      "groups": {
-                          "meter": "true torque at the meter (reading sign: positive when the "
-                                   "clutch drives the gearbox), before any sensor effect",
-                          "meter_sensed": "the same after the meter's bandwidth only (no noise,"
-                                          " drift, range or quantisation)",
-                          "model": "the reference model alone with the trial's drawn "
-                                   "parameters and omega_r (EngagementResult.amplitudes, "
-                                   "from rest, whole simulated span)",
-                          "<side>.<section>": "true section torque (model sign) of the rotors "
-                                              "the paper compares"}},
-        "sensor_chain": chain.to_dict(),
-        "bench_truth": truth.to_dict(),
-        "files": files_meta,
-        "engagements": engagements_meta,
-        "environment": {"python": platform.python_version(), "numpy": np.__version__,
-                        "scipy": scipy.__version__, "pandas": pd.__version__},
-    }
-    text = json.dumps(manifest, indent=1, ensure_ascii=False, allow_nan=False)
-    # whole or not at all: a half-written manifest would be a campaign without its labels
-    replace_atomically(manifest_path,
-                       lambda tmp: Path(tmp).write_text(text + "\n", encoding="utf-8"))
-    return Campaign(path=out_dir, manifest=manifest)
+    try:
+        yield
+    except BaseException:
+        if created:
+            shutil.rmtree(out_dir, ignore_errors=True)
+        else:
+            for p in new:
+                p.unlink(missing_ok=True)
+        raise
 
 
 def _refuse_foreign_recordings(out_dir: Path, manifest_path: Path, targets: list[Path]) -> None:
