@@ -24,7 +24,8 @@ loops run over candidate events only):
    out: edge steps over 3 x any inside one), and both bridged by a straight line between the
    samples either side (never peaks, never events; their samples counted and the event flagged);
 2. optional zero-phase Butterworth low-pass (``lowpass``, Hz; ``scipy.signal.sosfiltfilt``),
-   recorded in ``recording.meta["processing"]``;
+   recorded in ``recording.meta["processing"]``; its cut-off lies between 1e-4 of the sample
+   rate (lower, the filter settles over hours and takes the transient with it) and half of it;
 2b. mains hum (50 / 60 Hz and harmonics) and other stationary lines (records of 20 s or more)
    are estimated (:func:`ingest.trigger.mains_hum`, :func:`ingest.trigger.stationary_lines`,
    :func:`ingest.trigger.hum_estimate`, the engagements left out; a peak that is mostly gone
