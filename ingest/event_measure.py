@@ -74,7 +74,7 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
     :func:`ingest.trigger.resolution` / sqrt(12); 0 for a continuous reading), ``gap_limit``
     (s) the step beyond which the window has a dropout (default 1.5 ``dt``;
     :func:`ingest.data_checks.gap_step` on a jittery clock), ``hum`` the record's mains hum
-    (N·m per sample, :func:`ingest.trigger.hum_estimate`; None: none found), already taken
+    (N·m per sample, :func:`ingest.hum.hum_estimate`; None: none found), already taken
     out of ``x`` and ``x_unfiltered`` and taken out of ``x_raw``'s pre-event stretch here (the
     flags look at the raw samples). Loops over events, not samples.
     """

@@ -27,8 +27,8 @@ loops run over candidate events only):
    recorded in ``recording.meta["processing"]``; its cut-off lies between 1e-4 of the sample
    rate (lower, the filter settles over hours and takes the transient with it) and half of it;
 2b. mains hum (50 / 60 Hz and harmonics) and other stationary lines (records of 20 s or more)
-   are estimated (:func:`ingest.trigger.mains_hum`, :func:`ingest.trigger.stationary_lines`,
-   :func:`ingest.trigger.hum_estimate`, the engagements left out; a peak that is mostly gone
+   are estimated (:func:`ingest.hum.mains_hum`, :func:`ingest.hum.stationary_lines`,
+   :func:`ingest.hum.hum_estimate`, the engagements left out; a peak that is mostly gone
    between the engagements, their own ringing, is dropped) and taken out of the
    measurement where they are above half the white noise (``attrs["hum_lines"]``; the flags
    still look at the raw samples), and out of what the statistic sees where above twice
@@ -79,10 +79,10 @@ from ingest.data_checks import gap_step
 from ingest.event_measure import COLUMN_UNITS, COLUMNS, FLAGS, measure_event
 from ingest.recording import IngestError, Recording
 from ingest.speed_sync import speed_channels
-from ingest.trigger import (bridge_dropouts, detrended_deviation, deviation_gain, find_glitches,
-                            hysteresis_runs, hum_estimate, mains_hum, patch_glitches,
-                            resolution, robust_sigma, rounding_sigma, split_runs, sta_lta,
-                            stationary_lines)
+from ingest.glitches import find_glitches, patch_glitches
+from ingest.hum import hum_estimate, mains_hum, stationary_lines
+from ingest.trigger import (bridge_dropouts, detrended_deviation, deviation_gain, hysteresis_runs,
+                            resolution, robust_sigma, rounding_sigma, split_runs, sta_lta)
 
 METHODS = ("mad", "sta_lta")
 #: N·m: a torque sample at or beyond this magnitude is an instrument's overflow code (SCPI
@@ -211,7 +211,7 @@ def _short_record_sigma(dev, sigma_s, floor, white, lo, hi, after, hold, lead, e
 
 def _hum_wave(x, fs, lines, opts, t):
     """The hum of ``x`` (sampled at the times ``t``, s) at the ``lines`` ((Hz, amplitude) from
-    the median spectrum; :func:`ingest.trigger.hum_estimate`), estimated with the engagements
+    the median spectrum; :func:`ingest.hum.hum_estimate`), estimated with the engagements
     left out, and the lines it holds. An engagement oscillating near the hum's frequency
     leaked into a first estimate over the whole record, and its subtraction left a ripple
     around the engagement that held the statistic up from half a second before it (the rise

@@ -270,7 +270,7 @@ def test_a_burst_in_an_engagement_does_not_set_its_peak(width):
 def test_smooth_peaks_are_not_bursts():
     """The curvature test: the peaks of a 10-50 Hz oscillation of 100 noise sigmas at 1 kHz
     (three samples beyond 8 sigmas of their chord at 50 Hz) are not glitches."""
-    from ingest.trigger import find_glitches
+    from ingest.glitches import find_glitches
 
     rng = np.random.default_rng(9)
     t = np.arange(20_000) / 1000.0
@@ -618,7 +618,7 @@ def test_the_hum_estimate_follows_the_hum_across_a_left_out_engagement(start, se
     one it was demodulated at, and drifted by 0.4-0.8 of the hum's amplitude over the record
     (the bundled runs' hum was 'removed' with errors of half its size). Now within 15 % of
     it everywhere (the noise allows about 5 %)."""
-    from ingest.trigger import hum_estimate
+    from ingest.hum import hum_estimate
 
     trace = _one(2.4, 3.6, amplitude=100.0, noise=0.1, hold=100.0, speeds=False, seed=seed)
     t = trace.recording.time
@@ -634,7 +634,7 @@ def test_a_line_with_no_window_to_tell_it_by_leaves_the_other_lines_estimated():
     samples, a 50 Hz line's 1 s windows do. The 1 Hz line given first ended the whole estimate
     (4c940b8 fixed it without a test): the 50 Hz hum after it was not estimated at all. Now the
     1 Hz line is skipped alone and the 50 Hz estimate is the one made without it."""
-    from ingest.trigger import hum_estimate
+    from ingest.hum import hum_estimate
 
     fs = 1000.0
     t = np.arange(int(12 * fs)) / fs
@@ -772,7 +772,7 @@ def test_the_hum_estimate_goes_block_by_block_in_bounded_memory(monkeypatch):
     2 M samples take under 100 MB (the whole record at once: ~320 MB)."""
     import tracemalloc
 
-    from ingest import trigger
+    from ingest import hum as hum_lines
 
     fs, n = 1000.0, 150_000
     t = np.arange(n) / fs
@@ -782,16 +782,16 @@ def test_the_hum_estimate_goes_block_by_block_in_bounded_memory(monkeypatch):
     keep = np.ones(n)
     for s in (19_500, 37_000, 59_800, 91_500):  # across the joints of 20 000-sample blocks too
         keep[s - 100:s + 600] = 0.0
-    whole = trigger._hum_estimate_whole(x, fs, [50.0, 100.0], weight=keep, time=t)
-    monkeypatch.setattr(trigger, "HUM_BLOCK", 20_000)
-    blocked = trigger.hum_estimate(x, fs, [50.0, 100.0], weight=keep, time=t)
+    whole = hum_lines._hum_estimate_whole(x, fs, [50.0, 100.0], weight=keep, time=t)
+    monkeypatch.setattr(hum_lines, "HUM_BLOCK", 20_000)
+    blocked = hum_lines.hum_estimate(x, fs, [50.0, 100.0], weight=keep, time=t)
     assert np.max(np.abs(blocked - whole)) < 1e-3  # measured 9e-5
     assert np.sqrt(np.mean((blocked - hum) ** 2)) < 0.05
     monkeypatch.undo()
     big = np.cos(2 * np.pi * 50.0 * np.arange(2_000_000) / fs)
     tracemalloc.start()
     try:
-        trigger.hum_estimate(big, fs, [50.0])
+        hum_lines.hum_estimate(big, fs, [50.0])
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
