@@ -33,7 +33,7 @@ from ingest.recording import CANONICAL_UNITS, Recording, processing_step
 
 def _jsonable(obj: Any) -> Any:
     # NaN/inf are kept (written with allow_nan=True), so that the meta reads back from the MCAP
-    # file as it was; toolkit.cli.output._jsonable turns them to null for strict JSON output.
+    # file as it was; toolkit.text_format._jsonable turns them to null for strict JSON output.
     # ingest may not import toolkit, hence two.
     if isinstance(obj, dict):
         return {str(k): _jsonable(v) for k, v in obj.items()}

@@ -98,7 +98,7 @@ def _close(a, b, path=""):
 
 
 def _json(obj):
-    from toolkit.cli.output import dumps
+    from toolkit.text_format import dumps
 
     return json.loads(dumps(obj))
 
@@ -163,7 +163,7 @@ def test_the_campaign_verdicts_combine_their_torques_by_one_rule(verdicts, worst
 def test_the_report_prints_a_number_as_the_terminal_does():
     """The report's number filter was a second copy of the terminal's format_value (4 significant
     digits, "-" for none or non-finite); it now is that function, plus yes/no for a flag."""
-    from toolkit.cli.output import format_value
+    from toolkit.text_format import format_value
     from toolkit.report import _num
 
     for v in (None, 0, -3, np.int64(12345678), 0.1234567, 1e-9, -2.5e5, np.float32(2.5),

@@ -258,8 +258,8 @@ def test_a_failure_while_writing_leaves_no_half_report(tmp_path, monkeypatch):
     """report.html was written before results.json was even made: a failure there left a
     report.html without its results, and the next run refused to overwrite it. Every text is
     now made first and each file replaced whole, so an earlier report survives intact."""
-    import toolkit.cli.output
     import toolkit.report
+    import toolkit.text_format
 
     out = tmp_path / "rep"
     out.mkdir()
@@ -270,7 +270,7 @@ def test_a_failure_while_writing_leaves_no_half_report(tmp_path, monkeypatch):
     def broken(obj):
         raise ValueError("results not serialisable")
 
-    monkeypatch.setattr(toolkit.cli.output, "dumps", broken)
+    monkeypatch.setattr(toolkit.text_format, "dumps", broken)
     with pytest.raises(ValueError):
         toolkit.report.write_report(_tiny_report(), out, force=True)
     for name in ("report.html", "results.json", "report.md"):

@@ -40,7 +40,7 @@ from ingest.recording import file_sha256
 from toolkit import __version__
 # numbers formatted as the terminal does, and the one default of --n-mc: both live in the light
 # CLI modules, whose --help must not wait for this module's imports
-from toolkit.cli.output import format_value
+from toolkit.text_format import format_value
 from toolkit.report_defaults import DEFAULT_N_MC, EXCLUDE_FLAGS
 from toolkit.criteria import load_criteria
 from toolkit.errors import InputError
@@ -519,7 +519,7 @@ def _environment():
 
 
 def _num(x: Any, digits: int = 4) -> str:
-    """A number as the terminal prints it (:func:`toolkit.cli.output.format_value`: "-" for
+    """A number as the terminal prints it (:func:`toolkit.text_format.format_value`: "-" for
     none or non-finite), a yes/no for a flag."""
     if isinstance(x, bool):
         return "yes" if x else "no"
@@ -542,7 +542,8 @@ def write_report(report: Report, out: str | Path, *, force: bool = False) -> dic
     would then stand in the way of the next run without ``--force``.
     """
     from ingest.atomic import replace_atomically
-    from toolkit.cli.output import dumps, refuse_overwrite
+    from toolkit.output_files import refuse_overwrite
+    from toolkit.text_format import dumps
 
     out = Path(out)
     paths = {kind: out / name for kind, name in REPORT_FILES.items()}
