@@ -10,7 +10,8 @@ import pytest
 from scipy import special, stats
 
 from toolkit.errors import InputError
-from toolkit.validation.campaign import u_pooling_reference
+from toolkit.validation.campaign import (u_pooling_reference, u_pooling_reference_statistics,
+                                         uniform_ks)
 from toolkit.validation import (Alternative, area_metric, area_reference, area_validation,
                                 band_fraction, bootstrap_intervals, deviation, extreme_cdf,
                                 modified_area, order_statistic, paper_deviations,
@@ -356,10 +357,23 @@ def test_u_pooling_reference_matches_a_direct_loop():
     idx = [tuple(np.floor(streams[2 * c + side].random((30, size)) * y.size).astype(int)
                  for side, size in ((0, n), (1, y.size)))
            for c, (n, y) in enumerate(conds)]
-    direct = [uniform_area(np.concatenate([u_values(y[ix[i]], y[iy[i]])
-                                           for (_, y), (ix, iy) in zip(conds, idx)]))
+    pooled = [np.concatenate([u_values(y[ix[i]], y[iy[i]]) for (_, y), (ix, iy) in zip(conds, idx)])
               for i in range(30)]
-    assert ref == pytest.approx(direct, rel=1e-12)
+    assert ref == pytest.approx([uniform_area(u) for u in pooled], rel=1e-12)
+    # the KS reference comes from the same simulated campaigns, D as scipy computes it
+    areas, ks = u_pooling_reference_statistics(conds, n_sim=30, seed=5)
+    assert np.array_equal(areas, ref)
+    assert ks == pytest.approx([stats.kstest(u, "uniform").statistic for u in pooled], abs=1e-12)
+
+
+def test_uniform_ks_is_scipys_statistic():
+    rng = np.random.default_rng(4)
+    for n in (1, 2, 7, 40):
+        u = rng.random(n)
+        assert uniform_ks(u) == pytest.approx(stats.kstest(u, "uniform").statistic, abs=1e-15)
+    batch = rng.random((5, 12))
+    assert uniform_ks(batch) == pytest.approx([stats.kstest(r, "uniform").statistic
+                                               for r in batch], abs=1e-15)
 
 
 def test_u_pooling_rejects_a_right_model_at_its_level_with_small_predictions():
@@ -372,6 +386,19 @@ def test_u_pooling_rejects_a_right_model_at_its_level_with_small_predictions():
     for k in range(400):
         conds = {lv: (rng.normal(20, 4, 10), rng.normal(20, 4, 30)) for lv in (3.0, 6.0)}
         rejected += u_pooling(conds, n_sim=500, seed=k).area_p_value <= 0.05
+    assert 0.05 - 0.036 <= rejected / 400 <= 0.05 + 0.036
+
+
+def test_u_pooling_ks_p_value_holds_its_level_with_small_predictions():
+    """The KS p-value came from scipy's formula, which takes the 30 predicted runs per
+    condition as F itself: a right model was rejected 12.5 % of the time at 5 % (2000
+    campaigns). It is now read against the same perfect-model reference as the area.
+    Tolerance: +-3.3 binomial standard errors of 400 campaigns (1.1 %)."""
+    rng = np.random.default_rng(3)
+    rejected = 0
+    for k in range(400):
+        conds = {lv: (rng.normal(20, 4, 10), rng.normal(20, 4, 30)) for lv in (3.0, 6.0)}
+        rejected += u_pooling(conds, n_sim=500, seed=k).ks_p_value <= 0.05
     assert 0.05 - 0.036 <= rejected / 400 <= 0.05 + 0.036
 
 

@@ -9,16 +9,18 @@ for comparison.
 u-pooling (Ferson, Oberkampf & Ginzburg 2008, Sec. 5): each measured value x_i at condition c_i is
 mapped through that condition's predicted CDF, u_i = F_{c_i}(x_i). If the model is right every u_i
 is Uniform(0, 1), whatever the condition, so the trials of all conditions pool into one sample.
-It is compared with Uniform(0, 1) by the area metric ∫_0^1 |S_u(t) - t| dt (exact, with its
-perfect-model reference simulated at the same n) and the one-sample KS test
-(``scipy.stats.kstest(u, "uniform")``). The mid-point ECDF u = (#{y < x} + #{y <= x}) / (2m) is
-used so that ties in the Monte Carlo samples do not bias u.
+It is compared with Uniform(0, 1) by the area metric ∫_0^1 |S_u(t) - t| dt (exact) and by the
+one-sample Kolmogorov-Smirnov statistic D = sup |S_u(t) - t| (as ``scipy.stats.kstest(u,
+"uniform")`` computes it), both read against their perfect-model reference simulated at the
+same n. The mid-point ECDF u = (#{y < x} + #{y <= x}) / (2m) is used so that ties in the Monte
+Carlo samples do not bias u.
 
 The reference redraws, for each condition, both its n measured values and its m predicted ones
 from the prediction and takes their u-values, as the area metric's reference does
 (:mod:`toolkit.validation.areametric`): F is known only through m samples, so the observed u
 carry that sample's error and its 1/m steps. Uniform draws (F taken as exact) made the test
-reject a right model 10 % of the time at 5 % with m = 30 per condition.
+reject a right model 10 % of the time at 5 % with m = 30 per condition; the KS p-value from
+scipy's formula (which takes F as exact) rejected it 12.5 % of the time there (both now 4-5 %).
 """
 
 from __future__ import annotations
@@ -29,7 +31,6 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 import statsmodels.api as sm
-from scipy import stats
 
 from toolkit.errors import InputError
 from toolkit.validation.areametric import ROW_BLOCK_ELEMENTS, draw_indices, monte_carlo_p_value
@@ -57,6 +58,16 @@ def uniform_area(u) -> np.ndarray:
     return seg(u).sum(axis=-1)
 
 
+def uniform_ks(u) -> np.ndarray:
+    """Kolmogorov-Smirnov D = sup_t |S_u(t) - t| of samples u in [0, 1] against Uniform(0, 1)
+    (last axis; batches allowed): max over the order statistics of i/n - u_(i) and
+    u_(i) - (i - 1)/n, the statistic of ``scipy.stats.kstest(u, "uniform")``."""
+    u = np.sort(np.clip(np.asarray(u, dtype=np.float64), 0.0, 1.0), axis=-1)
+    n = u.shape[-1]
+    i = np.arange(1, n + 1)
+    return np.maximum(np.max(i / n - u, axis=-1), np.max(u - (i - 1) / n, axis=-1))
+
+
 @dataclass(frozen=True)
 class UPooling(Result):
     """Pooled u-values against Uniform(0, 1).
@@ -72,8 +83,11 @@ class UPooling(Result):
     area_reference_q95, area_p_value : float
         95th percentile of the area for a perfect model at the same n, and P(area_ref >= area).
     ks_statistic, ks_p_value : float
+        Kolmogorov-Smirnov D against Uniform(0, 1), and P(D_ref >= D) under the same
+        perfect-model reference as the area (not scipy's formula, which takes F as exact).
     area_p_value_floor : float
-        1 / (1 + n_sim), the least ``area_p_value`` n_sim references can give.
+        1 / (1 + n_sim), the least ``area_p_value`` (and ``ks_p_value``) n_sim references can
+        give.
     """
 
     n: int
@@ -101,7 +115,15 @@ def u_values(measured, predicted) -> np.ndarray:
 
 
 def u_pooling_reference(conditions, *, n_sim: int = 4000, seed: int = 0) -> np.ndarray:
-    """The pooled u-values' area for a perfect model, ``n_sim`` times.
+    """The pooled u-values' area for a perfect model, ``n_sim`` times (the first of
+    :func:`u_pooling_reference_statistics`)."""
+    return u_pooling_reference_statistics(conditions, n_sim=n_sim, seed=seed)[0]
+
+
+def u_pooling_reference_statistics(conditions, *, n_sim: int = 4000,
+                                   seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """The pooled u-values' area and KS D for a perfect model, ``n_sim`` times each, from the
+    same simulated campaigns.
 
     ``conditions``: (n, predicted samples) per condition. Each simulation draws, per condition,
     n measured and m predicted values from the m predicted samples (m their number) and takes
@@ -119,7 +141,7 @@ def u_pooling_reference(conditions, *, n_sim: int = 4000, seed: int = 0) -> np.n
     total = sum(n for n, _, _ in sides)
     # bounded temporaries for thousands of trials: (rows, m) index draws and (rows, k) counts
     rows = max(1, ROW_BLOCK_ELEMENTS // (total + max(c.size + k for _, c, k in sides)))
-    out = []
+    areas, ks = [], []
     for start in range(0, int(n_sim), rows):
         r = min(rows, int(n_sim) - start)
         u = []
@@ -132,8 +154,10 @@ def u_pooling_reference(conditions, *, n_sim: int = 4000, seed: int = 0) -> np.n
             below = np.bincount((rowx * (k + 1) + y + 1).ravel(),
                                 minlength=r * (k + 1)).reshape(r, k + 1).cumsum(axis=1)
             u.append(0.5 * (below[rowx, x] + below[rowx, x + 1]) / m)
-        out.append(uniform_area(np.concatenate(u, axis=1)))
-    return np.concatenate(out)
+        pooled = np.concatenate(u, axis=1)
+        areas.append(uniform_area(pooled))
+        ks.append(uniform_ks(pooled))
+    return np.concatenate(areas), np.concatenate(ks)
 
 
 def u_pooling(conditions: Mapping[str, tuple], *, n_sim: int = 4000, seed: int = 0) -> UPooling:
@@ -150,12 +174,15 @@ def u_pooling(conditions: Mapping[str, tuple], *, n_sim: int = 4000, seed: int =
     u = np.concatenate([u_values(as_sample(m, f"measured amplitudes ({k})"), p)
                         for k, (m, p) in conditions.items()])
     area = float(uniform_area(u))
-    ref = u_pooling_reference([(np.size(m), p) for m, p in conditions.values()], n_sim=n_sim,
-                              seed=seed)
-    ks = stats.kstest(u, "uniform")
+    ref, ref_ks = u_pooling_reference_statistics(
+        [(np.size(m), p) for m, p in conditions.values()], n_sim=n_sim, seed=seed)
+    ks = float(uniform_ks(u))
     p, floor = monte_carlo_p_value(ref, area)
+    # D lies on a grid of 1/(2mn) steps and the observed u are computed in another order of
+    # operations than the reference's: a tie within rounding counts as reached
+    ks_p, _ = monte_carlo_p_value(ref_ks, ks - 1e-12)
     return UPooling(int(u.size), [str(k) for k in conditions], u.tolist(), area,
-                    float(np.quantile(ref, 0.95)), p, float(ks.statistic), float(ks.pvalue), floor)
+                    float(np.quantile(ref, 0.95)), p, ks, ks_p, floor)
 
 
 @dataclass(frozen=True)
