@@ -46,7 +46,9 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import platform
+import secrets
 import shlex
 import shutil
 from collections.abc import Iterator, Sequence
@@ -334,8 +336,9 @@ def simulate_campaign(out_dir: str | Path, *, trials: int = 20, m_in: float | Se
     params : path or ParameterSet, optional
         Bench parameter file (default ``data/params/bench.toml``).
     force : bool
-        Overwrite an existing campaign (its listed files are replaced); without it an existing
-        manifest or recording is a :class:`FileExistsError`.
+        Overwrite an existing campaign (its listed files are replaced, once the new campaign
+        is complete: on a failure the folder is as it was); without it an existing manifest or
+        recording is a :class:`FileExistsError`.
     only : sequence of int, optional
         Write only these file indices (each depends on its own seeds only); the manifest then
         lists only them.
@@ -379,16 +382,11 @@ def simulate_campaign(out_dir: str | Path, *, trials: int = 20, m_in: float | Se
                 raise FileExistsError(f"{p} exists; pass force=True (--force) to overwrite it")
     _refuse_foreign_recordings(out_dir, manifest_path, targets)
     ps, line_ps, params_label = load_bench(params)
-    with _removed_on_failure(out_dir, targets):
-        if force and manifest_path.exists():  # remove the recordings the old manifest listed
-            try:
-                old = json.loads(manifest_path.read_text(encoding="utf-8"))
-                for f in old.get("files", []):
-                    for nm in f.get("names", []):
-                        if Path(nm).name == nm and (out_dir / nm).exists():
-                            (out_dir / nm).unlink()
-            except (json.JSONDecodeError, AttributeError, TypeError):
-                pass
+    if out_dir.exists() and not out_dir.is_dir():
+        raise NotADirectoryError(f"{out_dir}: a file, not a campaign folder")
+    # the earlier campaign's runs go when the new one is complete (its manifest lists them)
+    replaced = _listed_runs(manifest_path) if force else []
+    with _staged(out_dir, replaced) as staging:
         name = name or preset or out_dir.name
         files_meta, engagements_meta = [], []
         bar = tqdm(total=sum(len(layout[f]) for f in wanted), desc=f"synth {name}",
@@ -409,7 +407,7 @@ def simulate_campaign(out_dir: str | Path, *, trials: int = 20, m_in: float | Se
             dialect = CSV_DIALECTS[f % len(CSV_DIALECTS)]
             sha = {}
             for nm in names[f]:
-                path = out_dir / nm
+                path = staging / nm
                 if nm.endswith(".csv"):
                     write_csv(rec, path, dialect=dialect, force=True)
                     sha[nm] = hashlib.sha256(path.read_bytes()).hexdigest()
@@ -470,29 +468,102 @@ def simulate_campaign(out_dir: str | Path, *, trials: int = 20, m_in: float | Se
         }
         text = json.dumps(manifest, indent=1, ensure_ascii=False, allow_nan=False)
         # whole or not at all: a half-written manifest would be a campaign without its labels
-        replace_atomically(manifest_path,
+        replace_atomically(staging / manifest_path.name,
                            lambda tmp: Path(tmp).write_text(text + "\n", encoding="utf-8"))
-        return Campaign(path=out_dir, manifest=manifest)
+    return Campaign(path=out_dir, manifest=manifest)
+
+
+def _listed_runs(manifest_path: Path) -> list[str]:
+    """The recordings the folder's present manifest lists (names inside the folder only; a
+    manifest that cannot be read lists none: :func:`_refuse_foreign_recordings` has judged it)."""
+    if not manifest_path.exists():
+        return []
+    try:
+        old = json.loads(manifest_path.read_text(encoding="utf-8"))
+        return [nm for f in old.get("files", []) for nm in f.get("names", [])
+                if isinstance(nm, str) and Path(nm).name == nm]
+    except (ValueError, AttributeError, TypeError):
+        return []
+
+
+def _new_sibling(out_dir: Path, role: str) -> Path:
+    """A new, empty hidden folder beside ``out_dir`` (same file system: moves are renames),
+    made with the umask's mode as ``mkdir`` makes ``out_dir`` (mkdtemp's would be private)."""
+    for _ in range(100):
+        folder = out_dir.parent / f".{out_dir.name}.synth-{role}-{secrets.token_hex(4)}"
+        try:
+            folder.mkdir()
+        except FileExistsError:
+            continue
+        return folder
+    raise FileExistsError(f"{out_dir.parent}: no free name for a folder beside {out_dir.name}")
 
 
 @contextmanager
-def _removed_on_failure(out_dir: Path, targets: list[Path]) -> Iterator[None]:
-    """Make ``out_dir``; if the block fails (the model refusing a drawn trial mid-run, say),
-    remove what it made: the folder if it was not there, else the ``targets`` that were not.
-    The runs written so far, without a manifest, were a campaign with no labels, which the
-    next synth into the folder refused as recordings not its own."""
-    created = not out_dir.exists()
-    new = [p for p in targets if not p.exists()]
-    out_dir.mkdir(parents=True, exist_ok=True)
+def _staged(out_dir: Path, replaced: list[str]) -> Iterator[Path]:
+    """A staging folder beside ``out_dir`` to write a campaign in; its files go into
+    ``out_dir`` only when the block completes, replacing the earlier campaign's ``replaced``
+    runs and manifest (:func:`_move_in`).
+
+    Run by run into ``out_dir`` itself, a trial the model refused mid-run left the runs written
+    so far, and under ``force`` the earlier campaign's manifest listing runs already deleted
+    or rewritten. Now a failure leaves ``out_dir`` as it was (or not made, with any parent
+    folders made for it), which an InputError says. The cost: the disk holds the new campaign
+    beside the earlier one until the move (a few MB for the bundled presets)."""
+    made = [p for p in reversed(out_dir.parents) if not p.exists()]
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    staging = _new_sibling(out_dir, "new")
     try:
-        yield
-    except BaseException:
-        if created:
-            shutil.rmtree(out_dir, ignore_errors=True)
-        else:
-            for p in new:
-                p.unlink(missing_ok=True)
+        yield staging
+    except BaseException as exc:
+        shutil.rmtree(staging, ignore_errors=True)
+        for p in reversed(made):
+            try:
+                p.rmdir()
+            except OSError:
+                break
+        if isinstance(exc, InputError):
+            left = f"{out_dir} is left as it was" if out_dir.exists() else "no folder was made"
+            raise InputError(f"{exc}; {left}") from exc
         raise
+    _move_in(staging, out_dir, replaced)
+
+
+def _move_in(staging: Path, out_dir: Path, replaced: list[str]) -> None:
+    """Move a complete campaign from ``staging`` into ``out_dir``.
+
+    A new ``out_dir`` is the staging folder renamed. Into an existing one, the earlier
+    manifest is set aside first, then the ``replaced`` runs and any file a new one replaces
+    (into a hidden folder beside), then the new runs move in and the new manifest last: at no
+    moment does the folder hold a manifest listing runs it does not hold, and a crash half-way
+    loses neither campaign (the earlier one is in ``.<name>.synth-old-*``, the new one in
+    ``.<name>.synth-new-*`` or in place). An error half-way puts the earlier campaign back."""
+    manifest = "manifest.json"
+    if not out_dir.exists():
+        staging.rename(out_dir)
+        return
+    new_runs = sorted(p.name for p in staging.iterdir() if p.name != manifest)
+    backup = _new_sibling(out_dir, "old")
+    aside: list[str] = []
+    placed: list[str] = []
+    try:
+        for nm in [manifest] + sorted(set(replaced) | set(new_runs)):
+            if (out_dir / nm).is_file():
+                os.replace(out_dir / nm, backup / nm)
+                aside.append(nm)
+        for nm in new_runs + [manifest]:
+            os.replace(staging / nm, out_dir / nm)
+            placed.append(nm)
+    except BaseException:
+        for nm in placed:
+            (out_dir / nm).unlink(missing_ok=True)
+        for nm in reversed(aside):  # the runs first, the manifest that lists them last
+            os.replace(backup / nm, out_dir / nm)
+        shutil.rmtree(staging, ignore_errors=True)
+        backup.rmdir()
+        raise
+    shutil.rmtree(backup, ignore_errors=True)
+    staging.rmdir()
 
 
 def _refuse_foreign_recordings(out_dir: Path, manifest_path: Path, targets: list[Path]) -> None:
