@@ -376,17 +376,22 @@ def test_uniform_ks_is_scipys_statistic():
                                                for r in batch], abs=1e-15)
 
 
-def test_u_pooling_rejects_a_right_model_at_its_level_with_small_predictions():
-    """Two conditions of n = 10 trials against m = 30 predicted runs each, a right model, 400
-    campaigns: the pooled area test at 5 % rejects about 5 %. With the u-values' reference
-    drawn Uniform(0, 1) (the 30 predicted values taken as F itself) it rejected 10.3 %.
-    Tolerance: +-3.3 binomial standard errors of 400 campaigns (1.1 %)."""
+def _right_model_rejection_rate(p_value: str) -> float:
+    """Share of 400 campaigns of a right model (two conditions of n = 10 trials against m = 30
+    predicted runs each) whose u-pooling ``p_value`` is at most 5 %."""
     rng = np.random.default_rng(3)
     rejected = 0
     for k in range(400):
         conds = {lv: (rng.normal(20, 4, 10), rng.normal(20, 4, 30)) for lv in (3.0, 6.0)}
-        rejected += u_pooling(conds, n_sim=500, seed=k).area_p_value <= 0.05
-    assert 0.05 - 0.036 <= rejected / 400 <= 0.05 + 0.036
+        rejected += getattr(u_pooling(conds, n_sim=500, seed=k), p_value) <= 0.05
+    return rejected / 400
+
+
+def test_u_pooling_rejects_a_right_model_at_its_level_with_small_predictions():
+    """The pooled area test at 5 % rejects a right model about 5 % of the time. With the
+    u-values' reference drawn Uniform(0, 1) (the 30 predicted values taken as F itself) it
+    rejected 10.3 %. Tolerance: +-3.3 binomial standard errors of 400 campaigns (1.1 %)."""
+    assert abs(_right_model_rejection_rate("area_p_value") - 0.05) <= 0.036
 
 
 def test_u_pooling_ks_p_value_holds_its_level_with_small_predictions():
@@ -394,12 +399,7 @@ def test_u_pooling_ks_p_value_holds_its_level_with_small_predictions():
     condition as F itself: a right model was rejected 12.5 % of the time at 5 % (2000
     campaigns). It is now read against the same perfect-model reference as the area.
     Tolerance: +-3.3 binomial standard errors of 400 campaigns (1.1 %)."""
-    rng = np.random.default_rng(3)
-    rejected = 0
-    for k in range(400):
-        conds = {lv: (rng.normal(20, 4, 10), rng.normal(20, 4, 30)) for lv in (3.0, 6.0)}
-        rejected += u_pooling(conds, n_sim=500, seed=k).ks_p_value <= 0.05
-    assert 0.05 - 0.036 <= rejected / 400 <= 0.05 + 0.036
+    assert abs(_right_model_rejection_rate("ks_p_value") - 0.05) <= 0.036
 
 
 def test_area_and_u_pooling_read_their_references_by_one_monte_carlo_p_value():
