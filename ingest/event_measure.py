@@ -1,5 +1,6 @@
 """The measurement of one detected engagement (:func:`measure_event`): its pre-event level and
-noise, the flags of its window (clipped, dropout, overlap, truncated, glitch removed), the
+noise (a significant straight line over the pre stretch followed, :func:`pre_trend`), the flags
+of its window (clipped, dropout, overlap, truncated, glitch removed, unsteady pre level), the
 noise-free estimate of the event (the least-squares fit of :mod:`ingest.transient_fit` below
 ``fit_below_snr``, else the despiked window low-passed at 100 Hz), and on it the onset, the
 amplitudes by every definition of :mod:`ingest.amplitude`, the peak, the duration and the speed
@@ -28,11 +29,18 @@ COLUMN_UNITS = {
     "amplitude_overshoot": "N·m", "amplitude_half_pp": "N·m", "duration": "s", "noise": "N·m",
     "snr_db": "dB", "frequency": "Hz", "fit_rms": "N·m", "estimator": "", "clipped": "",
     "dropout": "", "overlap": "", "truncated": "", "glitch_removed": "", "fit_poor": "",
-    "no_sync": "", "merged_suspect": "", "unloading": "", "quality": "",
+    "no_sync": "", "merged_suspect": "", "unloading": "", "unsteady_pre": "", "quality": "",
 }
 COLUMNS = list(COLUMN_UNITS)
 FLAGS = ("clipped", "dropout", "overlap", "truncated", "glitch_removed", "fit_poor", "no_sync",
-         "merged_suspect", "unloading")
+         "merged_suspect", "unloading", "unsteady_pre")
+#: unsteady_pre: the pre-event level bends away from a straight line (or moves faster than one
+#: can follow) by more than this fraction of the peak amplitude within the event window: the
+#: amplitude is uncertain by about as much (the issue's amplitude tolerance, 2 %)
+UNSTEADY_FRACTION = 0.02
+#: a trend coefficient of the pre stretch counts where it is beyond this many standard errors
+#: (noise alone: ~6e-7 of events; the synthetic sweep's 0.5 N·m drift stays under 0.3)
+TREND_SIGNIFICANCE = 5.0
 
 
 @functools.lru_cache(maxsize=16)
@@ -54,6 +62,42 @@ def _filtered_cutoff(fit, noise: float) -> float:
     if not len(sizes) or not sizes.max() > 0:
         return 100.0
     return max(100.0, 3.0 * float(np.max(free["freqs"][sizes >= 0.1 * sizes.max()])))
+
+
+def pre_trend(t_pre, y_pre, sigma):
+    """The pre-event stretch's trend: ``(slope, bend, sigma_q)`` of the samples ``y_pre`` at the
+    times ``t_pre`` (s). ``slope`` (N·m/s) the least-squares line's, 0 where it is within
+    :data:`TREND_SIGNIFICANCE` standard errors (the noise: ``sigma``, or the residual's robust
+    spread where larger; a bandwidth-limited meter's noise is not white); ``bend(t)`` the
+    least-squares parabola's departure from that line at the times ``t`` (zero where its
+    curvature is not significant); ``sigma_q`` the robust spread of the residual about the
+    parabola. A steady stretch (no significant slope: every record of the synthetic sweep and
+    of the bundled campaigns) keeps its median as the level."""
+    t_mid = float(np.mean(t_pre))
+    tc = t_pre - t_mid
+    line = np.polynomial.polynomial.polyfit(tc, y_pre, 1)
+    res1 = y_pre - np.polynomial.polynomial.polyval(tc, line)
+    s1 = max(float(sigma), float(MAD_TO_SIGMA * np.median(np.abs(res1 - np.median(res1)))))
+    slope = float(line[1])
+    if not abs(slope) > TREND_SIGNIFICANCE * s1 / math.sqrt(float(np.sum(tc ** 2))):
+        slope = 0.0
+    quad = np.polynomial.polynomial.polyfit(tc, y_pre, 2)
+    res2 = y_pre - np.polynomial.polynomial.polyval(tc, quad)
+    sigma_q = float(MAD_TO_SIGMA * np.median(np.abs(res2 - np.median(res2))))
+    s2 = max(float(sigma), sigma_q)
+    # the curvature's standard error: the x^2 column orthogonal to the line's
+    design = np.vander(tc, 3, increasing=True)
+    cov = np.linalg.pinv(design.T @ design)
+    curved = abs(float(quad[2])) > TREND_SIGNIFICANCE * s2 * math.sqrt(float(cov[2, 2]))
+
+    def bend(t):
+        if not curved:
+            return np.zeros(np.shape(t))
+        u = np.asarray(t, dtype=np.float64) - t_mid
+        return (np.polynomial.polynomial.polyval(u, quad)
+                - np.polynomial.polynomial.polyval(u, line))
+
+    return slope, bend, sigma_q
 
 
 def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
@@ -110,10 +154,29 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
     pre = float(np.median(pre_seg))
     # (a quantised reading quieter than its step has a MAD of 0, not no noise)
     noise = float(sigma_x) if few else float(MAD_TO_SIGMA * np.median(np.abs(pre_seg - pre)))
+    # a level that moves over the pre stretch (a load ramp, a slow swing of the rig): its
+    # median is not the level at the onset, nor its spread the noise (a 0.5 Hz, 10 N·m swing
+    # under a 20 N·m engagement measured 10-34 N·m, unflagged). A significant straight line is
+    # followed: the window is measured with the line taken out, the levels as at the onset
+    slope, bend, sigma_q = 0.0, None, 0.0
+    t_ref = float(t[lo_i])  # the line's reference: the onset search's start
+    fin = np.flatnonzero(np.isfinite(x_raw[pre_lo:pre_hi])) + pre_lo
+    if len(fin) >= 50:
+        slope, bend, sigma_q = pre_trend(t[fin], x[fin], max(float(sigma_x), float(noise_floor)))
+        if slope:
+            level_line = x[fin] - slope * (t[fin] - t_ref)
+            pre = float(np.median(level_line))
+            noise = float(MAD_TO_SIGMA * np.median(np.abs(level_line - pre)))
     noise = max(noise, float(noise_floor))
     end_i = min(n, lo_i + win + (hi_i - lo_i), nxt)
 
     seg = slice(lo_i, end_i)
+    if slope:  # the pre-event line taken out of the window (copies: x is the caller's)
+        hi_w = min(n, max(end_i, hi_i + 3))
+        line = slope * (t[lo_i:hi_w] - t_ref)
+        x, x_unfiltered = x.copy(), x_unfiltered.copy()
+        x[lo_i:hi_w] -= line
+        x_unfiltered[lo_i:hi_w] -= line
     ts, ys, ok = t[seg], x[seg] - pre, np.isfinite(x_raw[seg])
     raw = x_raw[seg]
     clipped = bool(np.isinf(raw).any())  # a DAQ's out-of-range: past the sensor's range
@@ -260,6 +323,8 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
         # the time to the window's end: 29 ms for an engagement 30 ms before the record's end)
         duration = float("nan")
     sync, no_sync = sync_time(recording, t0, float(tw[ip]), opts["sync_search"], speeds)
+    # the levels as at the onset, where the pre-event line was taken out of the window
+    pre, post = pre + slope * (t0 - t_ref), post + slope * (t0 - t_ref)
     # an engagement takes up load: its level moves away from the unloaded reading, taken as
     # zero. A level that ends nearer zero than where it started (by more than the noise: the
     # levels are medians and fits over hundreds of samples) and nearer zero than to where it
@@ -268,6 +333,15 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
     # than half the step, or far beyond it, does not trip it (docs/detection-accuracy.md)
     unloading = bool(np.isfinite(post) and abs(pre) - abs(post) > noise
                      and abs(post) < abs(post - pre))
+    # what the line cannot follow: the pre stretch's significant curvature, extrapolated over
+    # the window (the parabola's departure from the line there), or a residual about the
+    # parabola well above the white noise (a swing too fast for it), beyond UNSTEADY_FRACTION
+    # of the peak: the level under the event is not known to that
+    allowed = UNSTEADY_FRACTION * amps["peak"]
+    unsteady_pre = bool(bend is not None and (
+        float(np.max(np.abs(bend(tw)))) > allowed
+        or (sigma_q > 2.0 * max(float(sigma_x), float(noise_floor))
+            and 2.0 * math.sqrt(2.0) * sigma_q > allowed)))
     row = {
         "event": k,
         "onset_time": t0,
@@ -296,6 +370,7 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
         "no_sync": no_sync,
         "merged_suspect": merged,
         "unloading": unloading,
+        "unsteady_pre": unsteady_pre,
     }
     row["quality"] = ",".join(f for f in FLAGS if row[f])
     return row

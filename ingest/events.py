@@ -60,6 +60,11 @@ docs/detection-accuracy.md).
 A step that sheds load (a trip, or a second run joined to the first with continuous time,
 starting unloaded) is detected like any other, and reported flagged ``unloading``.
 
+A pre-event level that moves along a straight line (a slow load ramp) is followed where the
+line over the pre stretch is significant against the noise; one that bends or swings under
+the event by more than 2 % of its peak (a slow swing of the rig) cannot be told from before
+it, and the event is flagged ``unsteady_pre`` (:func:`ingest.event_measure.pre_trend`).
+
 Each candidate is measured by :func:`ingest.event_measure.measure_event`. Speed channels, when
 present, give the synchronisation time (the driving side catching the driven side,
 :func:`ingest.speed_sync.sync_time`) and the ``no_sync`` flag; detection itself uses the torque
@@ -290,8 +295,12 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         ``glitch_removed``, ``fit_poor``, ``no_sync``, ``merged_suspect`` (a second step in the
         fit residual: two engagements too close to split, measured as one), ``unloading``
         (the level ends nearer zero than it started, and nearer zero than to where it
-        started: a trip or a record's next run, not an engagement taking up load), and
-        ``quality``
+        started: a trip or a record's next run, not an engagement taking up load),
+        ``unsteady_pre`` (the pre-event level bends away from a straight line, or swings, by
+        more than 2 % of the peak amplitude within the window: the level under the peak is
+        not known to that; a significant straight line, a load ramp, is followed instead:
+        the window is measured with it taken out, and ``pre_level`` and ``post_level`` are
+        as at the onset), and ``quality``
         (their names joined by commas). ``df.attrs`` holds ``definition``, ``method``, ``options``, ``threshold``,
         ``statistic_sigma``, ``noise_sigma``, ``glitches``, ``hum_lines`` (the (Hz, N·m) lines
         taken out of the measurement), ``hum_lines_in_statistic`` (those taken out of the

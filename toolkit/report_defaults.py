@@ -15,7 +15,11 @@ DEFAULT_N_MC = 2000
 #: the validation and listed as excluded: saturated (under-read peak), samples missing in the
 #: window, the record ending inside the window (the transient not seen whole), two
 #: engagements too close to resolve (the amplitude is the pair's, not one engagement's), a
-#: step that sheds load (a trip, or runs joined end to end: not an engagement at all), or a
-#: transient whose recording has speed channels that show no catching-up of the driving side
-#: (an end stop's contact, a load bump: not an engagement, or speeds not to be trusted).
-EXCLUDE_FLAGS = ("clipped", "dropout", "truncated", "merged_suspect", "unloading", "no_sync")
+#: step that sheds load (a trip, or runs joined end to end: not an engagement at all), a
+#: pre-event level that bends or swings under the event by more than 2 % of its peak (the
+#: amplitude is measured from a level that is not the one under the peak: a 0.5 Hz swing
+#: read a 20 N·m peak as 10.3-34 N·m), or a transient whose recording has speed channels
+#: that show no catching-up of the driving side (an end stop's contact, a load bump: not an
+#: engagement, or speeds not to be trusted).
+EXCLUDE_FLAGS = ("clipped", "dropout", "truncated", "merged_suspect", "unloading",
+                 "unsteady_pre", "no_sync")
