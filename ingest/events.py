@@ -181,8 +181,10 @@ def _real(value) -> bool:
             and not isinstance(value, bool) and math.isfinite(float(value)))
 
 
-def _short_record_sigma(dev, sigma_s, floor, white, lo, hi, after, hold, lead, edge):
-    """The statistic's noise sigma in a record short enough to be mostly engagement.
+def _short_record_sigma(dev, sigma_s, floor, white, lo, hi, after, hold, lead, edge, x,
+                        gain):
+    """The statistic's noise sigma in a record short enough to be mostly engagement, and where
+    it came from: ``(sigma, source)``.
 
     Each engagement holds the statistic up for about ``window + baseline + guard`` (the
     trailing baseline catches up with its step only after ``baseline + guard``), so in a
@@ -192,13 +194,17 @@ def _short_record_sigma(dev, sigma_s, floor, white, lo, hi, after, hold, lead, e
     at 8 x the smaller of the MAD and the white-noise level through the statistic
     (``white``), ``lead`` samples before each and ``after`` behind, are left out and the MAD
     is taken over the rest of ``dev[lo:hi]`` (at least 20 samples; else with ``edge``
-    samples before each instead of ``lead``; else ``sigma_s`` stands). Never above
-    ``sigma_s``, never below ``floor``.
+    samples before each instead of ``lead``): source ``"quiet"``. Else, where the record's
+    samples ``x`` before the first candidate (less ``edge``) are 20 or more (one period of
+    50 Hz hum), their robust spread through the statistic's white-noise ``gain``: source
+    ``"head"``. Else ``sigma_s`` stands: source ``"none"`` (nothing to tell the noise by; an
+    engagement may be missed, and :func:`detect_events` says so). Never above ``sigma_s``,
+    never below ``floor``; source ``"record"`` where there is no candidate.
     """
     prelim = 8.0 * max(min(sigma_s, white), floor)
     ps, pe, _ = hysteresis_runs(np.abs(dev), prelim, 0.5 * prelim, hold)
     if len(ps) == 0:
-        return sigma_s
+        return sigma_s, "record"
     # the lead first as given; where that leaves too little (an engagement in the first
     # ~50 ms of a record a few tenths of a second long, whose rest is all engagement) the
     # smoothing's reach, ``edge`` samples, which is all the statistic's rise can lead by
@@ -208,10 +214,20 @@ def _short_record_sigma(dev, sigma_s, floor, white, lo, hi, after, hold, lead, e
         for s, e in zip(ps, pe):
             quiet[max(0, s - margin):e + after] = False
         if quiet.sum() >= 20:
-            return float(min(sigma_s, max(robust_sigma(dev[quiet]), floor)))
+            return float(min(sigma_s, max(robust_sigma(dev[quiet]), floor))), "quiet"
+    # an engagement less than ~45 ms into a record of a few tenths of a second: the statistic
+    # has no quiet stretch (it starts `lo` samples in), but the record's own samples before
+    # the engagement are quiet. Their spread, not their neighbours' differences: it holds hum
+    # (which those differences cut 3 x at 50 Hz, and the statistic passes almost whole); a
+    # sine's MAD-sigma through the white-noise gain is 0.5 x its amplitude, so 8 of them
+    # stay 4 x above what hum makes of the statistic (0.9 x its amplitude at 50 Hz)
+    head = x[:max(0, int(ps[0]) - edge)]
+    head = head[np.isfinite(head)]
+    if len(head) >= 20:
+        return float(min(sigma_s, max(gain * robust_sigma(head), floor))), "head"
     # no quiet stretch to measure: the white-noise level through the statistic would miss
     # hum (a 50 Hz hum 10 x the noise then made events everywhere), so the MAD stands
-    return sigma_s
+    return sigma_s, "none"
 
 
 def _hum_wave(x, fs, lines, opts, t):
@@ -302,7 +318,12 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         the window is measured with it taken out, and ``pre_level`` and ``post_level`` are
         as at the onset), and ``quality``
         (their names joined by commas). ``df.attrs`` holds ``definition``, ``method``, ``options``, ``threshold``,
-        ``statistic_sigma``, ``noise_sigma``, ``glitches``, ``hum_lines`` (the (Hz, N·m) lines
+        ``statistic_sigma``, ``statistic_sigma_from`` (``"record"``: the whole record's
+        MAD; ``"quiet"``: a short record's stretches beside its candidates; ``"head"``: its
+        samples before the first candidate; ``"none"``: nothing to tell the noise by, the
+        whole record's MAD stands), ``warnings`` (sentences: e.g. that the noise could not be
+        estimated apart from a possible engagement, which may then have been missed),
+        ``noise_sigma``, ``glitches``, ``hum_lines`` (the (Hz, N·m) lines
         taken out of the measurement), ``hum_lines_in_statistic`` (those taken out of the
         statistic too), ``source``.
     """
@@ -455,10 +476,21 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     sigma_s = floor if not np.isfinite(sigma_s) else max(sigma_s, floor)
     win = int(round(opts["window"] * fs))
     hold = max(1, int(round(opts["hold"] * fs)))
+    sigma_source = "record"
     if n < 10 * (win + b + g):
-        sigma_s = _short_record_sigma(dev, sigma_s, floor, sigma_x * deviation_gain(m, b, g),
-                                      g + early, n - m + m // 2 + 1, b + g, hold,
-                                      int(round(0.03 * fs)), m)
+        sigma_s, sigma_source = _short_record_sigma(
+            dev, sigma_s, floor, sigma_x * deviation_gain(m, b, g), g + early,
+            n - m + m // 2 + 1, b + g, hold, int(round(0.03 * fs)), m, x_stat,
+            deviation_gain(m, b, g))
+    warnings = []
+    if sigma_source == "none":
+        # the statistic's noise is the record's own spread, engagement and all: an engagement
+        # there may be missed (it was, without a word, less than ~45 ms into a 0.25-0.4 s
+        # record), and the threshold is that of a record of noise as large as the engagement
+        warnings.append(f"the noise could not be estimated apart from a possible engagement "
+                        f"(fewer than 20 quiet samples of {n}): the threshold was set from the "
+                        f"whole record's spread ({sigma_s:.3g} N·m through the statistic), and "
+                        "an engagement in it may have been missed")
     if method == "mad":
         thr = 8.0 if opts["threshold"] is None else float(opts["threshold"])
         stat = np.abs(dev)  # in N·m: thresholds scaled instead of the array
@@ -515,6 +547,8 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         "options": {k: v for k, v in opts.items()},
         "threshold": thr,
         "statistic_sigma": float(sigma_s),
+        "statistic_sigma_from": sigma_source,
+        "warnings": warnings,
         "noise_sigma": float(sigma_x),
         "glitches": int(len(glitches)),
         "hum_lines": [(round(f, 3), a) for f, a in hum],

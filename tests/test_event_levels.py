@@ -1,5 +1,6 @@
 """The levels an event is measured from: the pre-event level when the reading moves before the
-engagement (a load ramp, a slow swing of the rig). Each test names what a user saw before the fix it guards
+engagement (a load ramp, a slow swing of the rig), and the noise of a record too short to
+tell it apart from its engagement. Each test names what a user saw before the fix it guards
 (issue 5: never a silently wrong number)."""
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import engagement_traces as et  # noqa: E402
 
-from ingest import Recording, detect_campaign, detect_events  # noqa: E402
+from ingest import Recording, detect_campaign, detect_events, write_csv  # noqa: E402
+from toolkit.cli import main  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -97,3 +99,46 @@ def test_no_event_of_the_bundled_campaigns_is_unsteady_pre():
         files = sorted((ROOT / "data" / "bench" / campaign).glob("*.csv"))
         df = detect_campaign(files)
         assert len(df) and not df["unsteady_pre"].any()
+
+
+# -- the noise of a record that is mostly engagement -----------------------------------------
+
+@pytest.mark.parametrize("t0", [0.03, 0.04, 0.045])
+@pytest.mark.parametrize("duration", [0.25, 0.3])
+def test_an_engagement_in_the_first_45_ms_of_a_short_record_is_found(t0, duration):
+    """A 0.25-0.3 s record with its engagement 30-45 ms in: no quiet stretch of the statistic
+    was left beside the engagement, the whole record's MAD (mostly engagement: 2.8-3.8 N·m
+    through the statistic for 0.1 N·m of noise) set the threshold, and the engagement was
+    missed without a word. The record's own samples before it tell its noise now."""
+    df = detect_events(_one(t0, duration).recording)
+    assert len(df) == 1
+    assert df["onset_time"].iloc[0] == pytest.approx(t0, abs=5e-3)
+    assert df["amplitude_peak"].iloc[0] == pytest.approx(20.0, rel=0.02)
+    assert df.attrs["statistic_sigma_from"] == "head" and df.attrs["warnings"] == []
+    # the noise through the statistic (0.48 x the sample sigma), from ~25 samples
+    assert df.attrs["statistic_sigma"] == pytest.approx(0.479 * 0.1, rel=0.4)
+
+
+def test_a_short_record_whose_noise_cannot_be_told_says_so(tmp_path, capsys):
+    """An engagement 25 ms into a 0.25 s record leaves fewer than 20 samples before it: the
+    whole record's spread stands and the engagement is missed. That is said now, in the
+    table's attrs and on the command line's stderr, not left as 'no engagement found'."""
+    trace = _one(0.025, 0.25, speeds=False)
+    df = detect_events(trace.recording)
+    assert df.attrs["statistic_sigma_from"] == "none"
+    assert len(df.attrs["warnings"]) == 1
+    assert "could not be estimated apart from a possible engagement" in df.attrs["warnings"][0]
+    path = tmp_path / "short.csv"
+    write_csv(trace.recording, path)
+    assert main(["detect", str(path)]) == 0
+    err = capsys.readouterr().err
+    assert f"{path}: warning: the noise could not be estimated" in err
+
+
+def test_a_record_with_its_noise_known_has_no_warning():
+    for duration in (0.5, 3.0):
+        df = detect_events(_one(0.1, duration).recording)
+        assert len(df) == 1 and df.attrs["warnings"] == []
+        assert df.attrs["statistic_sigma_from"] == "quiet"
+    df = detect_events(et.campaign(2, seed=5, spacing=10.0).recording)
+    assert df.attrs["warnings"] == [] and df.attrs["statistic_sigma_from"] == "record"

@@ -122,7 +122,10 @@ def run(args: argparse.Namespace) -> int:
             continue
         files[name] = {"events": int(len(df)), "glitches": df.attrs["glitches"],
                        "noise_sigma": df.attrs["noise_sigma"],
-                       "threshold": df.attrs["threshold"]}
+                       "threshold": df.attrs["threshold"],
+                       "warnings": list(df.attrs["warnings"])}
+        for warning in df.attrs["warnings"]:  # e.g. a record too short to tell its noise by
+            print(f"{name}: warning: {warning}", file=sys.stderr)
         if len(df) == 0:
             print(f"{name}: no engagement found", file=sys.stderr if args.json else sys.stdout)
         df = df.copy()
