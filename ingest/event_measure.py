@@ -171,13 +171,13 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
     end_i = min(n, lo_i + win + (hi_i - lo_i), nxt)
 
     seg = slice(lo_i, end_i)
-    if slope:  # the pre-event line taken out of the window (copies: x is the caller's)
-        hi_w = min(n, max(end_i, hi_i + 3))
-        line = slope * (t[lo_i:hi_w] - t_ref)
-        x, x_unfiltered = x.copy(), x_unfiltered.copy()
-        x[lo_i:hi_w] -= line
-        x_unfiltered[lo_i:hi_w] -= line
-    ts, ys, ok = t[seg], x[seg] - pre, np.isfinite(x_raw[seg])
+    # the window, and the onset search's samples before any low-pass: with the pre-event line
+    # taken out, where there is one
+    x_seg, x_search = x[seg], x_unfiltered[lo_i:hi_i + 3]
+    if slope:
+        x_seg = x_seg - slope * (t[seg] - t_ref)
+        x_search = x_search - slope * (t[lo_i:lo_i + len(x_search)] - t_ref)
+    ts, ys, ok = t[seg], x_seg - pre, np.isfinite(x_raw[seg])
     raw = x_raw[seg]
     clipped = bool(np.isinf(raw).any())  # a DAQ's out-of-range: past the sensor's range
     rng = opts["sensor_range"]
@@ -264,11 +264,11 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
         # onset: on the despiked trace before any low-pass (a zero-phase filter's pre-ringing
         # moves a jump's first departure earlier by ~1/cut-off): the first sample of three in a
         # row beyond 4 noise sigmas, less half a sample (the departure lies between samples)
-        dep = np.abs(x_unfiltered[lo_i:hi_i + 3] - pre) > 4.0 * max(noise, sigma_x, 1e-12)
+        dep = np.abs(x_search - pre) > 4.0 * max(noise, sigma_x, 1e-12)
         run3 = dep[:-2] & dep[1:-1] & dep[2:] if len(dep) >= 3 else dep
         i_on = lo_i + (int(np.argmax(run3)) if run3.any() else hi_i - lo_i)
         t0 = float(t[i_on]) - (0.5 * dt if i_on > lo_i else 0.0)
-        y = np.where(ok, x[seg], np.nan)
+        y = np.where(ok, x_seg, np.nan)
         good = np.flatnonzero(ok)
         fill = np.interp(np.arange(len(y)), good, y[good]) if len(good) else y
         # filtered without the jump at the onset: a jump, filtered, rings (Gibbs) and its ~7 %
