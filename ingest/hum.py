@@ -106,9 +106,19 @@ def stationary_lines(x: np.ndarray, fs: float, floor: float, known=(), max_segme
 
 
 #: Samples per block of :func:`hum_estimate` (each computed with a margin either side): its
-#: arrays, about ten complex or integer ones per sample, then take ~45 MB whatever the record's
+#: work arrays, nine float or complex ones per sample, then take ~30 MB whatever the record's
 #: length; over a whole hour at 1 kHz they took 580 MB, at 10 kHz about 6 GB.
 HUM_BLOCK = 1 << 18
+
+#: Largest phase error (rad) the demodulating phasors may make where they are built from a
+#: regular grid ``k step`` instead of from each sample's time: ``2 pi f`` times the time axis's
+#: largest departure from the grid. An hour's float64 axis at 1 kHz departs from it by ~1e-12
+#: s (1e-9 rad at 250 Hz); a jittered or gapped axis by far more, and keeps ``exp`` of each
+#: sample's time.
+PHASE_TOLERANCE = 1e-8
+
+#: Phasors on a regular grid: a table of this many steps, times one phasor per this many steps
+_PHASOR_TABLE = 4096
 
 
 def hum_estimate(x: np.ndarray, fs: float, freqs, weight: np.ndarray | None = None,
@@ -125,17 +135,123 @@ def hum_estimate(x: np.ndarray, fs: float, freqs, weight: np.ndarray | None = No
     if n <= HUM_BLOCK + 2 * margin:
         return _hum_estimate_whole(x, fs, freqs, weight, span, time)
     out = np.empty(n)
+    work = _Work(HUM_BLOCK + 2 * margin)  # one set of work arrays for all the blocks
     for start in range(0, n, HUM_BLOCK):
         stop = min(n, start + HUM_BLOCK)
         a, b = max(0, start - margin), min(n, stop + margin)
         part = _hum_estimate_whole(x[a:b], fs, freqs, None if weight is None else weight[a:b],
-                                   span, None if time is None else time[a:b])
+                                   span, None if time is None else time[a:b], work)
         out[start:stop] = part[start - a:stop - a]
     return out
 
 
+class _Work:
+    """The work arrays of :func:`_hum_estimate_whole` for blocks of up to ``size`` samples,
+    made once for all the blocks of a record: fresh memory costs a page fault per 4 kB on its
+    first touch, which for arrays made anew per line and block took as long as the arithmetic
+    on them."""
+
+    def __init__(self, size: int):
+        self.size = size
+        self.count = np.arange(size + 1, dtype=np.float64)  # 0, 1, ..., size
+        self.real = np.empty((5, size + 1))
+        rows = -(-(size + 1) // _PHASOR_TABLE)
+        self.phasor = np.empty(rows * _PHASOR_TABLE, dtype=np.complex128)
+        self.complex = np.empty((2, size + 1), dtype=np.complex128)
+
+    def arrays(self, n: int):
+        """(count, t, cx, cw, level_free, scratch, phasor, z, cz) for a block of ``n``."""
+        if n > self.size:
+            raise ValueError(f"block of {n} samples in work arrays for {self.size}")
+        r, c = self.real, self.complex
+        return (self.count[:n + 1], r[0, :n], r[1, :n + 1], r[2, :n + 1], r[3, :n], r[4, :n],
+                self.phasor, c[0, :n], c[1, :n + 1])
+
+
+def _grid_departure(t: np.ndarray, count: np.ndarray, scratch: np.ndarray):
+    """``(step, departure)``: the regular grid ``k step`` through the first and last of the
+    times ``t`` (``t[0] = 0``), and the largest ``|t[k] - k step|``; None under two samples.
+    ``count`` holds ``0, 1, ...``; ``scratch`` is written."""
+    n = len(t)
+    if n < 2:
+        return None
+    step = float(t[-1] - t[0]) / (n - 1)
+    np.multiply(count[:n], step, out=scratch)
+    scratch -= t
+    return step, max(float(scratch.max()), -float(scratch.min()))
+
+
+def _phasor(f: float, t: np.ndarray, grid, out: np.ndarray) -> np.ndarray:
+    """``exp(-2j pi f t)``, written into ``out`` (at least ``len(t)`` rounded up to
+    :data:`_PHASOR_TABLE`). On a regular time axis (:func:`_grid_departure` within
+    :data:`PHASE_TOLERANCE`) from two short tables, ``exp(-2j pi f (q T + r) step) =
+    exp(-2j pi f q T step) exp(-2j pi f r step)``: one complex product per sample instead of a
+    complex exponential (20 x the time); else ``exp`` of each sample's time."""
+    n = len(t)
+    c = -2.0 * np.pi * f  # as exp(-2j * np.pi * f * t) scales t
+    if grid is None or 2.0 * math.pi * abs(f) * grid[1] > PHASE_TOLERANCE:
+        phasor = out[:n]
+        phasor.real = 0.0
+        np.multiply(t, c, out=phasor.imag)
+        return np.exp(phasor, out=phasor)
+    step = grid[0]
+    size = min(n, _PHASOR_TABLE)
+    rows = -(-n // size)
+    fine = np.exp(1j * (c * step) * np.arange(size))
+    coarse = np.exp(1j * (c * step * size) * np.arange(rows))
+    table = out[:rows * size].reshape(rows, size)
+    np.multiply(coarse[:, None], fine, out=table)
+    return out[:n]
+
+
+def _window_sums(c: np.ndarray, h: int, out: np.ndarray) -> np.ndarray:
+    """``c[min(n, i + h + 1)] - c[max(0, i - h)]`` for every ``i < n`` of the prefix sums ``c``
+    (length ``n + 1``, ``c[0] = 0``), into ``out``: the sums over the windows ``i - h .. i +
+    h``, cut at the ends, by slices rather than gathers."""
+    n = len(c) - 1
+    k = max(0, n - h)  # i < k: the window's end inside the record
+    out[:k] = c[h + 1:h + 1 + k]
+    out[k:] = c[n]
+    m = min(h, n)  # i < m: its start cut at 0, where c is 0
+    out[m:] -= c[:n - m]
+    return out
+
+
+def _level_free(x: np.ndarray, cx: np.ndarray, period: int, out: np.ndarray) -> np.ndarray:
+    """``x`` less its mean over the ``period`` samples centred on each (``period // 2``
+    before; the window kept inside the record at its ends), from the prefix sums ``cx``, into
+    ``out``."""
+    n = len(x)
+    if n < period:  # shorter than a period: the whole record's mean (an IndexError before)
+        out[:] = cx[-1] / n
+    else:
+        sums = cx[period:] - cx[:-period]  # sums[j]: x[j:j + period]
+        first = period // 2  # i < first: the window x[0:period]
+        out[:first] = sums[0]
+        out[first:first + len(sums)] = sums
+        out[first + len(sums):] = sums[-1]
+        out /= period
+    np.subtract(x, out, out=out)
+    return out
+
+
+def _window_means_at(z: np.ndarray, cw: np.ndarray, idx: np.ndarray, h: int) -> np.ndarray:
+    """The means of ``z`` over the windows ``i - h .. i + h`` (cut at the ends) at the sorted
+    ``idx``, weighted by the prefix sums ``cw``: sums of the pieces between the windows'
+    edges, which takes a fraction of the time of the cumulative sum of all of ``z``."""
+    n = len(z)
+    lo, hi = np.maximum(idx - h, 0), np.minimum(idx + h + 1, n)
+    edges = np.unique(np.concatenate(([0], lo, hi)))
+    edges = edges[edges < n]
+    before = np.concatenate(([0.0], np.cumsum(np.add.reduceat(z, edges))))  # z[:edge], z[:n]
+    at = np.append(edges, n)
+    sums = before[np.searchsorted(at, hi)] - before[np.searchsorted(at, lo)]
+    return sums / (cw[hi] - cw[lo])
+
+
 def _hum_estimate_whole(x: np.ndarray, fs: float, freqs, weight: np.ndarray | None = None,
-                        span: float = 1.0, time: np.ndarray | None = None) -> np.ndarray:
+                        span: float = 1.0, time: np.ndarray | None = None,
+                        work: _Work | None = None) -> np.ndarray:
     """The hum of ``x`` at the lines ``freqs`` (Hz, from :func:`mains_hum` or
     :func:`stationary_lines`), as an array to subtract: each line demodulated
     (``x exp(-i 2 pi f t)``), averaged over a centred
@@ -153,55 +269,105 @@ def _hum_estimate_whole(x: np.ndarray, fs: float, freqs, weight: np.ndarray | No
     runs with time, not with the sample count, which a gap in the time axis (samples lost)
     moves away from it (a 33 ms gap shifted 60 Hz hum by a fifth of a period, and the
     estimate around it subtracted a hum of the wrong phase).
+
+    The work, per line and demodulation: the phasors (from short tables where the time axis
+    is regular, :func:`_phasor`), their product with the samples, and the averages where the
+    phase slope is read (every quarter window, from sums of pieces); for the last
+    demodulation, the cumulative sum, the window sums by slices and the modulation back. It
+    is the estimate of demodulating every sample with ``exp`` and averaging by gathers, to
+    rounding (``tests/test_hum.py`` keeps that as its reference). ``work``: the arrays to
+    compute in (:class:`_Work`; None: made here).
     """
     n = len(x)
-    t = np.arange(n) / fs if time is None else np.asarray(time, dtype=np.float64) - time[0]
+    work = _Work(n) if work is None else work
+    count, t, cx, cw, level_free, scratch, phasor_out, z, cz = work.arrays(n)
+    x = np.asarray(x, dtype=np.float64)
+    if time is None:
+        np.divide(count[:n], fs, out=t)
+    else:
+        time = np.asarray(time, dtype=np.float64)
+        np.subtract(time, time[0], out=t)
+    grid = _grid_departure(t, count, scratch)
     hum = np.zeros(n)
-    w = np.ones(n) if weight is None else np.asarray(weight, dtype=np.float64)
-    cw = np.concatenate(([0.0], np.cumsum(w)))
-    cx = np.concatenate(([0.0], np.cumsum(x)))
+    cx[0] = 0.0
+    np.cumsum(x, out=cx[1:])
+    if weight is None:
+        w, cw = None, count  # prefix sums of ones: the sample counts
+    else:
+        w = np.asarray(weight, dtype=np.float64)
+        cw[0] = 0.0
+        np.cumsum(w, out=cw[1:])
+    windows = {}  # half-width -> (weight in each window, windows at least half left in)
+    cz[0] = 0.0
     for f0 in freqs:
         f = float(f0)
         # less its mean over one period of the line (which the mean does not hold): the load's
         # level and its steps, which leaked into averages over part of a window (at the edges
         # of a stretch left out) as much as their own size
         period = max(1, int(round(fs / f)))
-        a = np.clip(np.arange(n) - period // 2, 0, n - period)
-        level_free = x - (cx[a + period] - cx[a]) / period
+        _level_free(x, cx, period, level_free)
+        if w is not None:
+            level_free *= w
         # demodulate at the bin's frequency, refine it from the phase slope, demodulate again
         # (twice at most); modulated back at the frequency of the last demodulation
+        final = False
         for attempt in range(3):
             # samples, half the window: a whole number of periods, one at least (a line
             # under 1 Hz got a window of 3 samples, i.e. the signal itself)
             half = max(1, int(round(0.5 * span * f))) * fs / f
-            lo = np.clip(np.arange(n) - int(round(half)), 0, n)
-            hi = np.clip(np.arange(n) + int(round(half)) + 1, 0, n)
-            z = (level_free * w) * np.exp(-2j * np.pi * f * t)
-            cz = np.concatenate(([0.0], np.cumsum(z)))
-            # windows at least half of whose samples are left in
-            have = (cw[hi] - cw[lo]) >= 0.5 * (2 * int(round(half)) + 1)
-            mean = np.zeros(n, dtype=np.complex128)
+            h = int(round(half))
+            if h not in windows:
+                weights = _window_sums(cw, h, np.empty(n))
+                # windows at least half of whose samples are left in
+                windows[h] = (weights, weights >= 0.5 * (2 * h + 1))
+            weights, have = windows[h]
             if not have.any():  # no window to tell this line by: none subtracted
                 break
-            mean[have] = (cz[hi] - cz[lo])[have] / (cw[hi] - cw[lo])[have]
-            if not have.all():  # across stretches left out: interpolated from either side
-                i_have = np.flatnonzero(have)
-                i_not = np.flatnonzero(~have)
-                mean[i_not] = (np.interp(i_not, i_have, mean.real[i_have])
-                               + 1j * np.interp(i_not, i_have, mean.imag[i_have]))
+            phasor = _phasor(f, t, grid, phasor_out)
+            np.multiply(level_free, phasor, out=z)
             # the phase slope over the middle of the record: the line's frequency offset
-            step = max(1, int(round(half)) // 2)
+            step = max(1, h // 2)
             idx = np.arange(int(half), n - int(half), step)
             idx = idx[have[idx]]  # not the stretches interpolated across
             if attempt == 2 or len(idx) < 3:
+                final = True
                 break
-            phase = np.unwrap(np.angle(mean[idx]))
+            phase = np.unwrap(np.angle(_window_means_at(z, cw, idx, h)))
             offset = np.polyfit(t[idx], phase, 1)[0] / (2.0 * np.pi)
             if abs(offset) < 1e-3:
+                final = True
                 break
             f += offset
-        hum += 2.0 * np.real(mean * np.exp(2j * np.pi * f * t))  # f: that of `mean`
+        if final:  # f: that of `phasor`
+            np.cumsum(z, out=cz[1:])
+            _add_modulated(hum, _window_sums(cz, h, z), weights, have, phasor, scratch)
     return hum
+
+
+def _add_modulated(hum: np.ndarray, sums: np.ndarray, weights: np.ndarray, have: np.ndarray,
+                   phasor: np.ndarray, scratch: np.ndarray) -> None:
+    """Adds to ``hum`` ``2 Re(mean exp(2j pi f t))`` of the window averages ``mean = sums /
+    weights`` where a window ``have``s half its samples or more, else interpolated (real and
+    imaginary parts) from the nearest such windows either side; ``phasor`` is ``exp(-2j pi f
+    t)``. ``sums`` and ``phasor`` are overwritten, ``scratch`` is written."""
+    partial = not have.all()
+    if partial:  # across stretches left out: interpolated from either side
+        i_not = np.flatnonzero(~have)
+        # the windows either side of each such stretch: those np.interp over all the windows
+        # kept would take
+        edges = np.flatnonzero(np.diff(have.view(np.int8)))
+        ends = np.unique(np.concatenate((edges, edges + 1)))
+        ends = ends[have[ends]]
+        mean = sums[ends] / weights[ends]
+        inside = np.interp(i_not, ends, mean.real) + 1j * np.interp(i_not, ends, mean.imag)
+    np.conjugate(phasor, out=phasor)  # exp(2j pi f t)
+    np.multiply(sums, phasor, out=sums)
+    with np.errstate(divide="ignore", invalid="ignore"):  # no weight: interpolated below
+        np.divide(sums.real, weights, out=scratch)
+    if partial:
+        scratch[i_not] = (inside * phasor[i_not]).real
+    scratch *= 2.0
+    hum += scratch
 
 
 __all__ = ["MAINS", "HUM_BLOCK", "hum_estimate", "mains_hum", "stationary_lines"]
