@@ -27,7 +27,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from ingest.recording import CANONICAL_UNITS, IngestError
+from ingest.recording import CANONICAL_UNITS, IngestError, Placeholder, option_text
 from ingest.units import SI_UNITS, UnitError, kind_of, parse_unit, si_factor
 
 #: Canonical channel -> physical kind of its unit (ingest.units kinds).
@@ -277,25 +277,30 @@ def map_channels(
             parse_unit(u)
         except UnitError:
             raise IngestError(path, f"unknown unit {u!r}; give the unit with "
-                              f"units={{{n!r}: '...'}} (command line: --unit '{n}=...')",
+                              f"{option_text('units', {n: Placeholder('UNIT')})}",
                               where=f"column {n!r}") from None
         kinds[n] = kind_of(u)
 
     explicit = dict(explicit or {})
     for key in explicit:
         if key not in CANONICAL_UNITS:
-            raise IngestError(path, f"channels= key {key!r} is not a canonical channel; "
-                              f"known: {sorted(CANONICAL_UNITS)}")
+            raise IngestError(path, f"{key!r} is not a canonical channel (those are "
+                              f"{', '.join(sorted(CANONICAL_UNITS))}), given with "
+                              f"{option_text('channels', {key: explicit[key]})}")
     chosen: dict[str, str] = {}
     for canon, src in explicit.items():
         if src is None:
             continue
         match = _find_source(str(src), names)
         if match is None:
-            raise IngestError(path, f"channels={{{canon!r}: {src!r}}}: no such column; "
-                              f"columns found: {_describe(cols)}")
+            raise IngestError(path, f"no column {src!r} in the file, given with "
+                              f"{option_text('channels', {canon: src})}; columns found: "
+                              f"{_describe(cols)}")
         if match in chosen.values():
-            raise IngestError(path, f"column {match!r} is given for two channels")
+            other = next(c for c, m in chosen.items() if m == match)
+            raise IngestError(path, f"column {match!r} is given for two channels, {other} and "
+                              f"{canon}, with "
+                              f"{option_text('channels', {other: explicit[other], canon: src})}")
         chosen[canon] = match
 
     taken = set(chosen.values())
@@ -312,8 +317,8 @@ def map_channels(
         if len(cands) > 1:
             raise IngestError(
                 path, f"ambiguous torque channel: {_describe((n, unit_of[n]) for n in cands)} "
-                f"could each be it; say which with channels={{'torque': {cands[0]!r}}} "
-                f"(command line: --channel 'torque={cands[0]}'). "
+                f"could each be it; say which with "
+                f"{option_text('channels', {'torque': cands[0]})}. "
                 f"Columns found: {_describe(cols)}")
         if cands:
             chosen["torque"] = cands[0]
@@ -322,7 +327,7 @@ def map_channels(
         raise IngestError(path, "no torque channel (a column named like 'Torque' / "
                           "'Drehmoment' or with a torque unit such as N·m); columns found: "
                           f"{_describe(cols) or 'none'}; say which with "
-                          "channels={'torque': NAME} (command line: --channel torque=NAME)")
+                          f"{option_text('channels', {'torque': Placeholder('NAME')})}")
 
     for canon in ("speed_drive", "speed_driven"):
         if canon in chosen or canon in explicit:
@@ -337,8 +342,8 @@ def map_channels(
         else:
             for n in cands:
                 notes[n] = (f"could be {canon}; kept under its own name because "
-                            f"{len(cands)} columns could (choose with channels={{{canon!r}: "
-                            f"{n!r}}})")
+                            f"{len(cands)} columns could; choose with "
+                            f"{option_text('channels', {canon: n})}")
 
     items: list[tuple[str, tuple[str, str | None]]] = []
     out_kinds: dict[str, str | None] = {}
@@ -354,9 +359,8 @@ def map_channels(
             if not assume_si:
                 raise IngestError(
                     path, f"taken as {canon} but has no unit; give it with "
-                    f"units={{{src!r}: {CANONICAL_UNITS[canon]!r}}} or pass assume_si=True "
-                    f"(command line: --unit '{src}={CANONICAL_UNITS[canon]}' or --assume-si)",
-                    where=f"column {src!r}")
+                    f"{option_text('units', {src: CANONICAL_UNITS[canon]})} or take it as SI "
+                    f"with {option_text('assume_si', True)}", where=f"column {src!r}")
             factor = 1.0
             assumed.add(canon)
         else:

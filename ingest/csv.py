@@ -50,7 +50,8 @@ from ingest.csv_writer import DIALECTS, write_csv
 from ingest.filehash import Fingerprint
 from ingest.mcap_layouts import EPOCH_THRESHOLD_S, MCAP_MAGIC
 from ingest.data_checks import check_and_scan
-from ingest.recording import DataIssue, IngestError, Recording, processing_step
+from ingest.recording import (DataIssue, IngestError, Placeholder, Recording, option_text,
+                              processing_step)
 from ingest.units import kind_of, same_unit, si_factor
 
 
@@ -153,8 +154,8 @@ def read_csv(
             units[k] = unit
         elif unit is not None and bare not in given and same_unit(unit, units[k]) is False:
             raise IngestError(path, f"the header says {unit!r} but the units row says "
-                              f"{units[k]!r}; give the unit with units={{{bare!r}: '...'}} "
-                              f"(command line: --unit '{bare}=...')",
+                              f"{units[k]!r}; give the unit with "
+                              f"{option_text('units', {bare: Placeholder('UNIT')})}",
                               where=f"column {k + 1} ({bare!r})")
     comment = lay.lvm.get("comment_index") if lay.lvm else None  # text, never a channel
     keep = [k for k in range(nf) if k != comment and
@@ -177,8 +178,8 @@ def read_csv(
     for key, unit in given.items():
         hit = [k for k in keep if names[k] == str(key) or headers[k].strip() == str(key)]
         if not hit:
-            raise IngestError(path, f"units= names {str(key)!r} (command line: --unit "
-                              f"'{key}=...'), which is not a column; columns found: "
+            raise IngestError(path, f"no column {str(key)!r} in the file, given with "
+                              f"{option_text('units', {key: unit})}; columns found: "
                               + ", ".join(repr(names[k]) for k in keep))
         for k in hit:
             units[k] = None if unit is None or str(unit).strip() == "" else str(unit)
@@ -245,9 +246,10 @@ def read_csv(
             time_meta.update(form="relative")
     else:
         if not nominal:
-            raise IngestError(path, "no time column and no sample rate in the header; pass "
-                              "rate=<Hz> or time_column=<name> (command line: --rate HZ or "
-                              "--time-column NAME)")
+            raise IngestError(path, "no time column and no sample rate in the header; give "
+                              f"the rate with {option_text('rate', Placeholder('HZ'))} or the "
+                              "time column with "
+                              f"{option_text('time_column', Placeholder('NAME'))}")
         x0 = 0.0
         seg = lay.lvm.get("segment", {}) if lay.lvm else {}
         if "X0" in seg:
@@ -398,8 +400,7 @@ def _other_time_bases(path, t, values, out_names, cmap, source, tcol, names) -> 
         if "torque" in (out_names[k] for k in group):
             raise IngestError(path, f"the torque column {cmap['torque'][0]!r} is sampled on the "
                               f"time column {names[start]!r}, not on {names[tcol]!r}: read it "
-                              f"with time_column={names[start]!r} (command line: "
-                              "--time-column)")
+                              f"with {option_text('time_column', names[start])}")
         out[names[start]] = [out_names[k] for k in group]
     return out
 
@@ -410,14 +411,19 @@ def _find_time_column(path, lay, names, units, keep, time_column) -> int | None:
     if time_column is not None:
         if isinstance(time_column, int):
             if not 0 <= time_column < lay.n_fields:
-                raise IngestError(path, f"time_column={time_column} is out of range "
-                                  f"(0..{lay.n_fields - 1})")
+                # an index is the API's alone: the command line's option names the column
+                raise IngestError(path, f"time column index {time_column}, given with "
+                                  f"time_column={time_column}, is out of range: the file has "
+                                  f"{lay.n_fields} fields, numbered 0 to {lay.n_fields - 1}; "
+                                  "or name the column with "
+                                  f"{option_text('time_column', Placeholder('NAME'))}")
             return time_column
         bare = split_name_unit(time_column)[0]
         for k in keep:
             if names[k] in (time_column, bare) or names[k].lower() == bare.lower():
                 return k
-        raise IngestError(path, f"time_column={time_column!r}: no such column; columns found: "
+        raise IngestError(path, f"no column {time_column!r} in the file, given with "
+                          f"{option_text('time_column', time_column)}; columns found: "
                           f"{[names[k] for k in keep]}")
     if lay.format == "lvm" and lay.lvm.get("x_columns", "").lower().startswith("no"):
         return None
@@ -464,11 +470,12 @@ def _check_wall_clock_hour(path, t: np.ndarray, locate, timezone: str | None = N
         if timezone:
             raise IngestError(path, f"time steps back by {-step[i]:.6g} s as a clock does at "
                               f"the end of daylight-saving time, but not when {timezone} "
-                              "changes its clock: are the times in another zone? (timezone=, "
-                              "command line: --timezone)", where=locate(i + 1))
+                              "changes its clock: are the times in another zone? Give theirs "
+                              f"with {option_text('timezone', Placeholder('ZONE'))}",
+                              where=locate(i + 1))
         raise IngestError(path, f"time steps back by {-step[i]:.6g} s: naive local times across "
-                          "the end of daylight-saving time? Give the logger's zone with "
-                          "timezone='Europe/Berlin' (its IANA name; command line: --timezone)",
+                          "the end of daylight-saving time? Give the logger's zone, its IANA "
+                          f"name, with {option_text('timezone', 'Europe/Berlin')}",
                           where=locate(i + 1))
 
 

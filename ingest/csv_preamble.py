@@ -13,7 +13,7 @@ from typing import Any
 
 import pandas as pd
 
-from ingest.recording import IngestError
+from ingest.recording import IngestError, option_text
 from ingest.units import UREG, UnitError, parse_unit
 
 
@@ -208,8 +208,8 @@ def check_zone(path, timezone: str | None) -> None:
             str(timezone).lower(), list(names), n=1)), None)
         hint = f"did you mean {names[close.lower()]!r}?" if close else \
             "give an IANA name such as 'Europe/Berlin'"
-        raise IngestError(path, f"timezone={timezone!r}: unknown time zone; {hint} (command "
-                          "line: --timezone)") from None
+        raise IngestError(path, f"unknown time zone {timezone!r}, given with "
+                          f"{option_text('timezone', timezone)}; {hint}") from None
 
 
 def _parse_start(text: str, timezone: str | None, time_meta: dict, path=None) -> str | None:

@@ -12,7 +12,7 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 
 from ingest.csv_preamble import _DT_KEYS, _RATE_KEYS, _START_KEYS, _norm_key
-from ingest.recording import Recording
+from ingest.recording import Recording, option_text
 
 
 DIALECTS = ("plain", "semicolon_decimal_comma", "header", "tab")
@@ -45,7 +45,7 @@ def write_csv(recording: Recording, path: str | Path, *, dialect: str = "plain",
     if dialect not in DIALECTS:
         raise ValueError(f"unknown CSV dialect {dialect!r}; known: {DIALECTS}")
     if path.exists() and not force:
-        raise FileExistsError(f"{path}: exists; pass force=True to overwrite")
+        raise FileExistsError(f"{path}: exists; overwrite it with {option_text('force', True)}")
     data = recording.data
     chan_meta = recording.meta.get("channels") or {}
     names = ["time"] + [str(c) for c in data.columns]

@@ -28,7 +28,7 @@ from typing import IO, Any
 
 from ingest.csv import read_csv
 from ingest.mcap import MCAP_MAGIC, read_mcap
-from ingest.recording import IngestError, Recording
+from ingest.recording import IngestError, Recording, option_text
 
 #: Bytes looked at to recognise a format.
 SNIFF_BYTES = 65536
@@ -195,21 +195,28 @@ def read(path: str | Path, *, format: str | None = None, **options: Any) -> Reco
     else:
         by_name = {f.name: f for f in FORMATS}
         if format not in by_name:
-            raise IngestError(path, f"format={format!r} unknown; known: {sorted(by_name)}")
+            raise IngestError(path, f"unknown format {format!r}, given with "
+                              f"{option_text('format', format)}; the formats are "
+                              f"{', '.join(map(repr, sorted(by_name)))}")
         fmt = by_name[format]
     options = {k: v for k, v in options.items() if v is not None}
     if fmt.reader is not read_mcap:
         options = {k: v for k, v in options.items() if k not in MCAP_HINTS}
         wrong = sorted(set(options) & MCAP_ONLY)
         if wrong:
-            raise IngestError(path, f"option(s) {', '.join(wrong)} apply to MCAP files only; "
-                              f"this file is {fmt.name}")
+            raise IngestError(path, f"{_options(wrong)} apply to MCAP files only; this file "
+                              f"is {fmt.name}")
     else:
         wrong = sorted(set(options) & TEXT_ONLY)
         if wrong:
-            raise IngestError(path, f"option(s) {', '.join(wrong)} apply to text files (CSV, "
-                              f"LVM, catman) only; this file is {fmt.name}")
+            raise IngestError(path, f"{_options(wrong)} apply to text files (CSV, LVM, "
+                              f"catman) only; this file is {fmt.name}")
     return fmt.reader(path, **options)
+
+
+def _options(keywords: list[str]) -> str:
+    """'the option(s) time_column= (command line: --time-column), timezone= (...)'."""
+    return "the option(s) " + ", ".join(option_text(k) for k in keywords)
 
 
 __all__ = ["Format", "FORMATS", "MCAP_ONLY", "TEXT_ONLY", "read", "sniff"]

@@ -47,7 +47,7 @@ from mcap.reader import make_reader
 from tqdm import tqdm
 
 from ingest.filehash import fingerprint_file
-from ingest.recording import IngestError, Recording
+from ingest.recording import IngestError, Recording, option_text
 
 from ingest.mcap_blocks import read_block_rows
 from ingest.mcap_build import _build, _stored_meta, _window
@@ -151,9 +151,12 @@ def read_mcap(
     """
     path = Path(path)
     if axis not in ("x", "y", "z"):
-        raise IngestError(path, f"axis={axis!r}: must be 'x', 'y' or 'z'")
+        raise IngestError(path, f"unknown vector axis {axis!r}, given with "
+                          f"{option_text('axis', axis)}; the axes are 'x', 'y' and 'z'")
     if reader not in MESSAGE_READERS:
-        raise IngestError(path, f"reader={reader!r}: must be one of {sorted(MESSAGE_READERS)}")
+        raise IngestError(path, f"unknown message reader {reader!r}, given with "
+                          f"{option_text('reader', reader)}; the readers are "
+                          f"{', '.join(map(repr, sorted(MESSAGE_READERS)))}")
     if isinstance(topics, str):
         topics = [topics]
     topics = None if topics is None else list(topics)
@@ -206,7 +209,8 @@ def _read(fh, size, path, *, channels, topics, start, end, axis, progress, units
         if topics is not None:
             missing = [t for t in topics if t not in by_topic]
             if missing:
-                raise IngestError(path, f"no topic {missing[0]!r}; topics found: "
+                raise IngestError(path, f"no topic {missing[0]!r} in the file, given with "
+                                  f"{option_text('topics', topics)}; topics found: "
                                   f"{sorted(by_topic) or 'none'}")
         counts = dict(summary.statistics.channel_message_counts) if summary.statistics else {}
         selected = topics if topics is not None else sorted(by_topic)
@@ -266,7 +270,8 @@ def _read(fh, size, path, *, channels, topics, start, end, axis, progress, units
             seen = set(plan.topics) | set(plan.skipped)
             missing = [t for t in topics if t not in seen]
             if missing:
-                raise IngestError(path, f"no topic {missing[0]!r}; topics found: "
+                raise IngestError(path, f"no topic {missing[0]!r} in the file, given with "
+                                  f"{option_text('topics', topics)}; topics found: "
                                   f"{sorted(state.get('topics_seen', ())) or 'none'}")
     state["plan"] = plan
     return state

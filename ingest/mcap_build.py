@@ -16,7 +16,8 @@ from ingest.channels import map_channels
 from ingest.data_checks import AxisFacts, check_and_scan
 from ingest.mcap_collect import TimeOutOfRange, _Plan, _axis, _iso
 from ingest.mcap_layouts import EPOCH_THRESHOLD_S, META_RECORD, _NS, _label
-from ingest.recording import DataIssue, IngestError, Recording, processing_step
+from ingest.recording import (DataIssue, IngestError, Placeholder, Recording, option_text,
+                              processing_step)
 
 
 def _stored_meta(metadata: dict[str, dict[str, str]]) -> dict[str, Any] | None:
@@ -61,7 +62,8 @@ def _build(path, state, sha256, fingerprint, *, channels, start, end, sort, unit
         if len(t) != len(time) or not np.array_equal(t, time):
             raise IngestError(path, f"topics {cols[0].topic!r} ({len(time)} samples{counted}) "
                               f"and {c.topic!r} ({len(t)} samples) are not sampled at the same "
-                              "times; read them one at a time with topics=[...]")
+                              "times; read them one at a time, as with "
+                              f"{option_text('topics', [cols[0].topic])}")
     start_time_source = None
     if start_time:
         start_time_source = "log time" if cols[0].layout.time_kind == "log" else "payload"
@@ -227,8 +229,10 @@ def _window_bound(value, start_time: str | None, a0: float) -> float | None:
         stamp = pd.Timestamp(value)
         stamp = stamp.tz_localize("UTC") if stamp.tzinfo is None else stamp.tz_convert("UTC")
         if start_time is None:
-            raise ValueError("absolute window bound but the file gives no absolute start time; "
-                             "give start=/end= in seconds")
+            raise ValueError("an absolute window bound (a date and time) but the file gives "
+                             "no absolute start time; give the window in seconds on the "
+                             f"recording's axis, with {option_text('start', Placeholder('S'))} "
+                             f"and {option_text('end', Placeholder('S'))}")
         return a0 + (stamp - pd.Timestamp(start_time)).total_seconds()
     return float(value)
 
@@ -242,13 +246,17 @@ def _window(path, start, end, start_time, a0) -> tuple[float | None, float | Non
     # an infinite bound on its own side is no bound (--end inf: to the end); NaN is no time
     for name, v in (("start", s), ("end", e)):
         if v is not None and np.isnan(v):
-            raise IngestError(path, f"{name}=nan is not a time; give seconds or leave it out")
+            raise IngestError(path, f"the window's {name} is NaN, not a time, given with "
+                              f"{option_text(name, float(v))}; give seconds or leave it out")
     if s == -np.inf:
         s = None
     if e == np.inf:
         e = None
     if s == np.inf or e == -np.inf:
-        raise IngestError(path, f"empty time window: start={start!r}, end={end!r}")
+        name, value, how = ("start", s, "starts at +inf") if s == np.inf else \
+            ("end", e, "ends at -inf")
+        raise IngestError(path, f"empty time window: it {how}, given with "
+                          f"{option_text(name, value)}")
     if s is not None and e is not None and e <= s:
         raise IngestError(path, f"empty time window: end ({e:g} s) is not after start ({s:g} s)")
     return s, e

@@ -28,7 +28,7 @@ from ingest.mcap_layouts import (
     _REGULAR_TIME,
     regular_clock,
 )
-from ingest.recording import CANONICAL_UNITS, Recording, processing_step
+from ingest.recording import CANONICAL_UNITS, Recording, option_text, processing_step
 
 
 def _jsonable(obj: Any) -> Any:
@@ -101,7 +101,7 @@ def write_mcap(recording: Recording, path: str | Path, *, force: bool = False,
     """
     path = Path(path)
     if path.exists() and not force:
-        raise FileExistsError(f"{path} exists; pass force=True (--force) to overwrite it")
+        raise FileExistsError(f"{path}: exists; overwrite it with {option_text('force', True)}")
     data = recording.data
     if not len(data):
         raise ValueError("cannot write an empty recording")

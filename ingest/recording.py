@@ -5,6 +5,8 @@ Every reader returns a :class:`Recording`: a time-indexed :class:`pandas.DataFra
 plus a metadata dict whose keys are fixed here (``META_KEYS``), so that a CSV reader and an MCAP
 reader hand back the same thing. Readers never repair data silently: what they find goes into
 ``meta["issues"]`` (a list of :class:`DataIssue` dicts) or is raised as an :class:`IngestError`.
+An error about an option names it as both its users type it, the API's keyword and the
+``clutchbench`` option (:func:`option_text`, :data:`COMMAND_LINE_OPTIONS`).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import copy as _copy
 import dataclasses
 import datetime as _dt
 import hashlib
+import shlex
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -73,6 +76,60 @@ class IngestError(ValueError):
         if where:
             parts.append(where)
         super().__init__(": ".join(parts + [message]))
+
+
+#: The ``clutchbench`` option that sets each keyword of the readers and writers that the
+#: command line offers, spelt as toolkit/cli/arguments.py adds them. ``ingest`` never imports
+#: ``toolkit``, so the spellings are kept here, once, for every message that says how to give
+#: an option (tests/test_reader_messages.py checks each against the command's parsers). A
+#: keyword not here (``format``, ``axis``, ``reader``, ...) has no option: its messages name
+#: the keyword alone.
+COMMAND_LINE_OPTIONS = {"channels": "--channel", "units": "--unit", "assume_si": "--assume-si",
+                        "sort": "--sort", "timezone": "--timezone", "rate": "--rate",
+                        "time_column": "--time-column", "topics": "--topic", "start": "--start",
+                        "end": "--end", "force": "--force"}
+
+
+class Placeholder(str):
+    """A value the user fills in, written bare in both spellings: ``NAME`` in
+    ``channels={'torque': NAME} (command line: --channel torque=NAME)``."""
+
+    def __repr__(self) -> str:
+        return str(self)
+
+
+_UNSET = object()
+
+
+def option_text(keyword: str, value: Any = _UNSET) -> str:
+    """How to give option ``keyword`` (set to ``value``), for a caller of the API and a user of
+    the command line alike: the keyword as Python spells it, then the option in parentheses.
+
+    Every reader message about an option says first, in words, what is wrong, then this:
+    "... given with <it>" for the value that is wrong, "give ... with <it>" for the remedy::
+
+        option_text("channels", {"torque": "MD1 Torque"})
+        -> "channels={'torque': 'MD1 Torque'} (command line: --channel 'torque=MD1 Torque')"
+        option_text("assume_si", True) -> "assume_si=True (command line: --assume-si)"
+        option_text("timezone") -> "timezone= (command line: --timezone)"
+        option_text("axis", "w") -> "axis='w'"
+
+    A mapping is one ``KEY=VALUE`` option each (an empty right side for None), a list one
+    option per item; the command-line values are quoted for a POSIX shell."""
+    api = f"{keyword}=" if value is _UNSET else f"{keyword}={value!r}"
+    flag = COMMAND_LINE_OPTIONS.get(keyword)
+    if flag is None:
+        return api
+    if value is _UNSET or value is True:
+        typed = [flag]
+    elif isinstance(value, Mapping):
+        typed = [f"{flag} " + shlex.quote(f"{k}={'' if v is None else v}")
+                 for k, v in value.items()]
+    elif isinstance(value, (list, tuple)):
+        typed = [f"{flag} {shlex.quote(str(v))}" for v in value]
+    else:
+        typed = [f"{flag} {shlex.quote(str(value))}"]
+    return f"{api} (command line: {' '.join(typed)})"
 
 
 @dataclasses.dataclass(frozen=True)

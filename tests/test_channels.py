@@ -101,7 +101,7 @@ def test_missing_torque_lists_columns():
 
 
 def test_explicit_unknown_column():
-    with pytest.raises(IngestError, match="no such column"):
+    with pytest.raises(IngestError, match="no column 'MD2' in the file"):
         map_channels([("Torque", "N·m")], {"torque": "MD2"}, path="f.csv")
 
 

@@ -333,20 +333,21 @@ def test_a_text_only_option_for_an_mcap_file_is_one_line(capsys, command):
     assert code == 2 and "Traceback" not in err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "json_single.mcap" in lines[0]
-    assert "option(s) --timezone apply to text files (CSV, LVM, catman) only" in lines[0]
+    assert "option(s) timezone= (command line: --timezone) apply to text files (CSV, LVM, " \
+           "catman) only" in lines[0]
 
 
 @pytest.mark.parametrize("argv, flags", [
-    (["info", "{csv}", "--topic", "/x"], "--topic/--topics"),
-    (["detect", "{csv}", "--topics", "/x,/y"], "--topic/--topics"),
-    (["convert", "{csv}", "{out}", "--start", "1", "--end", "2"], "--end, --start"),
+    (["info", "{csv}", "--topic", "/x"], "topics= (command line: --topic)"),
+    (["detect", "{csv}", "--topics", "/x,/y"], "topics= (command line: --topic)"),
+    (["convert", "{csv}", "{out}", "--start", "1", "--end", "2"],
+     "end= (command line: --end), start= (command line: --start)"),
     (["info", "{mcap}", "--time-column", "t", "--timezone", "Europe/Berlin"],
-     "--time-column, --timezone")])
+     "time_column= (command line: --time-column), timezone= (command line: --timezone)")])
 def test_options_for_the_other_format_are_named_as_typed(capsys, tmp_path, argv, flags):
     """The refusal of options for the other format named ingest.read's keywords ('option(s)
     time_column, timezone apply to text files ...', 'option(s) topics apply to MCAP files
-    only'), not the flags given; it names the flags now (the API's message is unchanged,
-    test_formats)."""
+    only'), not the flags given; it names both now (ingest.recording.option_text)."""
     src = tmp_path / "x.csv"
     src.write_text("time [s],Torque [N*m]\n0,1\n0.001,2\n0.002,3\n0.003,4\n", encoding="utf-8")
     names = {"{csv}": str(src), "{out}": str(tmp_path / "y.mcap"),
@@ -365,7 +366,8 @@ def test_rate_and_time_column_options_read_a_file_that_states_neither(capsys, tm
     bare = tmp_path / "bare.csv"
     bare.write_text("Torque [N·m]\n1\n2\n3\n4\n")
     code, _, err = run(capsys, "info", bare)
-    assert code == 2 and "(command line: --rate HZ or --time-column NAME)" in err
+    assert code == 2 and "rate=HZ (command line: --rate HZ)" in err
+    assert "time_column=NAME (command line: --time-column NAME)" in err
     code, out, _ = run(capsys, "info", bare, "--rate", "500", "--json")
     summary = json.loads(out)[0]
     assert summary["nominal_rate_hz"] == 500.0 and summary["duration_s"] == 3 / 500.0

@@ -407,14 +407,15 @@ def test_an_unknown_zone_is_an_error_whatever_the_file(tmp_path):
     path = tmp_path / "start.csv"
     path.write_text("Start time: 2024-05-14 10:00:00\nSample rate: 1 kHz\n\nTorque [N·m]\n1\n2\n")
     for name in (path, _p("plain_comma.csv")):
-        with pytest.raises(IngestError, match=r"timezone='Europe/Berln': unknown time zone; "
-                                              r"did you mean 'Europe/Berlin'\? \(command line: "
-                                              r"--timezone\)"):
+        with pytest.raises(IngestError, match=r"unknown time zone 'Europe/Berln', given with "
+                                              r"timezone='Europe/Berln' \(command line: "
+                                              r"--timezone Europe/Berln\); did you mean "
+                                              r"'Europe/Berlin'\?"):
             read_csv(name, timezone="Europe/Berln")
     # the names are case-sensitive: the one meant is named
     with pytest.raises(IngestError, match=r"did you mean 'Europe/Berlin'\?"):
         read_csv(path, timezone="europe/berlin")
-    with pytest.raises(IngestError, match=r"unknown time zone; give an IANA name"):
+    with pytest.raises(IngestError, match=r"unknown time zone .*; give an IANA name"):
         read_csv(path, timezone="Mars/Olympus")
 
 
@@ -678,7 +679,7 @@ def test_options_time_column_rate_and_unknown():
     np.testing.assert_allclose(rec.time, I / 500.0)
     assert "time" in rec.data.columns and rec.meta["nominal_rate"] == 500.0
     assert rec.meta["channels"]["time"]["si_unit"] == "s"
-    with pytest.raises(IngestError, match="no such column"):
+    with pytest.raises(IngestError, match="no column 'zeit' in the file"):
         read_csv(_p("plain_comma.csv"), time_column="zeit")
     with pytest.raises(TypeError, match="unexpected option"):
         read_csv(_p("plain_comma.csv"), skiprows=3)

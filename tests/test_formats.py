@@ -92,7 +92,7 @@ def test_latin1_text_is_text_not_binary(tmp_path):
 def test_mcap_only_options_on_text_are_refused():
     src = DATA / "csv" / "plain_comma.csv"
     for option in sorted(MCAP_ONLY):
-        with pytest.raises(IngestError, match=f"{option} apply to MCAP files only"):
+        with pytest.raises(IngestError, match=f"{option}= .*apply to MCAP files only"):
             ingest.read(src, **{option: 1})
     # None means "not given" (what the CLI passes for an absent flag)
     assert len(ingest.read(src, topics=None, start=None).data) == 20
@@ -101,7 +101,7 @@ def test_mcap_only_options_on_text_are_refused():
 def test_explicit_format_and_unknown_format(tmp_path):
     src = DATA / "csv" / "plain_comma.csv"
     assert ingest.read(src, format="csv").meta["format"] == "csv"
-    with pytest.raises(IngestError, match="format='hdf5' unknown"):
+    with pytest.raises(IngestError, match="unknown format 'hdf5', given with format='hdf5'"):
         ingest.read(src, format="hdf5")
     with pytest.raises(IngestError, match="not an MCAP file"):
         ingest.read(src, format="mcap")

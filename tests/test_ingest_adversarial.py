@@ -78,7 +78,7 @@ def test_naive_times_that_cannot_be_placed_are_a_clear_error(tmp_path):
                                                   "2024-03-31 02:30:00.001"])
     with pytest.raises(IngestError, match=r"skipped\.csv: .*nonexistent"):
         ingest.read(skipped, timezone="Europe/Berlin")
-    with pytest.raises(IngestError, match=r"inside\.csv: timezone='Mars/Olympus': unknown"):
+    with pytest.raises(IngestError, match=r"inside\.csv: unknown time zone 'Mars/Olympus'"):
         ingest.read(inside, timezone="Mars/Olympus")
 
 
@@ -165,7 +165,8 @@ def test_infinite_window_bounds_are_no_bound(small_mcap, tmp_path, unindexed):
     rec = ingest.read(path, start=1.0, end=math.inf)
     assert rec.data.equals(whole.data[whole.data.index >= 1.0])
     for kw in ({"start": math.nan}, {"end": math.nan}):
-        with pytest.raises(IngestError, match=r"\.mcap: (start|end)=nan is not a time"):
+        with pytest.raises(IngestError, match=r"\.mcap: the window's (start|end) is NaN, not a "
+                                              r"time, given with (start|end)=nan"):
             ingest.read(path, **kw)
     for kw in ({"start": math.inf}, {"end": -math.inf}):
         with pytest.raises(IngestError, match=r"\.mcap: empty time window"):
@@ -178,7 +179,7 @@ def test_cli_convert_end_inf_is_a_whole_read(small_mcap, tmp_path, capsys):
     assert len(ingest.read(out).data) == 3000
     assert main(["convert", str(small_mcap), str(tmp_path / "x.csv"), "--start", "nan"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "start=nan is not a time" in err
+    assert err.count("\n") == 1 and "start is NaN, not a time" in err and "--start nan" in err
     assert not (tmp_path / "x.csv").exists()
 
 
@@ -883,7 +884,7 @@ def test_two_topics_on_different_clocks_are_an_error_saying_what_was_counted(tmp
                               data=json.dumps({"speed_drive": 300.0}).encode())
         w.finish()
     with pytest.raises(IngestError, match="not sampled at the same times; read them one at a "
-                                          "time with topics") as err:
+                                          "time, as with topics") as err:
         ingest.read(path, progress=False, **window)
     assert ("in the chunks read for the window" in str(err.value)) == bool(window)
     assert "'/torque' (1000 samples)" in str(err.value) or window
@@ -926,8 +927,8 @@ def test_units_override_reaches_the_time_column_and_names_only_columns(tmp_path)
     # the header text names the column as well as its bare name
     back = ingest.read(said, units={"Moment [N·m]": "kN*m"})
     np.testing.assert_allclose(back.data["torque"], 1000.0 * np.arange(1, 6))
-    with pytest.raises(IngestError, match=r"units= names 'Momnet' .*--unit.*not a column; "
-                                          r"columns found: 'Zeit', 'Moment'"):
+    with pytest.raises(IngestError, match=r"no column 'Momnet' in the file, given with "
+                                          r"units=.*--unit.*; columns found: 'Zeit', 'Moment'"):
         ingest.read(said, units={"Momnet": "kN*m"})
 
 

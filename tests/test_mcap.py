@@ -174,8 +174,8 @@ def test_topic_selection():
     assert list(only.data.columns) == ["torque"]
     np.testing.assert_array_equal(only.torque, both.torque)
     assert only.meta["processing"][-1]["params"]["topics"] == ["/torque"]
-    with pytest.raises(IngestError, match=r"no topic '/nope'; topics found: \['/speed_drive', "
-                                          r"'/torque'\]"):
+    with pytest.raises(IngestError, match=r"no topic '/nope' in the file, .*; topics found: "
+                                          r"\['/speed_drive', '/torque'\]"):
         read("ros2_float64", topics=["/nope"])
     with pytest.raises(IngestError, match="no torque channel"):
         read("ros2_float64", topics=["/speed_drive"])
@@ -238,7 +238,8 @@ def test_ambiguous_torque_lists_the_fields_and_explicit_channels_win(tmp_path):
                                               "kind": "torque"}
     np.testing.assert_allclose(rec.data["speed_drive"], 2 * np.pi, rtol=1e-15)
     assert rec.meta["processing"][-1]["params"]["channels"] == {"torque": "Torque B"}
-    with pytest.raises(IngestError, match=r"no such column; columns found: 'Torque A'"):
+    with pytest.raises(IngestError, match=r"no column 'MD1' in the file, .*; columns found: "
+                                          r"'Torque A'"):
         read_mcap(p, progress=False, channels={"torque": "MD1"})
 
 

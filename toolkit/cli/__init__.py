@@ -17,7 +17,7 @@ import sys
 from ingest.recording import IngestError
 from ingest.units import UnitError
 from toolkit import __version__
-from toolkit.cli.arguments import SubcommandParser, name_read_flags
+from toolkit.cli.arguments import SubcommandParser
 from toolkit.errors import InputError
 
 #: The order ``clutchbench --help`` lists subcommands in, from a recording to a verdict; a
@@ -84,7 +84,7 @@ def _one_line(exc: BaseException) -> str:
     text = str(exc)
     if isinstance(exc, OSError) and exc.filename and exc.strerror:
         text = f"{exc.filename}: {exc.strerror}"
-    return " ".join(name_read_flags(text).split())
+    return " ".join(text.split())
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import difflib
 import math
-import re
 
 from toolkit.errors import InputError
 
@@ -157,25 +156,6 @@ def add_topic_options(p: argparse.ArgumentParser) -> None:
                    help="an MCAP topic to read (repeat for several)")
     p.add_argument("--topics", dest="topics", action="extend", type=comma_list,
                    metavar="A,B", help="MCAP topics to read, comma-separated")
-
-
-#: The keywords of :func:`ingest.read` that the reading options and convert's window set, by
-#: the flag that sets them: read's errors name its keywords.
-READ_FLAGS = {"channels": "--channel/--channels", "units": "--unit", "assume_si": "--assume-si",
-              "sort": "--sort", "timezone": "--timezone", "rate": "--rate",
-              "time_column": "--time-column", "topics": "--topic/--topics", "start": "--start",
-              "end": "--end"}
-
-
-def name_read_flags(text: str) -> str:
-    """:func:`ingest.read`'s refusal of options for the file's format ('option(s) time_column,
-    timezone apply to text files ... only') with the flags the user typed ('--time-column,
-    --timezone'); any other text as it is."""
-    found = re.search(r"option\(s\) ([\w, ]+?) apply to ", text)
-    if not found:
-        return text
-    flags = [READ_FLAGS.get(name.strip(), name.strip()) for name in found.group(1).split(",")]
-    return text[:found.start(1)] + ", ".join(flags) + text[found.end(1):]
 
 
 def reading_options(args: argparse.Namespace) -> dict:
