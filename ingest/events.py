@@ -394,7 +394,7 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         if len(glitches):
             if x is x_raw:
                 x = x_raw.copy()
-            patch_glitches(x, glitches)
+            patch_glitches(x, glitches, opts["glitch_threshold"] * sigma_x)
     x_unfiltered = x
     # 2. low-pass
     if opts["lowpass"] is not None:

@@ -3,7 +3,9 @@
 Used by :mod:`ingest.events` (step 1 of its detection): a glitch is never a peak and never an
 event. :func:`find_glitches` finds runs of 1 to ``width`` samples that leave the reading and
 come back (a median-of-3 test with curvature and isolation checks; longer runs against the
-chord of their neighbours); :func:`patch_glitches` bridges them by a straight line.
+chord of their neighbours), unless the samples on either side follow a pattern that continues
+through them (a mode sampled coarsely); :func:`patch_glitches` bridges them by a straight line,
+or by that pattern's continuation where the samples either side follow one.
 """
 
 from __future__ import annotations
@@ -27,6 +29,12 @@ def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0, width: int = 1) -
     the chord between the next samples out is not twice as far from it (a smooth peak over
     ``w`` samples, however large, curves: about 8/3 for three samples, 3 for two). Runs
     that touch a single-sample glitch are left to that test.
+
+    Neither is a glitch when the samples on one side of it follow a pattern that continues
+    through it (:func:`_continues_pattern`): a mode of a few samples a period (170-460 Hz at
+    1 kHz, a stiff bench) passes the tests above, its half-periods taken for bursts, and was
+    removed (a 180 Hz engagement measured 17.7 of its 20 N·m, flagged glitch_removed;
+    ``tests/test_glitches.py``).
     """
     n = len(x)
     if n < 5 or not np.isfinite(sigma) or sigma <= 0:
@@ -64,6 +72,7 @@ def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0, width: int = 1) -
         # glitch)
         ok &= np.abs(x[cand + 1] - x[cand - 1]) < np.abs(d1)
         single = cand[ok]
+        single = single[~_continues_pattern(x, single, 1, lim)]
     if width < 2:
         return single
     out = [single]
@@ -108,13 +117,112 @@ def _glitch_runs(x: np.ndarray, cand: np.ndarray, w: int, lim: float) -> np.ndar
         inner = np.abs(np.diff(run, axis=1)).max(axis=1)
         edges = np.minimum(np.abs(run[:, 0] - a), np.abs(c - run[:, -1]))
         ok &= edges > 3.0 * inner
-    return cand[ok]
+    cand = cand[ok]
+    return cand[~_continues_pattern(x, cand, w, lim)]
 
 
-def patch_glitches(x: np.ndarray, idx: np.ndarray) -> None:
+#: samples on each side of a candidate run that :func:`_continues_pattern` fits (12: two
+#: periods of a 180 Hz mode at 1 kHz, ten equations for the four unknowns)
+PATTERN_SAMPLES = 12
+#: a side's fit is a pattern when its rms residual is under this fraction of the glitch
+#: threshold (the recurrence's own noise is sigma sqrt(1 + p^2 + q^2), at most 2.45 sigma)
+PATTERN_FIT_RMS = 0.5
+#: and it explains the run when every sample is within the glitch threshold of its prediction,
+#: or this many of the fit's rms residuals where that is more (near Nyquist the prediction,
+#: carried through the run, has about twice the noise of a chord)
+PATTERN_TOLERANCE = 3.0
+
+
+def _continues_pattern(x: np.ndarray, cand: np.ndarray, w: int, lim: float) -> np.ndarray:
+    """For each candidate run ``x[i:i + w]`` (``i`` in ``cand``), whether the samples on one
+    side of it follow a pattern that continues through it: a sampled oscillation, not a
+    glitch.
+
+    A damped sinusoid on a level and a ramp, sampled at any rate above twice its frequency,
+    obeys ``x[j] = p x[j-1] + q x[j-2] + c + d j`` exactly (``p = 2 r cos(wT)``, ``q = -r^2``);
+    one oscillation, however few samples a period (near Nyquist too), is predicted from its own
+    past, where the chord of the neighbours (the tests of :func:`find_glitches`) only holds
+    for curves that are smooth over the run. The recurrence is fitted to each side of the run
+    (:func:`_pattern_predictions`). A side explains the run when its fit is at the noise (rms
+    residual under :data:`PATTERN_FIT_RMS` of ``lim``: 4 sigma at 8 sigma; a step or another
+    glitch in it is not a pattern) and every sample of the run is within ``lim`` of its
+    prediction (or :data:`PATTERN_TOLERANCE` rms residuals): a glitch is ``lim`` away from
+    where the reading should be by every credible account of where that is. A glitch on a
+    ringing engagement is ``lim`` from the ringing's continuation, and stays a glitch.
+
+    What it cannot tell: equal spikes every second or third sample are a level plus a line at
+    half or a third of the rate, sample for sample; they are taken for one.
+    """
+    explained = np.zeros(len(cand), dtype=bool)
+    for pred, rms in _pattern_predictions(x, cand, w):
+        with np.errstate(invalid="ignore"):  # NaN: no such side (the record's end)
+            worst = np.abs(x[cand[:, None] + np.arange(w)] - pred).max(axis=1)
+            explained |= ((rms < PATTERN_FIT_RMS * lim)
+                          & (worst < np.maximum(lim, PATTERN_TOLERANCE * rms)))
+    return explained
+
+
+def _pattern_predictions(x: np.ndarray, cand: np.ndarray, w: int):
+    """The recurrence of :func:`_continues_pattern` fitted by least squares to the
+    :data:`PATTERN_SAMPLES` samples before each run ``x[i:i + w]`` and, run backwards, to
+    those after it (each side alone: at an engagement's onset the samples before are the
+    flat pre level, a pattern that does not continue), and carried through the run.
+
+    Two pairs (before, after) of the predicted run ``(len(cand), w)``, in the run's order,
+    and the fit's rms residual ``(len(cand),)``; NaN and inf where the record ends first.
+    """
+    K = PATTERN_SAMPLES
+    m, n = len(cand), len(x)
+    out = []
+    for side in ("before", "after"):
+        pred = np.full((m, w), np.nan)
+        rms = np.full(m, np.inf)
+        if side == "before":
+            have = np.flatnonzero(cand - K >= 0)
+        else:
+            have = np.flatnonzero(cand + w + K <= n)
+        # in chunks: a record ringing at 300 Hz throughout has a candidate every few samples
+        for lo in range(0, len(have), 1 << 14):
+            at = have[lo:lo + (1 << 14)]
+            if side == "before":
+                idx = (cand[at] - K)[:, None] + np.arange(K)  # oldest first, x[i - 1] last
+            else:
+                idx = (cand[at] + w + K - 1)[:, None] - np.arange(K)  # x[i + w] last
+            win = x[idx]
+            level = win.mean(axis=1, keepdims=True)  # centred: the normal equations keep
+            win = win - level                          # their precision on a large level
+            j = np.arange(2, K, dtype=np.float64) - K / 2.0
+            design = np.stack(np.broadcast_arrays(win[:, 1:-1], win[:, :-2], 1.0, j), axis=-1)
+            target = win[:, 2:]
+            normal = np.einsum("mti,mtj->mij", design, design)
+            # a ridge of 1e-9 of the trace: a reading without an oscillation (a constant, a
+            # ramp) leaves the recurrence undetermined, and any solution predicts it
+            normal += (1e-9 * np.trace(normal, axis1=1, axis2=2) + 1e-300)[:, None, None] \
+                * np.eye(4)
+            coef = np.linalg.solve(normal, np.einsum("mti,mt->mi", design, target)[..., None])
+            resid = target - (design @ coef)[..., 0]
+            rms[at] = np.sqrt((resid ** 2).sum(axis=1) / (K - 2 - 4))
+            p, q, c, d = (coef[:, k, 0] for k in range(4))
+            prev, prev2 = win[:, -1], win[:, -2]
+            ahead = np.empty((len(win), w))
+            for k in range(w):
+                ahead[:, k] = p * prev + q * prev2 + c + d * (K / 2.0 + k)
+                prev2, prev = prev, ahead[:, k]
+            ahead += level
+            pred[at] = ahead if side == "before" else ahead[:, ::-1]
+        out.append((pred, rms))
+    return out
+
+
+def patch_glitches(x: np.ndarray, idx: np.ndarray, lim: float | None = None) -> None:
     """Replace, in place, each run of consecutive indices ``idx`` (sorted; from
     :func:`find_glitches`) by the straight line between the samples either side of it (one
-    sample: their mean)."""
+    sample: their mean), or, given ``lim`` (the threshold of :func:`find_glitches`, N·m), by
+    the continuation of the pattern the samples either side follow where one does (the mean
+    of both sides' predictions where both do; :func:`_pattern_predictions`, credible as in
+    :func:`_continues_pattern`): on a mode of a few samples a period the line cuts the crest
+    the glitch sat on (a 30 N·m glitch on the peak of a 180 Hz engagement left 12.3 of its
+    20 N·m)."""
     if not len(idx):
         return
     first = np.concatenate(([True], np.diff(idx) != 1))
@@ -123,7 +231,22 @@ def patch_glitches(x: np.ndarray, idx: np.ndarray) -> None:
     run = np.repeat(np.arange(len(starts)), lengths)
     before, after = x[starts - 1], x[starts + lengths]
     frac = (idx - starts[run] + 1) / (lengths[run] + 1)
-    x[idx] = before[run] + frac * (after[run] - before[run])
+    fill = before[run] + frac * (after[run] - before[run])
+    if lim is not None:
+        # every prediction from the unpatched record (a glitch in a side's samples makes
+        # that side's fit no pattern)
+        for w in np.unique(lengths):
+            which = np.flatnonzero(lengths == w)
+            total = np.zeros((len(which), w))
+            count = np.zeros(len(which))
+            for pred, rms in _pattern_predictions(x, starts[which], int(w)):
+                ok = rms < PATTERN_FIT_RMS * lim
+                total[ok] += pred[ok]
+                count += ok
+            use = count > 0
+            at = (np.flatnonzero(first)[which[use]][:, None] + np.arange(w)).ravel()
+            fill[at] = (total[use] / count[use, None]).ravel()
+    x[idx] = fill
 
 
 __all__ = ["find_glitches", "patch_glitches"]
