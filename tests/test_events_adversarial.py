@@ -214,8 +214,9 @@ def test_an_engagement_early_in_a_short_record_is_found(t0, duration):
     """0.25-0.35 s records with the engagement 50-70 ms in: the 30 ms left out before each
     candidate stretch left under 20 quiet samples, the MAD of the whole (mostly engagement)
     statistic stood, and no event was found. The smoothing's reach (5 samples) is then left
-    out instead. (An onset within ~45 ms of the start of such a record is still missed: too
-    few samples before it to tell its noise; docs/detection-accuracy.md.)"""
+    out instead. (Onsets 30-45 ms in are found by the record's samples before them; within
+    ~25 ms there are too few to tell the noise by, and the result says so:
+    tests/test_event_levels.py.)"""
     trace = _one(t0, duration, noise=0.1)
     df = detect_events(trace.recording)
     assert len(df) == 1
