@@ -18,6 +18,8 @@ from toolkit.cli import main
 from toolkit.errors import InputError
 from toolkit.synth import load_campaign
 
+REAL_RUN = synth.run_engagement
+
 
 def snapshot(folder: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
@@ -107,3 +109,26 @@ def test_a_failure_while_moving_the_new_runs_in_puts_the_earlier_ones_back(earli
     monkeypatch.undo()
     assert snapshot(earlier) == before
     assert sorted(p.name for p in earlier.parent.iterdir()) == ["there"]
+
+
+def test_a_folder_whose_parent_cannot_be_written_to_is_staged_inside_it(earlier, monkeypatch):
+    """A user's campaign folder inside a shared one they may not write to: the staging folder
+    goes inside the campaign folder, and leaves it as the campaign beside would."""
+    real = Path.mkdir
+
+    def parent_read_only(self, *args, **kwargs):
+        if self.parent == earlier.parent:
+            raise PermissionError(13, "Permission denied", str(self))
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "mkdir", parent_read_only)
+    before = snapshot(earlier)
+    refusing(monkeypatch, nth=2)
+    with pytest.raises(InputError, match="is left as it was"):
+        synth.simulate_campaign(earlier, trials=2, seed=4, force=True)
+    assert snapshot(earlier) == before
+    monkeypatch.setattr(synth, "run_engagement", REAL_RUN)
+    synth.simulate_campaign(earlier, trials=2, seed=4, force=True)
+    assert sorted(p.name for p in earlier.iterdir()) == ["manifest.json", "notes.md",
+                                                         "run-000.csv", "run-001.csv"]
+    assert load_campaign(earlier).seed == 4

@@ -488,11 +488,20 @@ def _listed_runs(manifest_path: Path) -> list[str]:
 
 def _new_sibling(out_dir: Path, role: str) -> Path:
     """A new, empty hidden folder beside ``out_dir`` (same file system: moves are renames),
-    made with the umask's mode as ``mkdir`` makes ``out_dir`` (mkdtemp's would be private)."""
+    made with the umask's mode as ``mkdir`` makes ``out_dir`` (mkdtemp's would be private);
+    inside an existing ``out_dir`` where its parent may not be written to (a user's folder in
+    a shared one)."""
     for _ in range(100):
-        folder = out_dir.parent / f".{out_dir.name}.synth-{role}-{secrets.token_hex(4)}"
+        name = f".{out_dir.name}.synth-{role}-{secrets.token_hex(4)}"
         try:
-            folder.mkdir()
+            try:
+                folder = out_dir.parent / name
+                folder.mkdir()
+            except PermissionError:
+                if not out_dir.is_dir():
+                    raise
+                folder = out_dir / name
+                folder.mkdir()
         except FileExistsError:
             continue
         return folder
