@@ -8,13 +8,15 @@ Used by :mod:`ingest.events` (step 2b of its detection):
   (a shaft's once-per-revolution ripple, a swinging load), in records of 20 s or more;
 * :func:`hum_estimate`: the lines' waveform by demodulation (each line's complex amplitude
   averaged over whole periods, its frequency refined from the average's phase slope), block by
-  block in bounded memory, optionally with the engagements left out (``weight``).
+  block in bounded memory (two threads), optionally with the engagements left out
+  (``weight``).
 
 Why it matters, and the limits: docs/detection-accuracy.md, "Mains hum".
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import math
 
 import numpy as np
@@ -106,8 +108,9 @@ def stationary_lines(x: np.ndarray, fs: float, floor: float, known=(), max_segme
 
 
 #: Samples per block of :func:`hum_estimate` (each computed with a margin either side): its
-#: work arrays, nine float or complex ones per sample, then take ~30 MB whatever the record's
-#: length; over a whole hour at 1 kHz they took 580 MB, at 10 kHz about 6 GB.
+#: work arrays, about a dozen float64 per sample, then take ~30 MB per thread
+#: (:data:`HUM_THREADS`) whatever the record's length, besides the estimate returned; over a
+#: whole hour at 1 kHz they took 580 MB, at 10 kHz about 6 GB.
 HUM_BLOCK = 1 << 18
 
 #: Largest phase error (rad) the demodulating phasors may make where they are built from a
@@ -119,6 +122,10 @@ PHASE_TOLERANCE = 1e-8
 
 #: Phasors on a regular grid: a table of this many steps, times one phasor per this many steps
 _PHASOR_TABLE = 4096
+
+#: Threads :func:`hum_estimate` shares a record's blocks between, each with its own work
+#: arrays (the result does not depend on it)
+HUM_THREADS = 2
 
 
 def hum_estimate(x: np.ndarray, fs: float, freqs, weight: np.ndarray | None = None,
@@ -135,13 +142,23 @@ def hum_estimate(x: np.ndarray, fs: float, freqs, weight: np.ndarray | None = No
     if n <= HUM_BLOCK + 2 * margin:
         return _hum_estimate_whole(x, fs, freqs, weight, span, time)
     out = np.empty(n)
-    work = _Work(HUM_BLOCK + 2 * margin)  # one set of work arrays for all the blocks
-    for start in range(0, n, HUM_BLOCK):
-        stop = min(n, start + HUM_BLOCK)
-        a, b = max(0, start - margin), min(n, stop + margin)
-        part = _hum_estimate_whole(x[a:b], fs, freqs, None if weight is None else weight[a:b],
-                                   span, None if time is None else time[a:b], work)
-        out[start:stop] = part[start - a:stop - a]
+
+    def blocks(starts):  # in a thread of its own, with its own work arrays
+        work = _Work(HUM_BLOCK + 2 * margin)
+        for start in starts:
+            stop = min(n, start + HUM_BLOCK)
+            a, b = max(0, start - margin), min(n, stop + margin)
+            part = _hum_estimate_whole(x[a:b], fs, freqs,
+                                       None if weight is None else weight[a:b], span,
+                                       None if time is None else time[a:b], work)
+            out[start:stop] = part[start - a:stop - a]
+
+    # the blocks are independent (numpy lets go of the interpreter in its loops): every other
+    # one in a second thread, as the MCAP reader decompresses in two
+    starts = list(range(0, n, HUM_BLOCK))
+    with concurrent.futures.ThreadPoolExecutor(HUM_THREADS) as pool:
+        for done in [pool.submit(blocks, starts[k::HUM_THREADS]) for k in range(HUM_THREADS)]:
+            done.result()
     return out
 
 
@@ -225,11 +242,10 @@ def _level_free(x: np.ndarray, cx: np.ndarray, period: int, out: np.ndarray) -> 
     if n < period:  # shorter than a period: the whole record's mean (an IndexError before)
         out[:] = cx[-1] / n
     else:
-        sums = cx[period:] - cx[:-period]  # sums[j]: x[j:j + period]
-        first = period // 2  # i < first: the window x[0:period]
-        out[:first] = sums[0]
-        out[first:first + len(sums)] = sums
-        out[first + len(sums):] = sums[-1]
+        first, m = period // 2, n + 1 - period  # i < first: the window x[0:period]
+        np.subtract(cx[period:], cx[:-period], out=out[first:first + m])  # x[j:j + period]
+        out[:first] = out[first]
+        out[first + m:] = out[first + m - 1]
         out /= period
     np.subtract(x, out, out=out)
     return out
@@ -241,9 +257,10 @@ def _window_means_at(z: np.ndarray, cw: np.ndarray, idx: np.ndarray, h: int) -> 
     edges, which takes a fraction of the time of the cumulative sum of all of ``z``."""
     n = len(z)
     lo, hi = np.maximum(idx - h, 0), np.minimum(idx + h + 1, n)
-    edges = np.unique(np.concatenate(([0], lo, hi)))
-    edges = edges[edges < n]
-    before = np.concatenate(([0.0], np.cumsum(np.add.reduceat(z, edges))))  # z[:edge], z[:n]
+    edges = np.sort(np.concatenate((lo, hi)))
+    edges = edges[np.concatenate(([True], edges[1:] != edges[:-1])) & (edges < n)]
+    # the sums of z from the first edge to each edge, and to the end
+    before = np.concatenate(([0.0], np.cumsum(np.add.reduceat(z, edges))))
     at = np.append(edges, n)
     sums = before[np.searchsorted(at, hi)] - before[np.searchsorted(at, lo)]
     return sums / (cw[hi] - cw[lo])
@@ -272,8 +289,9 @@ def _hum_estimate_whole(x: np.ndarray, fs: float, freqs, weight: np.ndarray | No
 
     The work, per line and demodulation: the phasors (from short tables where the time axis
     is regular, :func:`_phasor`), their product with the samples, and the averages where the
-    phase slope is read (every quarter window, from sums of pieces); for the last
-    demodulation, the cumulative sum, the window sums by slices and the modulation back. It
+    phase slope is read (every quarter window; from sums of pieces at the first
+    demodulation, which is seldom the last, else from the cumulative sum the last one needs);
+    for the last, the window sums by slices and the modulation back with the same phasors. It
     is the estimate of demodulating every sample with ``exp`` and averaging by gathers, to
     rounding (``tests/test_hum.py`` keeps that as its reference). ``work``: the arrays to
     compute in (:class:`_Work`; None: made here).
@@ -329,17 +347,28 @@ def _hum_estimate_whole(x: np.ndarray, fs: float, freqs, weight: np.ndarray | No
             step = max(1, h // 2)
             idx = np.arange(int(half), n - int(half), step)
             idx = idx[have[idx]]  # not the stretches interpolated across
-            if attempt == 2 or len(idx) < 3:
+            last = attempt == 2 or len(idx) < 3
+            # the cumulative sum where this is likely the last demodulation (a refined one
+            # mostly is: the next offset is under 1e-3 Hz), else only the slope's averages
+            summed = last or attempt > 0
+            if summed:
+                np.cumsum(z, out=cz[1:])
+            if last:
                 final = True
                 break
-            phase = np.unwrap(np.angle(_window_means_at(z, cw, idx, h)))
-            offset = np.polyfit(t[idx], phase, 1)[0] / (2.0 * np.pi)
+            if summed:
+                lo, hi = np.maximum(idx - h, 0), np.minimum(idx + h + 1, n)
+                means = (cz[hi] - cz[lo]) / (cw[hi] - cw[lo])
+            else:
+                means = _window_means_at(z, cw, idx, h)
+            offset = np.polyfit(t[idx], np.unwrap(np.angle(means)), 1)[0] / (2.0 * np.pi)
             if abs(offset) < 1e-3:
                 final = True
                 break
             f += offset
         if final:  # f: that of `phasor`
-            np.cumsum(z, out=cz[1:])
+            if not summed:
+                np.cumsum(z, out=cz[1:])
             _add_modulated(hum, _window_sums(cz, h, z), weights, have, phasor, scratch)
     return hum
 
@@ -370,4 +399,5 @@ def _add_modulated(hum: np.ndarray, sums: np.ndarray, weights: np.ndarray, have:
     hum += scratch
 
 
-__all__ = ["MAINS", "HUM_BLOCK", "hum_estimate", "mains_hum", "stationary_lines"]
+__all__ = ["MAINS", "HUM_BLOCK", "HUM_THREADS", "hum_estimate", "mains_hum",
+           "stationary_lines"]
