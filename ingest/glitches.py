@@ -4,8 +4,9 @@ Used by :mod:`ingest.events` (step 1 of its detection): a glitch is never a peak
 event. :func:`find_glitches` finds runs of 1 to ``width`` samples that leave the reading and
 come back (a median-of-3 test with curvature and isolation checks; longer runs against the
 chord of their neighbours), unless the samples on either side follow a pattern that continues
-through them (a mode sampled coarsely); :func:`patch_glitches` bridges them by a straight line,
-or by that pattern's continuation where the samples either side follow one.
+through them (a mode sampled coarsely), and single samples that the patterns on both sides
+place elsewhere; :func:`patch_glitches` bridges them by a straight line, or by that pattern's
+continuation where the samples either side follow one.
 """
 
 from __future__ import annotations
@@ -29,6 +30,11 @@ def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0, width: int = 1) -
     the chord between the next samples out is not twice as far from it (a smooth peak over
     ``w`` samples, however large, curves: about 8/3 for three samples, 3 for two). Runs
     that touch a single-sample glitch are left to that test.
+
+    A single sample is also a glitch when the samples on both sides of it follow patterns
+    that agree on where it should be, and it is ``k`` sigma from both
+    (:func:`_leaves_pattern`): on a coarsely sampled mode the chord tests miss glitches
+    smaller than about twice it. Bursts are judged with the single glitches bridged.
 
     Neither is a glitch when the samples on one side of it follow a pattern that continues
     through it (:func:`_continues_pattern`): a mode of a few samples a period (170-460 Hz at
@@ -59,7 +65,7 @@ def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0, width: int = 1) -
             big.append(np.flatnonzero(np.abs(d[:e - s]) > (2.0 / 3.0) * lim) + s - 1)
     cand = np.concatenate(found) if found else np.zeros(0, dtype=np.int64)
     cand = cand[(cand >= 2) & (cand < n - 2)]
-    single = cand
+    single = stepped = cand
     if len(single):
         a, b, c = x[cand - 1], x[cand], x[cand + 1]
         med = np.maximum(np.minimum(a, b), np.minimum(np.maximum(a, b), c))
@@ -73,16 +79,24 @@ def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0, width: int = 1) -
         ok &= np.abs(x[cand + 1] - x[cand - 1]) < np.abs(d1)
         single = cand[ok]
         single = single[~_continues_pattern(x, single, 1, lim)]
+        # on a mode of a few samples a period the chord tests miss glitches smaller than about
+        # twice it (one on a flank can land next to its neighbour's value); the pattern on both
+        # sides, where it continues through, sees them
+        other = np.setdiff1d(stepped, single, assume_unique=True)
+        single = np.union1d(single, other[_leaves_pattern(x, other, lim)])
     if width < 2:
         return single
     out = [single]
     taken = set(int(i) for i in single)
+    # the runs' patterns are judged with the single glitches bridged (a glitch in a side's
+    # samples made it no pattern, and a crest next to it went as a burst)
+    bridged = (single, _bridge_values(x, single, lim))
     steps = np.concatenate(big) if big else np.zeros(0, dtype=np.int64)  # j: x[j + 1] - x[j]
     for w in range(2, width + 1):
         # into x[i] is step i - 1, out of x[i + w - 1] step i + w - 1
         cand = np.intersect1d(steps + 1, steps - w + 1, assume_unique=True)
         cand = cand[(cand >= 2) & (cand + w + 1 < n)]
-        for r in _glitch_runs(x, cand, w, lim):
+        for r in _glitch_runs(x, cand, w, lim, bridged):
             # not touching a glitch already found (a sample of it, or next to one)
             if any(j in taken for j in range(r - 1, r + w + 1)):
                 continue
@@ -91,9 +105,11 @@ def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0, width: int = 1) -
     return np.unique(np.concatenate(out)).astype(np.int64)
 
 
-def _glitch_runs(x: np.ndarray, cand: np.ndarray, w: int, lim: float) -> np.ndarray:
+def _glitch_runs(x: np.ndarray, cand: np.ndarray, w: int, lim: float,
+                 bridged=None) -> np.ndarray:
     """Those of the candidate first indices ``cand`` whose ``w``-sample runs
-    ``x[i:i + w]`` are glitches (the tests of :func:`find_glitches`; vectorised)."""
+    ``x[i:i + w]`` are glitches (the tests of :func:`find_glitches`; vectorised).
+    ``bridged``: (indices, values) of glitches already found, replaced in the patterns."""
     if not len(cand):
         return cand
     a, c = x[cand - 1], x[cand + w]
@@ -118,22 +134,24 @@ def _glitch_runs(x: np.ndarray, cand: np.ndarray, w: int, lim: float) -> np.ndar
         edges = np.minimum(np.abs(run[:, 0] - a), np.abs(c - run[:, -1]))
         ok &= edges > 3.0 * inner
     cand = cand[ok]
-    return cand[~_continues_pattern(x, cand, w, lim)]
+    return cand[~_continues_pattern(x, cand, w, lim, bridged)]
 
 
 #: samples on each side of a candidate run that :func:`_continues_pattern` fits (12: two
 #: periods of a 180 Hz mode at 1 kHz, ten equations for the four unknowns)
 PATTERN_SAMPLES = 12
 #: a side's fit is a pattern when its rms residual is under this fraction of the glitch
-#: threshold (the recurrence's own noise is sigma sqrt(1 + p^2 + q^2), at most 2.45 sigma)
-PATTERN_FIT_RMS = 0.5
+#: threshold, 6 sigma at 8 (the recurrence's own noise is sigma sqrt(1 + p^2 + q^2), up to
+#: 2.45 sigma, and over 10 equations its rms reaches 2.5 times that: 4 sigma cut some short)
+PATTERN_FIT_RMS = 0.75
 #: and it explains the run when every sample is within the glitch threshold of its prediction,
 #: or this many of the fit's rms residuals where that is more (near Nyquist the prediction,
 #: carried through the run, has about twice the noise of a chord)
 PATTERN_TOLERANCE = 3.0
 
 
-def _continues_pattern(x: np.ndarray, cand: np.ndarray, w: int, lim: float) -> np.ndarray:
+def _continues_pattern(x: np.ndarray, cand: np.ndarray, w: int, lim: float,
+                       bridged=None) -> np.ndarray:
     """For each candidate run ``x[i:i + w]`` (``i`` in ``cand``), whether the samples on one
     side of it follow a pattern that continues through it: a sampled oscillation, not a
     glitch.
@@ -144,7 +162,7 @@ def _continues_pattern(x: np.ndarray, cand: np.ndarray, w: int, lim: float) -> n
     past, where the chord of the neighbours (the tests of :func:`find_glitches`) only holds
     for curves that are smooth over the run. The recurrence is fitted to each side of the run
     (:func:`_pattern_predictions`). A side explains the run when its fit is at the noise (rms
-    residual under :data:`PATTERN_FIT_RMS` of ``lim``: 4 sigma at 8 sigma; a step or another
+    residual under :data:`PATTERN_FIT_RMS` of ``lim``: 6 sigma at 8 sigma; a step or another
     glitch in it is not a pattern) and every sample of the run is within ``lim`` of its
     prediction (or :data:`PATTERN_TOLERANCE` rms residuals): a glitch is ``lim`` away from
     where the reading should be by every credible account of where that is. A glitch on a
@@ -154,7 +172,7 @@ def _continues_pattern(x: np.ndarray, cand: np.ndarray, w: int, lim: float) -> n
     half or a third of the rate, sample for sample; they are taken for one.
     """
     explained = np.zeros(len(cand), dtype=bool)
-    for pred, rms in _pattern_predictions(x, cand, w):
+    for pred, rms, _ in _pattern_predictions(x, cand, w, bridged):
         with np.errstate(invalid="ignore"):  # NaN: no such side (the record's end)
             worst = np.abs(x[cand[:, None] + np.arange(w)] - pred).max(axis=1)
             explained |= ((rms < PATTERN_FIT_RMS * lim)
@@ -162,14 +180,34 @@ def _continues_pattern(x: np.ndarray, cand: np.ndarray, w: int, lim: float) -> n
     return explained
 
 
-def _pattern_predictions(x: np.ndarray, cand: np.ndarray, w: int):
+def _leaves_pattern(x: np.ndarray, cand: np.ndarray, lim: float) -> np.ndarray:
+    """For each sample ``x[i]`` (``i`` in ``cand``), whether the samples on both sides of it
+    follow a pattern (:func:`_continues_pattern`), the two patterns agree on where it should
+    be, and it is more than ``lim`` (and :data:`PATTERN_TOLERANCE` rms residuals) from both:
+    a glitch on a ringing the chord tests cannot judge. One side alone is not enough: the
+    first sample of an engagement with a jump departs from the flat pre level before it."""
+    (before, rms_b, edge_b), (after, rms_a, edge_a) = _pattern_predictions(x, cand, 1)
+    before, after = before[:, 0], after[:, 0]
+    with np.errstate(invalid="ignore"):  # NaN, inf: no such side (the record's end)
+        tol = np.maximum(lim, PATTERN_TOLERANCE * np.maximum(rms_b, rms_a))
+        both = (rms_b < PATTERN_FIT_RMS * lim) & (rms_a < PATTERN_FIT_RMS * lim)
+        # each prediction starts from the sample next to the candidate: on the pattern too
+        # (else the first sample of a burst is taken for a single, the burst test skips it)
+        both &= (edge_b < lim) & (edge_a < lim) & (np.abs(before - after) < tol)
+        dev_b, dev_a = x[cand] - before, x[cand] - after
+        return both & (np.abs(dev_b) > tol) & (np.abs(dev_a) > tol) & (dev_b * dev_a > 0)
+
+
+def _pattern_predictions(x: np.ndarray, cand: np.ndarray, w: int, bridged=None):
     """The recurrence of :func:`_continues_pattern` fitted by least squares to the
     :data:`PATTERN_SAMPLES` samples before each run ``x[i:i + w]`` and, run backwards, to
     those after it (each side alone: at an engagement's onset the samples before are the
     flat pre level, a pattern that does not continue), and carried through the run.
 
-    Two pairs (before, after) of the predicted run ``(len(cand), w)``, in the run's order,
-    and the fit's rms residual ``(len(cand),)``; NaN and inf where the record ends first.
+    Two triples (before, after): the predicted run ``(len(cand), w)``, in the run's order,
+    the fit's rms residual and its residual at the sample next to the run ``(len(cand),)``;
+    NaN and inf where the record ends first.
+    ``bridged``: (sorted indices, values) replacing samples of ``x`` in the sides.
     """
     K = PATTERN_SAMPLES
     m, n = len(cand), len(x)
@@ -177,6 +215,7 @@ def _pattern_predictions(x: np.ndarray, cand: np.ndarray, w: int):
     for side in ("before", "after"):
         pred = np.full((m, w), np.nan)
         rms = np.full(m, np.inf)
+        edge = np.full(m, np.inf)
         if side == "before":
             have = np.flatnonzero(cand - K >= 0)
         else:
@@ -189,6 +228,10 @@ def _pattern_predictions(x: np.ndarray, cand: np.ndarray, w: int):
             else:
                 idx = (cand[at] + w + K - 1)[:, None] - np.arange(K)  # x[i + w] last
             win = x[idx]
+            if bridged is not None and len(bridged[0]):
+                at_glitch = np.minimum(np.searchsorted(bridged[0], idx), len(bridged[0]) - 1)
+                hit = bridged[0][at_glitch] == idx
+                win[hit] = bridged[1][at_glitch[hit]]
             level = win.mean(axis=1, keepdims=True)  # centred: the normal equations keep
             win = win - level                          # their precision on a large level
             j = np.arange(2, K, dtype=np.float64) - K / 2.0
@@ -201,6 +244,7 @@ def _pattern_predictions(x: np.ndarray, cand: np.ndarray, w: int):
                 * np.eye(4)
             coef = np.linalg.solve(normal, np.einsum("mti,mt->mi", design, target)[..., None])
             resid = target - (design @ coef)[..., 0]
+            edge[at] = np.abs(resid[:, -1])
             rms[at] = np.sqrt((resid ** 2).sum(axis=1) / (K - 2 - 4))
             p, q, c, d = (coef[:, k, 0] for k in range(4))
             prev, prev2 = win[:, -1], win[:, -2]
@@ -210,7 +254,7 @@ def _pattern_predictions(x: np.ndarray, cand: np.ndarray, w: int):
                 prev2, prev = prev, ahead[:, k]
             ahead += level
             pred[at] = ahead if side == "before" else ahead[:, ::-1]
-        out.append((pred, rms))
+        out.append((pred, rms, edge))
     return out
 
 
@@ -223,8 +267,14 @@ def patch_glitches(x: np.ndarray, idx: np.ndarray, lim: float | None = None) -> 
     :func:`_continues_pattern`): on a mode of a few samples a period the line cuts the crest
     the glitch sat on (a 30 N·m glitch on the peak of a 180 Hz engagement left 12.3 of its
     20 N·m)."""
+    if len(idx):
+        x[idx] = _bridge_values(x, idx, lim)
+
+
+def _bridge_values(x: np.ndarray, idx: np.ndarray, lim: float | None) -> np.ndarray:
+    """The values :func:`patch_glitches` puts at ``idx``."""
     if not len(idx):
-        return
+        return np.zeros(0)
     first = np.concatenate(([True], np.diff(idx) != 1))
     starts = idx[first]
     lengths = np.diff(np.concatenate((np.flatnonzero(first), [len(idx)])))
@@ -239,14 +289,14 @@ def patch_glitches(x: np.ndarray, idx: np.ndarray, lim: float | None = None) -> 
             which = np.flatnonzero(lengths == w)
             total = np.zeros((len(which), w))
             count = np.zeros(len(which))
-            for pred, rms in _pattern_predictions(x, starts[which], int(w)):
+            for pred, rms, _ in _pattern_predictions(x, starts[which], int(w)):
                 ok = rms < PATTERN_FIT_RMS * lim
                 total[ok] += pred[ok]
                 count += ok
             use = count > 0
             at = (np.flatnonzero(first)[which[use]][:, None] + np.arange(w)).ravel()
             fill[at] = (total[use] / count[use, None]).ravel()
-    x[idx] = fill
+    return fill
 
 
 __all__ = ["find_glitches", "patch_glitches"]

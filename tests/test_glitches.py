@@ -64,13 +64,29 @@ def test_a_glitch_on_a_180_hz_ringing_engagement_is_still_removed(seed):
     assert abs(raw["amplitude_peak"].iloc[0] / trace.truth["amplitude_peak"].iloc[0] - 1) > 0.1
 
 
+@pytest.mark.parametrize("size", [8.0, -8.0])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_glitch_smaller_than_the_ringing_is_found_alone(size, seed):
+    """8 N·m single-sample glitches 20-119 ms into a 20 N·m engagement ringing at 180 Hz:
+    the chord tests missed 6 of these 36 each way (on a flank a glitch can land next to its
+    neighbour's value; on a crest it must be twice the crest's curvature), and a glitch in a
+    crest's neighbourhood made that crest no pattern, so it went as a burst (17-18 crest
+    samples removed with them). Now each is found from the ringing on both sides, which
+    agree on where it should be, and the crests' patterns are judged with it bridged."""
+    x0 = _ringing(180.0, seed=seed).recording.data["torque"].to_numpy()
+    for pos in range(2020, 2120, 9):
+        x = x0.copy()
+        x[pos] += size
+        assert find_glitches(x, 0.1, 8.0, width=3).tolist() == [pos], pos
+
+
 @pytest.mark.parametrize("frequency", [100.0, 150.0, 200.0, 250.0, 300.0, 350.0, 400.0, 460.0])
 def test_no_crest_of_a_mode_below_046_of_the_rate_is_a_glitch(frequency):
     """Where the boundary lies (docs/amplitude.md): engagements ringing at up to 0.46 of the
     sample rate, at 0.02-0.5 N·m of noise, short and long decays, with and without a jump,
     five seeds each: no sample of any taken for a glitch (before, every record from 180 Hz up
-    lost crests). At 0.48 of the rate 2 of these 45 records still lose one (the recurrence's
-    prediction carries 2.4 times a sample's noise there)."""
+    lost crests). At 0.47 and 0.48 of the rate 1 of these 45 records still loses one (the
+    recurrence's prediction carries 2.4 times a sample's noise there)."""
     for seed in range(5):
         for noise in (0.02, 0.1, 0.5):
             for jump, impact in ((0.2, 0.15), (0.0, 0.05), (0.5, 0.3)):
