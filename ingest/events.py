@@ -47,7 +47,13 @@ loops run over candidate events only):
    (a slow ramp is not an engagement);
 5. a run in which the envelope of the statistic, after its peak, rises again above
    ``split_factor`` x its lowest value since (and above "on") holds a second engagement that
-   started while the first still rang: it is split there (:func:`ingest.trigger.split_runs`).
+   started while the first still rang: it is split there (:func:`ingest.trigger.split_runs`);
+6. a candidate that the corner of a load ramp explains (the slope changing, sharply or over
+   tens of ms, with no step and no ringing) is no engagement and is dropped: with the best
+   continuous corner taken out (:func:`ingest.trigger.corner_residual`) the statistic stays
+   below "on" and below half the candidate's peak (``_ramp_corners``; docs/detection-accuracy.md,
+   "Load ramps"). The statistic cancels a straight ramp but not its corners, whose deviation
+   peaks 73 ms after them, inside the rise gate.
 
 Events closer together than ``window`` are both kept and flagged (``overlap``), and the earlier
 one's measurement window stops at the later one's onset. Onsets less than about 0.25-0.3 s
@@ -86,8 +92,9 @@ from ingest.recording import IngestError, Recording
 from ingest.speed_sync import speed_channels
 from ingest.glitches import find_glitches, patch_glitches
 from ingest.hum import hum_estimate, mains_hum, stationary_lines
-from ingest.trigger import (bridge_dropouts, detrended_deviation, deviation_gain, hysteresis_runs,
-                            resolution, robust_sigma, rounding_sigma, split_runs, sta_lta)
+from ingest.trigger import (bridge_dropouts, corner_residual, detrended_deviation, deviation_gain,
+                            hysteresis_runs, resolution, robust_sigma, rounding_sigma, split_runs,
+                            sta_lta)
 
 METHODS = ("mad", "sta_lta")
 #: N·m: a torque sample at or beyond this magnitude is an instrument's overflow code (SCPI
@@ -274,6 +281,53 @@ def _hum_wave(x, fs, lines, opts, t):
             wave += line
             held.append((f, a))
     return wave, held
+
+
+def _ramp_corners(x, adev, starts, first_on, run_starts, run_ends, *, on, m, b, g, early, fs):
+    """Which candidates (``starts``, ``first_on``: after the split, within the hysteresis runs
+    ``run_starts``-``run_ends``) are a corner of a load ramp, not an engagement: a boolean
+    array (step 6 of :func:`detect_events`).
+
+    The statistic cancels a straight ramp, not its corner (a change of slope from one sample
+    to the next, or over tens of ms): the extrapolated baseline lags it, and the deviation
+    grows to 0.042 s x the change of slope 73 ms after it (back to 0 after ``baseline +
+    guard``), inside the rise gate whatever the slope; it reaches 8 sigmas at about 92 x the
+    noise per second. 30 N·m ramped at 10-50 N·m/s in 0.1 N·m of noise came out as two
+    "engagements" of 5-25 N·m with post levels of 20-700 N·m, unflagged. A candidate is a
+    corner where the record from 0.36 s before it (its baseline's reach, and 0.1 s) to 50 ms
+    after its end, less its best continuous corner (a line whose slope changes once, sharply,
+    rounded or behind a lag, with the knot from 0.1 s before the candidate to 70 ms after its
+    "on" crossing: :func:`ingest.trigger.corner_residual`), leaves a statistic below ``on``
+    (in ``|dev|`` units) and below half the candidate's own peak. A corner leaves the noise
+    (0.15-0.4 of its peak; none of 1080 ramp corners was kept), an engagement 0.75-0.95 (the
+    corner takes up a little of its step, none of its ringing: the synthetic sweep's records
+    at 11-40 dB). Candidates whose run reaches the record's end are kept: a few ms of an
+    engagement are a corner too.
+    """
+    n = len(x)
+    lead, back = int(round(0.03 * fs)), int(round(0.1 * fs))
+    corner = np.zeros(len(starts), dtype=bool)
+    for k, (s, f) in enumerate(zip(starts, first_on)):
+        s, f = int(s), int(f)
+        run = int(np.searchsorted(run_starts, s, side="right")) - 1
+        e = int(run_ends[run])
+        if k + 1 < len(starts) and starts[k + 1] < e:
+            e = int(starts[k + 1])  # split: this candidate ends where the next one starts
+        lo = max(0, s - back - g - b - int(round(0.05 * fs)))
+        hi = min(n, e + int(round(0.05 * fs)))
+        # from the record's start, the statistic's own start (a mean baseline until the
+        # record holds a full one), which a record starting on a ramp trips
+        a, z = max(s - lead, lo + g + (early if lo == 0 else b)), min(e, hi - m)
+        if e >= n - m or z - a < 1:
+            # the record ends inside the run (a few ms of an engagement is a corner too), or
+            # starts too close before it for the statistic: nothing to tell them apart by
+            continue
+        residual = corner_residual(x[lo:hi], max(0, s - back) - lo,
+                                   min(hi - 1, f + int(round(0.07 * fs))) - lo, fs)
+        left_dev = detrended_deviation(residual, m, b, g, early=early)
+        left = float(np.max(np.abs(left_dev[a - lo:z - lo])))
+        corner[k] = left < on and left < 0.5 * float(np.max(adev[s:e]))
+    return corner
 
 
 def detect_events(recording: Recording, *, definition: str = "peak", method: str = "mad",
@@ -517,10 +571,16 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
     starts, ends, first_on = starts[keep], ends[keep], first_on[keep]
     # an engagement starting while the previous one still rings is a second event, not part of
     # the first (reported with `overlap`, never merged)
+    starts_run = starts
     starts, first_on = split_runs(stat if method == "mad" else np.abs(dev), starts, ends, first_on,
                                   on=8.0 * sigma_s, width=int(round(opts["split_width"] * fs)),
                                   factor=opts["split_factor"], rise=rise,
                                   lead=int(round(0.02 * fs)))
+    # 6. a load ramp's corner is no engagement
+    corner = _ramp_corners(x_stat, np.abs(dev), starts, first_on, starts_run, ends,
+                           on=on if method == "mad" else 8.0 * sigma_s, m=m, b=b, g=g,
+                           early=early, fs=fs)
+    starts, first_on = starts[~corner], first_on[~corner]
 
     channels = speed_channels(recording)
     if hum_wave is not None:

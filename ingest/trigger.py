@@ -11,6 +11,8 @@ Vectorised numpy over the whole record (the per-event work is in :mod:`ingest.ev
 * :func:`hysteresis_runs`: runs above an "off" level that reach an "on" level, quiet spells
   shorter than ``hold`` not splitting a run;
 * :func:`split_runs`: a run whose envelope rises again after its peak holds a second engagement;
+* :func:`corner_residual`: a stretch less its best-fitting corner (a load ramp starting or
+  stopping), which leaves an engagement but not a corner;
 * :func:`sta_lta`: the short- to long-term mean-square ratio (ObsPy's classic STA/LTA idea,
   cumsum-based), with the long-term mean seeded before the record so that it works from the
   first sample.
@@ -242,6 +244,63 @@ def split_runs(adev: np.ndarray, starts, ends, first_on, *, on: float, width: in
     return np.asarray(out_s, dtype=np.int64), np.asarray(out_f, dtype=np.int64)
 
 
+def _corner_shapes(u: np.ndarray, fs: float):
+    """Unit changes of slope (1 per second, in the unit of ``x`` per s) at ``u = 0`` (``u`` in
+    samples, one row per knot): sharp, rounded over 5-160 ms (the hinge averaged over a box
+    of that width: a parabola across it), and behind a first-order lag of 5-80 ms (a load
+    servo following its set-point)."""
+    shapes = [np.maximum(u, 0.0) / fs]
+    for width in (0.005, 0.01, 0.02, 0.04, 0.08, 0.16):
+        w = width * fs
+        q = np.clip(u + w / 2.0, 0.0, w)
+        shapes.append(np.where(u > w / 2.0, u, q * q / (2.0 * w)) / fs)
+    up = np.maximum(u, 0.0)
+    for lag in (0.005, 0.01, 0.02, 0.04, 0.08):
+        tau = lag * fs
+        shapes.append((up - tau * -np.expm1(-up / tau)) / fs)
+    return shapes
+
+
+def corner_residual(y: np.ndarray, knot_lo: int, knot_hi: int, fs: float) -> np.ndarray:
+    """``y`` (regularly sampled at ``fs``) less the least-squares continuous corner: a straight
+    line whose slope changes once, at a sample ``knot_lo <= p < knot_hi`` (indices into
+    ``y``), sharply, rounded or behind a lag (:func:`_corner_shapes`), whichever fits best.
+
+    A load ramp that starts or stops is such a corner; an engagement (a step to a new level
+    ringing at 10-50 Hz) is not, and most of it is left in the residual. Linear least squares
+    for every knot and shape: with the line's two columns projected out, the fit of a shape
+    at knot ``p`` lowers the residual by ``(h_p . y)^2 / |h_p|^2``, and since every knot's
+    column is the same function shifted, its products with ``y`` and the line are
+    correlations (scipy's FFT convolution, all knots at once; 1.5 ms for a 0.6 s stretch).
+    """
+    from scipy.signal import fftconvolve
+
+    n = len(y)
+    knot_hi = max(knot_hi, knot_lo + 1)
+    i = np.arange(n, dtype=np.float64)
+    line = np.linalg.qr(np.column_stack([np.ones(n), (i - i.mean()) / max(n, 1)]))[0]
+    yp = y - line @ (line.T @ y)
+    # the shape at knot p is phi(i - p) = phi_grid[i + d], d = knot_hi - 1 - p
+    u = np.arange(n + knot_hi - knot_lo - 1, dtype=np.float64) - (knot_hi - 1)
+    rows = np.vstack([yp, line.T])[:, ::-1]
+    phis = np.vstack(_corner_shapes(u, fs))
+    # (shape, [y, line 1, line 2], d): one FFT convolution for all
+    prods = fftconvolve(phis[:, None, :], rows[None, :, :], mode="valid", axes=2)
+    sq = np.concatenate((np.zeros((len(phis), 1)), np.cumsum(phis * phis, axis=1)), axis=1)
+    whole = sq[:, n:] - sq[:, :-n]
+    norm2 = whole - prods[:, 1] ** 2 - prods[:, 2] ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # (a column that is all line, as before the stretch or ramping from its start, has no
+        # part left beyond rounding)
+        gain = np.where(norm2 > 1e-9 * whole, prods[:, 0] ** 2 / norm2, 0.0)
+    k, d = np.unravel_index(int(np.argmax(gain)), gain.shape)
+    best_gain, best = float(gain[k, d]), phis[k, d:d + n]
+    if not best_gain > 0:
+        return yp
+    hp = best - line @ (line.T @ best)  # the winner's fit, exactly
+    return yp - (hp @ yp) / (hp @ hp) * hp
+
+
 def sta_lta(cf: np.ndarray, nsta: int, nlta: int, seed: float | None = None) -> np.ndarray:
     """Ratio of the short-term mean of ``cf`` over ``[i - nsta + 1, i]`` to the long-term mean over
     the ``nlta`` samples before that (ObsPy ``classic_sta_lta`` idea, delayed LTA). Vectorised.
@@ -270,6 +329,6 @@ def sta_lta(cf: np.ndarray, nsta: int, nlta: int, seed: float | None = None) -> 
     return out
 
 
-__all__ = ["MAD_TO_SIGMA", "bridge_dropouts", "detrended_deviation", "deviation_gain",
-           "hysteresis_runs", "resolution", "robust_sigma", "rounding_sigma", "split_runs",
-           "sta_lta"]
+__all__ = ["MAD_TO_SIGMA", "bridge_dropouts", "corner_residual", "detrended_deviation",
+           "deviation_gain", "hysteresis_runs", "resolution", "robust_sigma", "rounding_sigma",
+           "split_runs", "sta_lta"]
