@@ -4,8 +4,8 @@ Used by :mod:`ingest.events` (step 1 of its detection): a glitch is never a peak
 event. :func:`find_glitches` finds runs of 1 to ``width`` samples that leave the reading and
 come back (a median-of-3 test with curvature and isolation checks; longer runs against the
 chord of their neighbours), unless the samples on either side follow a pattern that continues
-through them (a mode sampled coarsely), and single samples that the patterns on both sides
-place elsewhere; :func:`patch_glitches` bridges them by a straight line, or by that pattern's
+through them (a mode sampled coarsely), and runs that the patterns on both sides place
+elsewhere; :func:`patch_glitches` bridges them by a straight line, or by that pattern's
 continuation where the samples either side follow one.
 """
 
@@ -31,10 +31,10 @@ def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0, width: int = 1) -
     ``w`` samples, however large, curves: about 8/3 for three samples, 3 for two). Runs
     that touch a single-sample glitch are left to that test.
 
-    A single sample is also a glitch when the samples on both sides of it follow patterns
-    that agree on where it should be, and it is ``k`` sigma from both
+    A single sample or a run is also a glitch when the samples on both sides of it follow
+    patterns that agree on where it should be, and it is ``k`` sigma from both
     (:func:`_leaves_pattern`): on a coarsely sampled mode the chord tests miss glitches
-    smaller than about twice it. Bursts are judged with the single glitches bridged.
+    smaller than about twice it. Runs are judged with the glitches found so far bridged.
 
     Neither is a glitch when the samples on one side of it follow a pattern that continues
     through it (:func:`_continues_pattern`): a mode of a few samples a period (170-460 Hz at
@@ -88,20 +88,35 @@ def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0, width: int = 1) -
         return single
     out = [single]
     taken = set(int(i) for i in single)
-    # the runs' patterns are judged with the single glitches bridged (a glitch in a side's
-    # samples made it no pattern, and a crest next to it went as a burst)
+    # the runs' patterns are judged with the glitches found so far bridged (a glitch in a
+    # side's samples made it no pattern, and a crest next to it went as a burst)
     bridged = (single, _bridge_values(x, single, lim))
     steps = np.concatenate(big) if big else np.zeros(0, dtype=np.int64)  # j: x[j + 1] - x[j]
     for w in range(2, width + 1):
         # into x[i] is step i - 1, out of x[i + w - 1] step i + w - 1
         cand = np.intersect1d(steps + 1, steps - w + 1, assume_unique=True)
         cand = cand[(cand >= 2) & (cand + w + 1 < n)]
-        for r in _glitch_runs(x, cand, w, lim, bridged):
+        runs = _glitch_runs(x, cand, w, lim, bridged)
+        rest = np.setdiff1d(cand, runs, assume_unique=True)
+        # leaving and coming back: steps in and out of opposite signs (the flanks of a smooth
+        # curve, every sample of a record ringing at 25 Hz, step one way)
+        rest = rest[(x[rest] - x[rest - 1]) * (x[rest + w] - x[rest + w - 1]) < 0]
+        runs = np.union1d(runs, rest[_leaves_pattern(x, rest, lim, w, bridged)])
+        if len(runs) > 1:
+            # once more with this width's runs bridged too: a crest whose side held a burst
+            # of the same width is judged on the ringing alone
+            found = np.unique(np.concatenate(out + [(runs[:, None] + np.arange(w)).ravel()]))
+            again = (found, _bridge_values(x, found, lim))
+            runs = runs[~_continues_pattern(x, runs, w, lim, again)]
+        for r in runs:
             # not touching a glitch already found (a sample of it, or next to one)
             if any(j in taken for j in range(r - 1, r + w + 1)):
                 continue
             taken.update(range(r, r + w))
             out.append(np.arange(r, r + w))
+        if len(out) > 1:
+            found = np.unique(np.concatenate(out))
+            bridged = (found, _bridge_values(x, found, lim))
     return np.unique(np.concatenate(out)).astype(np.int64)
 
 
@@ -180,22 +195,26 @@ def _continues_pattern(x: np.ndarray, cand: np.ndarray, w: int, lim: float,
     return explained
 
 
-def _leaves_pattern(x: np.ndarray, cand: np.ndarray, lim: float) -> np.ndarray:
-    """For each sample ``x[i]`` (``i`` in ``cand``), whether the samples on both sides of it
-    follow a pattern (:func:`_continues_pattern`), the two patterns agree on where it should
-    be, and it is more than ``lim`` (and :data:`PATTERN_TOLERANCE` rms residuals) from both:
-    a glitch on a ringing the chord tests cannot judge. One side alone is not enough: the
-    first sample of an engagement with a jump departs from the flat pre level before it."""
-    (before, rms_b, edge_b), (after, rms_a, edge_a) = _pattern_predictions(x, cand, 1)
-    before, after = before[:, 0], after[:, 0]
+def _leaves_pattern(x: np.ndarray, cand: np.ndarray, lim: float, w: int = 1,
+                    bridged=None) -> np.ndarray:
+    """For each run ``x[i:i + w]`` (``i`` in ``cand``), whether the samples on both sides of
+    it follow a pattern (:func:`_continues_pattern`), the two patterns agree on where it
+    should be, and every sample of it is more than ``lim`` (and :data:`PATTERN_TOLERANCE` rms
+    residuals) from both, on one side: a glitch on a ringing the chord tests cannot judge.
+    One side alone is not enough: the first sample of an engagement with a jump departs from
+    the flat pre level before it."""
+    (before, rms_b, edge_b), (after, rms_a, edge_a) = _pattern_predictions(x, cand, w, bridged)
+    run = x[cand[:, None] + np.arange(w)]
     with np.errstate(invalid="ignore"):  # NaN, inf: no such side (the record's end)
-        tol = np.maximum(lim, PATTERN_TOLERANCE * np.maximum(rms_b, rms_a))
+        tol = np.maximum(lim, PATTERN_TOLERANCE * np.maximum(rms_b, rms_a))[:, None]
         both = (rms_b < PATTERN_FIT_RMS * lim) & (rms_a < PATTERN_FIT_RMS * lim)
-        # each prediction starts from the sample next to the candidate: on the pattern too
-        # (else the first sample of a burst is taken for a single, the burst test skips it)
-        both &= (edge_b < lim) & (edge_a < lim) & (np.abs(before - after) < tol)
-        dev_b, dev_a = x[cand] - before, x[cand] - after
-        return both & (np.abs(dev_b) > tol) & (np.abs(dev_a) > tol) & (dev_b * dev_a > 0)
+        # each prediction starts from the sample next to the run: on the pattern too (else
+        # the first sample of a longer burst is taken for a shorter one)
+        both &= (edge_b < lim) & (edge_a < lim) & (np.abs(before - after) < tol).all(axis=1)
+        dev_b, dev_a = run - before, run - after
+        sign = np.sign(dev_b[:, :1])
+        return (both & (np.abs(dev_b) > tol).all(axis=1) & (np.abs(dev_a) > tol).all(axis=1)
+                & (np.sign(dev_b) == sign).all(axis=1) & (np.sign(dev_a) == sign).all(axis=1))
 
 
 def _pattern_predictions(x: np.ndarray, cand: np.ndarray, w: int, bridged=None):
@@ -237,12 +256,13 @@ def _pattern_predictions(x: np.ndarray, cand: np.ndarray, w: int, bridged=None):
             j = np.arange(2, K, dtype=np.float64) - K / 2.0
             design = np.stack(np.broadcast_arrays(win[:, 1:-1], win[:, :-2], 1.0, j), axis=-1)
             target = win[:, 2:]
-            normal = np.einsum("mti,mtj->mij", design, design)
+            design_t = design.transpose(0, 2, 1)
+            normal = design_t @ design
             # a ridge of 1e-9 of the trace: a reading without an oscillation (a constant, a
             # ramp) leaves the recurrence undetermined, and any solution predicts it
             normal += (1e-9 * np.trace(normal, axis1=1, axis2=2) + 1e-300)[:, None, None] \
                 * np.eye(4)
-            coef = np.linalg.solve(normal, np.einsum("mti,mt->mi", design, target)[..., None])
+            coef = np.linalg.solve(normal, design_t @ target[..., None])
             resid = target - (design @ coef)[..., 0]
             edge[at] = np.abs(resid[:, -1])
             rms[at] = np.sqrt((resid ** 2).sum(axis=1) / (K - 2 - 4))

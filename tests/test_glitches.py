@@ -80,6 +80,19 @@ def test_a_glitch_smaller_than_the_ringing_is_found_alone(size, seed):
         assert find_glitches(x, 0.1, 8.0, width=3).tolist() == [pos], pos
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_burst_on_a_180_hz_ringing_is_found_alone(seed):
+    """15 N·m bursts of two samples at the same places: the one 20 ms in was found, and took
+    with it the crest 7-9 ms in, whose side held it (the crests were judged with only the
+    single glitches bridged). Crests are now judged with the bursts found bridged too, and
+    bursts are also found from the ringing on both sides."""
+    x0 = _ringing(180.0, seed=seed).recording.data["torque"].to_numpy()
+    for pos in range(2020, 2120, 9):
+        x = x0.copy()
+        x[pos:pos + 2] += 15.0
+        assert find_glitches(x, 0.1, 8.0, width=3).tolist() == [pos, pos + 1], pos
+
+
 @pytest.mark.parametrize("frequency", [100.0, 150.0, 200.0, 250.0, 300.0, 350.0, 400.0, 460.0])
 def test_no_crest_of_a_mode_below_046_of_the_rate_is_a_glitch(frequency):
     """Where the boundary lies (docs/amplitude.md): engagements ringing at up to 0.46 of the
