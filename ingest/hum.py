@@ -172,17 +172,19 @@ class _Work:
         self.size = size
         self.count = np.arange(size + 1, dtype=np.float64)  # 0, 1, ..., size
         self.real = np.empty((5, size + 1))
+        self.have = np.empty(size, dtype=bool)
         rows = -(-(size + 1) // _PHASOR_TABLE)
         self.phasor = np.empty(rows * _PHASOR_TABLE, dtype=np.complex128)
-        self.complex = np.empty((2, size + 1), dtype=np.complex128)
+        self.complex = np.empty((3, size + 1), dtype=np.complex128)
 
     def arrays(self, n: int):
-        """(count, t, cx, cw, level_free, scratch, phasor, z, cz) for a block of ``n``."""
+        """(count, t, level_free, scratch, hum, weights, have, phasor, z, cz, sums) for a
+        block of ``n``; ``sums``: room for the prefix sums of the samples and the weights."""
         if n > self.size:
             raise ValueError(f"block of {n} samples in work arrays for {self.size}")
         r, c = self.real, self.complex
-        return (self.count[:n + 1], r[0, :n], r[1, :n + 1], r[2, :n + 1], r[3, :n], r[4, :n],
-                self.phasor, c[0, :n], c[1, :n + 1])
+        return (self.count[:n + 1], r[0, :n], r[1, :n], r[2, :n], r[3, :n], r[4, :n],
+                self.have[:n], self.phasor, c[0, :n], c[1, :n + 1], c[2, :n + 1])
 
 
 def _grid_departure(t: np.ndarray, count: np.ndarray, scratch: np.ndarray):
@@ -297,8 +299,10 @@ def _hum_estimate_whole(x: np.ndarray, fs: float, freqs, weight: np.ndarray | No
     compute in (:class:`_Work`; None: made here).
     """
     n = len(x)
-    work = _Work(n) if work is None else work
-    count, t, cx, cw, level_free, scratch, phasor_out, z, cz = work.arrays(n)
+    own = work is None  # the estimate returned is then an array of its own
+    work = _Work(n) if own else work
+    count, t, level_free, scratch, hum, weights_out, have_out, phasor_out, z, cz, sums = \
+        work.arrays(n)
     x = np.asarray(x, dtype=np.float64)
     if time is None:
         np.divide(count[:n], fs, out=t)
@@ -306,16 +310,25 @@ def _hum_estimate_whole(x: np.ndarray, fs: float, freqs, weight: np.ndarray | No
         time = np.asarray(time, dtype=np.float64)
         np.subtract(time, time[0], out=t)
     grid = _grid_departure(t, count, scratch)
-    hum = np.zeros(n)
-    cx[0] = 0.0
-    np.cumsum(x, out=cx[1:])
-    if weight is None:
-        w, cw = None, count  # prefix sums of ones: the sample counts
+    if own:
+        hum = np.zeros(n)
     else:
+        hum[:] = 0.0
+    if weight is None:  # the weights' prefix sums are the sample counts
+        w, cw = None, count
+        cx = sums.view(np.float64)[:n + 1]
+        cx[0] = 0.0
+        np.cumsum(x, out=cx[1:])
+    else:  # the prefix sums of the samples and the weights in one complex cumulative sum,
+        # as fast as one of reals
         w = np.asarray(weight, dtype=np.float64)
-        cw[0] = 0.0
-        np.cumsum(w, out=cw[1:])
-    windows = {}  # half-width -> (weight in each window, windows at least half left in)
+        sums[0] = 0.0
+        sums.real[1:] = x
+        sums.imag[1:] = w
+        np.cumsum(sums[1:], out=sums[1:])
+        cx, cw = sums.real, sums.imag
+    # half-width -> (weight in each window, windows at least half left in, any, all)
+    windows = {}
     cz[0] = 0.0
     for f0 in freqs:
         f = float(f0)
@@ -335,11 +348,14 @@ def _hum_estimate_whole(x: np.ndarray, fs: float, freqs, weight: np.ndarray | No
             half = max(1, int(round(0.5 * span * f))) * fs / f
             h = int(round(half))
             if h not in windows:
-                weights = _window_sums(cw, h, np.empty(n))
+                first = not windows  # the first width in the work arrays
+                weights = _window_sums(cw, h, weights_out if first else np.empty(n))
                 # windows at least half of whose samples are left in
-                windows[h] = (weights, weights >= 0.5 * (2 * h + 1))
-            weights, have = windows[h]
-            if not have.any():  # no window to tell this line by: none subtracted
+                have = np.greater_equal(weights, 0.5 * (2 * h + 1),
+                                        out=have_out if first else np.empty(n, dtype=bool))
+                windows[h] = (weights, have, bool(have.any()), bool(have.all()))
+            weights, have, any_have, all_have = windows[h]
+            if not any_have:  # no window to tell this line by: none subtracted
                 break
             phasor = _phasor(f, t, grid, phasor_out)
             np.multiply(level_free, phasor, out=z)
@@ -369,17 +385,19 @@ def _hum_estimate_whole(x: np.ndarray, fs: float, freqs, weight: np.ndarray | No
         if final:  # f: that of `phasor`
             if not summed:
                 np.cumsum(z, out=cz[1:])
-            _add_modulated(hum, _window_sums(cz, h, z), weights, have, phasor, scratch)
+            _add_modulated(hum, _window_sums(cz, h, z), weights, None if all_have else have,
+                           phasor, scratch)
     return hum
 
 
-def _add_modulated(hum: np.ndarray, sums: np.ndarray, weights: np.ndarray, have: np.ndarray,
-                   phasor: np.ndarray, scratch: np.ndarray) -> None:
+def _add_modulated(hum: np.ndarray, sums: np.ndarray, weights: np.ndarray,
+                   have: np.ndarray | None, phasor: np.ndarray, scratch: np.ndarray) -> None:
     """Adds to ``hum`` ``2 Re(mean exp(2j pi f t))`` of the window averages ``mean = sums /
-    weights`` where a window ``have``s half its samples or more, else interpolated (real and
-    imaginary parts) from the nearest such windows either side; ``phasor`` is ``exp(-2j pi f
-    t)``. ``sums`` and ``phasor`` are overwritten, ``scratch`` is written."""
-    partial = not have.all()
+    weights`` where a window ``have``s half its samples or more (None: all do), else
+    interpolated (real and imaginary parts) from the nearest such windows either side;
+    ``phasor`` is ``exp(-2j pi f t)``. ``sums`` and ``phasor`` are overwritten, ``scratch`` is
+    written."""
+    partial = have is not None
     if partial:  # across stretches left out: interpolated from either side
         i_not = np.flatnonzero(~have)
         # the windows either side of each such stretch: those np.interp over all the windows
