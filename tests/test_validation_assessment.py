@@ -289,7 +289,8 @@ def test_too_few_monte_carlo_samples_leave_the_maximum_unresolved():
     d = big.to_dict()
     assert d["area"]["p_value_floor"] == pytest.approx(1 / (1 + FAST["n_reference"]))
     assert d["tests"]["ad"]["p_value_floor"] == pytest.approx(1 / (1 + FAST["n_resamples"]))
-    assert d["tests"]["cvm"]["p_value_floor"] is None  # a formula's p-value has none
+    assert d["tests"]["cvm"]["p_value_floor"] == pytest.approx(1 / (1 + FAST["n_resamples"]))
+    assert d["tests"]["ks"]["p_value_floor"] is None  # a formula's p-value has none
     assert d["u_pooling"]["area_p_value_floor"] == pytest.approx(1 / (1 + FAST["n_reference"]))
 
 

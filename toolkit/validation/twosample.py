@@ -1,11 +1,17 @@
 """Distribution tests, band coverage and bootstrap intervals for the measured amplitudes.
 
 - Two-sample tests of "measured and predicted come from the same distribution":
-  Kolmogorov-Smirnov (``scipy.stats.ks_2samp``), Cramér-von Mises
-  (``scipy.stats.cramervonmises_2samp``) and Anderson-Darling k-sample
+  Kolmogorov-Smirnov (``scipy.stats.ks_2samp``), Cramér-von Mises (the statistic of
+  ``scipy.stats.cramervonmises_2samp``, computed from the two ECDFs at the pooled values, with
+  a permutation p-value by ``scipy.stats.permutation_test``) and Anderson-Darling k-sample
   (``scipy.stats.anderson_ksamp``) with a permutation p-value
   (``method=scipy.stats.PermutationMethod(n_resamples, rng)``, seeded; without it scipy caps the
   p-value at 0.25 and floors it at 0.001).
+  scipy's own Cramér-von Mises p-value is not used: its rank formula assumes no ties (tied
+  values get mid-ranks, which inflates the statistic) and its p-value is asymptotic beyond 20
+  values per side; with a prediction rounded to 0.01 N·m (m = 2000 on a 20 N·m band) it
+  rejected a right model 17 % of the time at 5 % with n = 3 trials, 9.5 % with n = 5. The
+  permutation test is exact for exchangeable samples, ties or not (docs/validation.md Sec. 7).
 - Fraction of trials inside the predicted band [lo, hi], with a Clopper-Pearson interval
   (``statsmodels.stats.proportion.proportion_confint(method="beta")``), and Wilks' statement of
   what the range of n trials covers: [X_(1), X_(n)] contains a fraction p of the population with
@@ -75,23 +81,51 @@ def _anderson(x, y, method):
     return stats.anderson_ksamp([x, y], **kwargs)
 
 
+def cramervonmises_statistic(x, y, axis: int = -1) -> np.ndarray:
+    """Two-sample Cramér-von Mises T = n m / (n + m)² Σ_z (F_n(z) - G_m(z))² over the n + m
+    pooled values z (each ECDF taken at the end of its tie block: the definition, which needs
+    no ranks). Equal to ``scipy.stats.cramervonmises_2samp``'s statistic without ties. Batched
+    along the leading axes, as ``scipy.stats.permutation_test`` calls it."""
+    x = np.moveaxis(np.asarray(x, dtype=np.float64), axis, -1)
+    y = np.moveaxis(np.asarray(y, dtype=np.float64), axis, -1)
+    n, m = x.shape[-1], y.shape[-1]
+    shape = np.broadcast_shapes(x.shape[:-1], y.shape[:-1])
+    z = np.concatenate([np.broadcast_to(x, (*shape, n)), np.broadcast_to(y, (*shape, m))], axis=-1)
+    order = np.argsort(z, axis=-1, kind="stable")
+    zs = np.take_along_axis(z, order, axis=-1)
+    step = np.where(order < n, 1.0 / n, -1.0 / m)  # F_n - G_m rises by 1/n, falls by 1/m
+    diff = np.cumsum(step, axis=-1)
+    total = z.shape[-1]
+    # each value's ECDFs are those at the last of its ties
+    last = np.append(zs[..., 1:] != zs[..., :-1], np.ones((*shape, 1), dtype=bool), axis=-1)
+    end = np.where(last, np.arange(total), total - 1)
+    end = np.minimum.accumulate(end[..., ::-1], axis=-1)[..., ::-1]
+    diff = np.take_along_axis(diff, end, axis=-1)
+    return n * m / total**2 * np.sum(diff**2, axis=-1)
+
+
 def two_sample_tests(measured, predicted, *, n_resamples: int = 999, seed: int = 0) -> TwoSampleTests:
-    """KS, Cramér-von Mises and Anderson-Darling (permutation p-value) two-sample tests."""
+    """KS, Cramér-von Mises and Anderson-Darling (both by permutation) two-sample tests."""
     x = as_sample(measured, "measured amplitudes", min_size=2)
     y = as_sample(predicted, "predicted amplitudes", min_size=2)
     ks = stats.ks_2samp(x, y)
-    cvm = stats.cramervonmises_2samp(x, y)
+    batch = max(1, ROW_BLOCK_ELEMENTS // (x.size + y.size))
+    # the Cramér-von Mises permutations from their own stream: the Anderson-Darling ones stay
+    # those of the seed
+    cvm = stats.permutation_test((x, y), cramervonmises_statistic, vectorized=True,
+                                 n_resamples=int(n_resamples), alternative="greater",
+                                 rng=np.random.default_rng([int(seed), 1]), batch=batch)
     method = stats.PermutationMethod(n_resamples=int(n_resamples),
-                                     rng=np.random.default_rng(seed),
-                                     batch=max(1, ROW_BLOCK_ELEMENTS // (x.size + y.size)))
+                                     rng=np.random.default_rng(seed), batch=batch)
     ad = _anderson(x, y, method)
+    floor = _permutation_floor(x.size, y.size, int(n_resamples))
     return TwoSampleTests(
         TestResult("Kolmogorov-Smirnov", float(ks.statistic), float(ks.pvalue),
                    "scipy ks_2samp, method auto"),
-        TestResult("Cramér-von Mises", float(cvm.statistic), float(cvm.pvalue), "scipy default"),
+        TestResult("Cramér-von Mises", float(cvm.statistic), float(cvm.pvalue),
+                   f"permutation, {int(n_resamples)} resamples, seed ({seed}, 1)", floor),
         TestResult("Anderson-Darling", float(ad.statistic), float(ad.pvalue),
-                   f"permutation, {int(n_resamples)} resamples, seed {seed}",
-                   _permutation_floor(x.size, y.size, int(n_resamples))))
+                   f"permutation, {int(n_resamples)} resamples, seed {seed}", floor))
 
 
 def _permutation_floor(n: int, m: int, resamples: int) -> float | None:

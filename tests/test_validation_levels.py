@@ -1,0 +1,83 @@
+"""How often the validation's decisions reject a right model, at the sizes the toolkit uses.
+
+A right model: measured and predicted amplitudes drawn from one distribution, shaped like the
+model's (the paper's band [12.51, 32.91] N·m with amplitude linear in ω_r and ω_r² uniform, so
+more mass near the top), continuous or rounded as a user's --predicted file may be. Each test
+counts rejections at the 5 % level over R simulated comparisons and allows the binomial Monte
+Carlo error: under a level-0.05 test the count is Binomial(R, 0.05), and the bound used is
+0.05 + 3 sqrt(0.05 · 0.95 / R) (a right test exceeds it with probability about 0.002). A power
+check against a 1-sd shift keeps a "fix" from passing by never rejecting. docs/validation.md
+records the measured levels of every decision.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from toolkit.validation.twosample import cramervonmises_statistic, two_sample_tests
+
+BAND = (12.51, 32.91)
+
+
+def amplitudes(rng, size, decimals=None):
+    """Draws of the right-triangular amplitude on the paper's band, rounded if asked."""
+    x = BAND[0] + (BAND[1] - BAND[0]) * np.sqrt(rng.random(size))
+    return x if decimals is None else np.round(x, decimals)
+
+
+def level_bound(reps: int, alpha: float = 0.05) -> float:
+    """alpha plus three binomial standard errors of a rejection rate over ``reps`` trials."""
+    return alpha + 3.0 * math.sqrt(alpha * (1.0 - alpha) / reps)
+
+
+def test_cramer_von_mises_statistic_is_scipys_without_ties_and_the_ecdf_definition_with_them():
+    from scipy import stats
+
+    rng = np.random.default_rng(0)
+    x, y = rng.random(7), rng.random(40)
+    assert cramervonmises_statistic(x, y) == pytest.approx(stats.cramervonmises_2samp(x, y).statistic,
+                                                           rel=1e-12)
+    # with ties: n m / N² Σ over the pooled values of (F_n - G_m)², each ECDF counting <= z
+    x, y = np.round(rng.random(6), 1), np.round(rng.random(30), 1)
+    z = np.concatenate([x, y])
+    f = np.searchsorted(np.sort(x), z, side="right") / x.size
+    g = np.searchsorted(np.sort(y), z, side="right") / y.size
+    expected = x.size * y.size / z.size**2 * np.sum((f - g) ** 2)
+    assert cramervonmises_statistic(x, y) == pytest.approx(expected, rel=1e-12)
+    # batched as scipy.stats.permutation_test calls it
+    xb, yb = rng.random((4, 5)), rng.random((4, 30))
+    assert np.allclose(cramervonmises_statistic(xb, yb),
+                       [cramervonmises_statistic(a, b) for a, b in zip(xb, yb)], rtol=1e-12)
+
+
+def test_cramer_von_mises_holds_its_level_with_tied_predictions():
+    """scipy's rank formula counts ties as spread: predictions rounded to 0.1 N·m (m = 200 on a
+    20 N·m band, the tie density of m = 2000 rounded to 0.01 N·m) rejected a right model 17 % of
+    the time at 5 % with n = 3 trials (4000 comparisons). The permutation p-value of the ECDF
+    statistic holds the level."""
+    rng = np.random.default_rng(11)
+    reps = 400
+    rejected = sum(two_sample_tests(amplitudes(rng, 3, 1), amplitudes(rng, 200, 1), n_resamples=199,
+                                    seed=r).cvm.p_value < 0.05 for r in range(reps))
+    assert rejected / reps <= level_bound(reps)
+
+
+def test_cramer_von_mises_detects_a_one_sd_shift():
+    rng = np.random.default_rng(12)
+    reps = 100
+    hits = 0
+    for r in range(reps):
+        y = amplitudes(rng, 200, 1)
+        hits += two_sample_tests(amplitudes(rng, 20) + np.std(y), y, n_resamples=199,
+                                 seed=r).cvm.p_value < 0.05
+    assert hits / reps >= 0.8  # measured 0.95 at n = 20, m = 200 (docs/validation.md Sec. 7)
+
+
+def test_cramer_von_mises_permutation_floor_is_reported():
+    rng = np.random.default_rng(13)
+    res = two_sample_tests(amplitudes(rng, 20), amplitudes(rng, 200), n_resamples=199)
+    assert res.cvm.p_value_floor == pytest.approx(1.0 / 200.0)
+    assert res.cvm.p_value >= res.cvm.p_value_floor
