@@ -108,7 +108,7 @@ def stationary_lines(x: np.ndarray, fs: float, floor: float, known=(), max_segme
 
 
 #: Samples per block of :func:`hum_estimate` (each computed with a margin either side): its
-#: work arrays, about a dozen float64 per sample, then take ~30 MB per thread
+#: work arrays, fourteen float64 per sample, then take ~30 MB per thread
 #: (:data:`HUM_THREADS`) whatever the record's length, besides the estimate returned; over a
 #: whole hour at 1 kHz they took 580 MB, at 10 kHz about 6 GB.
 HUM_BLOCK = 1 << 18
