@@ -51,7 +51,7 @@ loops run over candidate events only):
 6. a candidate that the corner of a load ramp explains (the slope changing, sharply or over
    tens of ms, with no step and no ringing) is no engagement and is dropped: with the best
    continuous corner taken out (:func:`ingest.trigger.corner_residual`) the statistic stays
-   below "on" and below half the candidate's peak (``_ramp_corners``; docs/detection-accuracy.md,
+   below half the candidate's peak (``_ramp_corners``; docs/detection-accuracy.md,
    "Load ramps"). The statistic cancels a straight ramp but not its corners, whose deviation
    peaks 73 ms after them, inside the rise gate.
 
@@ -283,7 +283,7 @@ def _hum_wave(x, fs, lines, opts, t):
     return wave, held
 
 
-def _ramp_corners(x, adev, starts, first_on, run_starts, run_ends, *, on, m, b, g, early, fs):
+def _ramp_corners(x, adev, starts, first_on, run_starts, run_ends, *, m, b, g, early, fs):
     """Which candidates (``starts``, ``first_on``: after the split, within the hysteresis runs
     ``run_starts``-``run_ends``) are a corner of a load ramp, not an engagement: a boolean
     array (step 6 of :func:`detect_events`).
@@ -293,16 +293,19 @@ def _ramp_corners(x, adev, starts, first_on, run_starts, run_ends, *, on, m, b, 
     grows to 0.042 s x the change of slope 73 ms after it (back to 0 after ``baseline +
     guard``), inside the rise gate whatever the slope; it reaches 8 sigmas at about 92 x the
     noise per second. 30 N·m ramped at 10-50 N·m/s in 0.1 N·m of noise came out as two
-    "engagements" of 5-25 N·m with post levels of 20-700 N·m, unflagged. A candidate is a
+    "engagements" of 5-25 N·m, post levels up to 700 N·m, the first unflagged. A candidate is a
     corner where the record from 0.36 s before it (its baseline's reach, and 0.1 s) to 50 ms
     after its end, less its best continuous corner (a line whose slope changes once, sharply,
     rounded or behind a lag, with the knot from 0.1 s before the candidate to 70 ms after its
-    "on" crossing: :func:`ingest.trigger.corner_residual`), leaves a statistic below ``on``
-    (in ``|dev|`` units) and below half the candidate's own peak. A corner leaves the noise
-    (0.15-0.4 of its peak; none of 1080 ramp corners was kept), an engagement 0.75-0.95 (the
-    corner takes up a little of its step, none of its ringing: the synthetic sweep's records
-    at 11-40 dB). Candidates whose run reaches the record's end are kept: a few ms of an
-    engagement are a corner too.
+    "on" crossing: :func:`ingest.trigger.corner_residual`), leaves a statistic below half the
+    candidate's own peak. A corner leaves the noise through the statistic (0.03-0.4 of its
+    peak; none of 1080 ramp corners in 0.1-1 N·m of noise was kept), or, in noise too low to
+    hide how its shape differs from the ones fitted, that difference (under 0.05 of its peak
+    in 0.001-0.01 N·m); an engagement leaves 0.75-1 (the corner takes up a little of its step,
+    none of its ringing: the synthetic sweep's records at 11-40 dB). A candidate less than
+    ``baseline + guard`` + 0.1 s into the record, with too little record before the knots to
+    hold the line, is tried against a straight line alone. Candidates whose run reaches the
+    record's end are kept: a few ms of an engagement are a corner too.
     """
     n = len(x)
     lead, back = int(round(0.03 * fs)), int(round(0.1 * fs))
@@ -322,11 +325,17 @@ def _ramp_corners(x, adev, starts, first_on, run_starts, run_ends, *, on, m, b, 
             # the record ends inside the run (a few ms of an engagement is a corner too), or
             # starts too close before it for the statistic: nothing to tell them apart by
             continue
-        residual = corner_residual(x[lo:hi], max(0, s - back) - lo,
-                                   min(hi - 1, f + int(round(0.07 * fs))) - lo, fs)
+        # the knot range needs a baseline's length of record before it, as the statistic
+        # does, to hold the line: near the record's start, with less, the line tilted into an
+        # engagement's step (one 100-170 ms in kept 0.44-0.66 of its peak). A candidate less
+        # than `baseline + guard` + 0.1 s into the record is tried against a line alone
+        # (0.78-1 of an engagement's peak kept; a record starting on a ramp is a line)
+        knot_lo = s - back - lo
+        knot_hi = min(hi - 1, f + int(round(0.07 * fs))) - lo if knot_lo >= g + b else knot_lo
+        residual = corner_residual(x[lo:hi], knot_lo, knot_hi, fs)
         left_dev = detrended_deviation(residual, m, b, g, early=early)
         left = float(np.max(np.abs(left_dev[a - lo:z - lo])))
-        corner[k] = left < on and left < 0.5 * float(np.max(adev[s:e]))
+        corner[k] = left < 0.5 * float(np.max(adev[s:e]))
     return corner
 
 
@@ -577,9 +586,8 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
                                   factor=opts["split_factor"], rise=rise,
                                   lead=int(round(0.02 * fs)))
     # 6. a load ramp's corner is no engagement
-    corner = _ramp_corners(x_stat, np.abs(dev), starts, first_on, starts_run, ends,
-                           on=on if method == "mad" else 8.0 * sigma_s, m=m, b=b, g=g,
-                           early=early, fs=fs)
+    corner = _ramp_corners(x_stat, np.abs(dev), starts, first_on, starts_run, ends, m=m, b=b,
+                           g=g, early=early, fs=fs)
     starts, first_on = starts[~corner], first_on[~corner]
 
     channels = speed_channels(recording)

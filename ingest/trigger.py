@@ -247,13 +247,19 @@ def split_runs(adev: np.ndarray, starts, ends, first_on, *, on: float, width: in
 def _corner_shapes(u: np.ndarray, fs: float):
     """Unit changes of slope (1 per second, in the unit of ``x`` per s) at ``u = 0`` (``u`` in
     samples, one row per knot): sharp, rounded over 5-160 ms (the hinge averaged over a box
-    of that width: a parabola across it), and behind a first-order lag of 5-80 ms (a load
-    servo following its set-point)."""
+    of that width: a parabola across it), turning along a raised cosine over 10-160 ms, and
+    behind a first-order lag of 5-80 ms (a load servo following its set-point)."""
     shapes = [np.maximum(u, 0.0) / fs]
     for width in (0.005, 0.01, 0.02, 0.04, 0.08, 0.16):
         w = width * fs
         q = np.clip(u + w / 2.0, 0.0, w)
         shapes.append(np.where(u > w / 2.0, u, q * q / (2.0 * w)) / fs)
+    for width in (0.01, 0.02, 0.04, 0.08, 0.16):
+        # the slope turning along a raised cosine over the width (a smooth set-point profile)
+        w = width * fs
+        v = np.clip(u / w + 0.5, 0.0, 1.0)
+        shapes.append(np.where(u > w / 2.0, u, w * (v * v / 2.0 - (1.0 - np.cos(2.0 * np.pi * v))
+                                                     / (4.0 * np.pi ** 2))) / fs)
     up = np.maximum(u, 0.0)
     for lag in (0.005, 0.01, 0.02, 0.04, 0.08):
         tau = lag * fs
@@ -264,7 +270,8 @@ def _corner_shapes(u: np.ndarray, fs: float):
 def corner_residual(y: np.ndarray, knot_lo: int, knot_hi: int, fs: float) -> np.ndarray:
     """``y`` (regularly sampled at ``fs``) less the least-squares continuous corner: a straight
     line whose slope changes once, at a sample ``knot_lo <= p < knot_hi`` (indices into
-    ``y``), sharply, rounded or behind a lag (:func:`_corner_shapes`), whichever fits best.
+    ``y``), sharply, rounded or behind a lag (:func:`_corner_shapes`), whichever fits best
+    (no knot, ``knot_hi <= knot_lo``: the straight line).
 
     A load ramp that starts or stops is such a corner; an engagement (a step to a new level
     ringing at 10-50 Hz) is not, and most of it is left in the residual. Linear least squares
@@ -276,10 +283,11 @@ def corner_residual(y: np.ndarray, knot_lo: int, knot_hi: int, fs: float) -> np.
     from scipy.signal import fftconvolve
 
     n = len(y)
-    knot_hi = max(knot_hi, knot_lo + 1)
     i = np.arange(n, dtype=np.float64)
     line = np.linalg.qr(np.column_stack([np.ones(n), (i - i.mean()) / max(n, 1)]))[0]
     yp = y - line @ (line.T @ y)
+    if knot_hi <= knot_lo:
+        return yp  # no knot: the straight line's residual
     # the shape at knot p is phi(i - p) = phi_grid[i + d], d = knot_hi - 1 - p
     u = np.arange(n + knot_hi - knot_lo - 1, dtype=np.float64) - (knot_hi - 1)
     rows = np.vstack([yp, line.T])[:, ::-1]

@@ -36,12 +36,20 @@ def _rec(x, rate=1000.0):
 def _ramp(slope, height, *, noise, seed=0, rate=1000.0, t0=3.0, duration=8.0, corner="sharp",
           offset=0.0):
     """``offset`` plus a ramp of ``slope`` N·m/s from 0 at ``t0`` to ``height`` (its sign the
-    direction), its corners ``corner``: "sharp", "rounded N" (averaged over N ms) or "lag N"
-    (behind a first-order lag of N ms, a servo following its set-point), in white noise."""
+    direction), its corners ``corner``: "sharp", "rounded N" (averaged over N ms), "cosine N"
+    (the slope turning along a raised cosine over N ms, starting N / 2 ms before ``t0``) or
+    "lag N" (behind a first-order lag of N ms, a servo following its set-point), in white
+    noise."""
     t = np.arange(int(round(duration * rate))) / rate
     x = np.clip(np.sign(height) * slope * (t - t0), min(0.0, height), max(0.0, height))
     kind, _, ms = corner.partition(" ")
-    if kind == "rounded":
+    if kind == "cosine":
+        w = float(ms) * 1e-3
+        v = np.clip((t - t0) / w + 0.5, 0.0, 1.0)  # the slope's share, 0 to 1 over w
+        x = np.where(v < 1.0, w * (v * v / 2.0 - (1.0 - np.cos(2.0 * np.pi * v))
+                                   / (4.0 * np.pi ** 2)), t - t0)
+        x = np.minimum(slope * x, height)
+    elif kind == "rounded":
         x = uniform_filter1d(x, int(round(float(ms) * 1e-3 * rate)))
     elif kind == "lag":
         a = math.exp(-1.0 / (float(ms) * 1e-3 * rate))
@@ -60,6 +68,17 @@ def test_a_load_ramp_is_no_engagement(slope, noise, corner, sign):
     df = detect_events(_rec(x))
     assert len(df) == 0, df[["onset_time", "amplitude_peak", "post_level"]]
     assert len(detect_events(_rec(x), method="sta_lta")) == 0
+
+
+@pytest.mark.parametrize("noise", [0.01, 0.001])
+@pytest.mark.parametrize("width", [50, 100])
+def test_a_smooth_corner_in_little_noise_is_no_engagement(noise, width):
+    """Noise far under the issue's 0.05 N·m shows how a corner differs from the shapes fitted:
+    a 50 N·m/s ramp whose slope turns along a raised cosine over 50-100 ms left 1.6-16 x the
+    threshold once its best corner was taken out, though only 0.02-0.03 of its own peak, and
+    was an 'engagement' of 23-24 N·m. What is left is compared with the candidate's peak."""
+    x = _ramp(50.0, 30.0, noise=noise, corner=f"cosine {width}", seed=6)
+    assert len(detect_events(_rec(x))) == 0
 
 
 @pytest.mark.parametrize("slope, noise", [(20.0, 0.1), (10.0, 0.3)])
@@ -98,6 +117,23 @@ def test_an_engagement_at_a_ramps_corner_is_still_found(frequency, jump, where):
     df = detect_events(_rec(x))
     assert len(df) == 1
     assert df["onset_time"].iloc[0] == pytest.approx(13.0, abs=5e-3)
+
+
+@pytest.mark.parametrize("t0", [0.12, 0.14])
+def test_an_engagement_early_in_a_record_is_no_corner(t0):
+    """With less than a baseline's length of record before the knots, a line and a corner
+    tilted into an engagement's step (one at 10 Hz 0.12-0.14 s in kept 0.44-0.5 of its peak)
+    and 20 N·m engagements in 1-2 N·m of noise were dropped as corners; so early, a candidate
+    is tried against a straight line alone."""
+    shape = pd.DataFrame({"amplitude": [20.0], "frequency": [10.0], "impact": [0.15],
+                          "level_fraction": [0.4], "jump": [0.5], "c": [0.1], "sign": [1.0]})
+    for noise in (1.0, 2.0):
+        for seed in range(2):
+            trace = et.engagement_trace([t0], shape, duration=3.0, noise=noise, speeds=False,
+                                        seed=seed)
+            df = detect_events(trace.recording)
+            assert len(df) == 1
+            assert df["onset_time"].iloc[0] == pytest.approx(t0, abs=0.01)
 
 
 def test_the_corner_test_keeps_every_engagement_as_it_was(monkeypatch):
