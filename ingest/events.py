@@ -496,14 +496,19 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         hum = mains_hum(x, fs, floor=0.5 * sigma_x)
         hum = sorted(hum + stationary_lines(x, fs, 0.5 * sigma_x, known=[f for f, _ in hum]),
                      key=lambda line: -line[1])
+    #     None out of the samples bridged across dropouts (step 0): the bridge's straight line
+    #     holds no hum, and the hum taken out there left its negative, which the statistic
+    #     found as an event at every dropout (1 N·m of hum: 0.2-0.8 N·m 'engagements')
     x_stat, hum_wave, stat_lines = x, None, []
     if hum:
         hum_wave, hum = _hum_wave(x, fs, hum, opts, t)
+        hum_wave[nan_idx] = 0.0
         stat_lines = [(f, a) for f, a in hum if a > 2.0 * sigma_x]
         if len(stat_lines) == len(hum):
             x_stat = x - hum_wave
         elif stat_lines:
             wave, stat_lines = _hum_wave(x, fs, stat_lines, opts, t)
+            wave[nan_idx] = 0.0
             x_stat = x - wave
         if not hum:
             hum_wave = None

@@ -222,3 +222,24 @@ def test_a_regular_axis_gives_the_phasors_of_exp(f):
     off[1000] += 1e-6
     grid = hum_lines._grid_departure(off, count, scratch)
     assert np.array_equal(hum_lines._phasor(f, off, grid, out), np.exp(-2j * np.pi * f * off))
+
+
+def test_dropouts_in_strong_hum_are_no_events():
+    """1 N·m of 50 Hz hum in 0.3 N·m of noise, two engagements, four dropouts (NaN runs of
+    5-40 samples) away from them: each dropout was an 'event' of 0.2-0.8 N·m (flagged
+    dropout, no_sync), since the straight bridge across it holds no hum and the hum taken out
+    of the record left its negative there, 1 N·m against a threshold of a few tenths. No hum
+    is taken out of the bridged samples: the two engagements and nothing else."""
+    from ingest import detect_events
+
+    shapes = et.random_shapes(2, np.random.default_rng(7), amplitudes=(20.0, 20.0))
+    trace = et.engagement_trace([8.0, 22.0], shapes, duration=30.0, noise=0.3, hum=1.0,
+                                dropouts=4, seed=7, speeds=False)
+    torque = trace.recording.data["torque"].to_numpy()
+    assert np.isnan(torque).sum() >= 20  # the dropouts are there
+    df = detect_events(trace.recording)
+    assert [f for f, _ in df.attrs["hum_lines"]] == pytest.approx([50.0], abs=0.3)
+    assert len(df) == 2
+    assert df["onset_time"].to_numpy() == pytest.approx([8.0, 22.0], abs=5e-3)
+    assert df["amplitude_peak"].to_numpy() == pytest.approx(
+        trace.truth["amplitude_peak"].to_numpy(), rel=0.02)
