@@ -5,7 +5,8 @@ tables and the slice-wise window sums (commit 1fd2e4b): every sample demodulated
 ``numpy.exp``, the averages by gathers, the modulation back by a second ``exp``. The estimate
 must not move: on every case here the two agree within 1e-6 of the largest line's amplitude
 (``TOLERANCE``; measured 2e-13 to 4e-10 on a regular time axis, where the phasors come from
-tables, and 4e-16 on an irregular one, which keeps ``exp``).
+tables, and 4e-16 on an irregular one, which keeps ``exp``). Also the hum's part in
+``detect_events`` (step 2b): none taken out of the samples bridged across dropouts.
 """
 
 from __future__ import annotations
