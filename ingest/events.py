@@ -299,13 +299,13 @@ def _ramp_corners(x, adev, starts, first_on, run_starts, run_ends, *, m, b, g, e
     rounded or behind a lag, with the knot from 0.1 s before the candidate to 70 ms after its
     "on" crossing: :func:`ingest.trigger.corner_residual`), leaves a statistic below half the
     candidate's own peak. A corner leaves the noise through the statistic (0.03-0.4 of its
-    peak; none of 1080 ramp corners in 0.1-1 N·m of noise was kept), or, in noise too low to
-    hide how its shape differs from the ones fitted, that difference (under 0.05 of its peak
-    in 0.001-0.01 N·m); an engagement leaves 0.75-1 (the corner takes up a little of its step,
-    none of its ringing: the synthetic sweep's records at 11-40 dB). A candidate less than
-    ``baseline + guard`` + 0.1 s into the record, with too little record before the knots to
-    hold the line, is tried against a straight line alone. Candidates whose run reaches the
-    record's end are kept: a few ms of an engagement are a corner too.
+    peak in 0.1-1 N·m of noise; docs/detection-accuracy.md, "Load ramps"), or, in noise too
+    low to hide how its shape differs from the ones fitted, that difference (under 0.05 of
+    its peak in 0.001-0.01 N·m); an engagement leaves 0.75-1 (the corner takes up a little
+    of its step, none of its ringing: the synthetic sweep's records at 11-40 dB). A candidate
+    less than ``baseline + guard`` + 0.1 s into the record, with too little record before the
+    knots to hold the line, is tried against a straight line alone. Candidates whose run
+    reaches the record's end are kept: a few ms of an engagement are a corner too.
     """
     n = len(x)
     lead, back = int(round(0.03 * fs)), int(round(0.1 * fs))
