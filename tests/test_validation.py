@@ -259,7 +259,12 @@ def test_vv20_hand_case():
     u_in = np.std(y, ddof=1) / math.sqrt(6)
     u_val = math.sqrt(0.13**2 + u_in**2 + u_D**2)
     assert r.u_D == pytest.approx(u_D, rel=1e-12) and r.u_val == pytest.approx(u_val, rel=1e-12)
-    assert r.interval == pytest.approx((1 - 2 * u_val, 1 + 2 * u_val))
+    # Welch-Satterthwaite: the scatter from 2 degrees of freedom, the Monte Carlo part from 5
+    dof = u_val**4 / (u_scatter**4 / 2 + u_in**4 / 5)
+    assert r.dof == pytest.approx(dof, rel=1e-12)
+    k_t = stats.t.ppf(stats.norm.cdf(2.0), dof)
+    assert r.k == pytest.approx(k_t, rel=1e-12) and r.k_stated == 2.0
+    assert r.interval == pytest.approx((1 - k_t * u_val, 1 + k_t * u_val))
     assert r.contains_zero
 
 

@@ -81,3 +81,24 @@ def test_cramer_von_mises_permutation_floor_is_reported():
     res = two_sample_tests(amplitudes(rng, 20), amplitudes(rng, 200), n_resamples=199)
     assert res.cvm.p_value_floor == pytest.approx(1.0 / 200.0)
     assert res.cvm.p_value >= res.cvm.p_value_floor
+
+
+def test_vv20_interval_holds_zero_at_its_coverage_with_few_trials():
+    """E ± k u_val with the normal k = 2 (95.45 %) held zero for a right model only about 82 %
+    of the time with n = 3 trials (|t_2| > 2 has probability 0.18): u_val's scatter part is
+    estimated from n - 1 degrees of freedom. The t factor at the Welch-Satterthwaite degrees of
+    freedom holds the coverage. Normal amplitudes here, for which the t factor is exact up to
+    the Welch-Satterthwaite approximation; the skewed amplitude shape is measured in
+    docs/validation.md Sec. 6."""
+    from scipy import stats
+
+    from toolkit.validation.vv20 import vv20
+
+    rng = np.random.default_rng(21)
+    reps, alpha = 800, 2.0 * stats.norm.sf(2.0)
+    outside = sum(not vv20(rng.normal(22.0, 4.0, 3), rng.normal(22.0, 4.0, 2000)).contains_zero
+                  for _ in range(reps))
+    assert outside / reps <= level_bound(reps, alpha)
+    shifted = sum(not vv20(rng.normal(26.0, 4.0, 20), rng.normal(22.0, 4.0, 2000)).contains_zero
+                  for _ in range(100))
+    assert shifted >= 80  # a 1-sd bias at n = 20: power about 0.98

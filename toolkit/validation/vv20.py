@@ -6,7 +6,20 @@ Heat Transfer), Sec. 1-5: for a validation quantity with simulated value S and m
     E = S - D,      u_val = sqrt(u_num² + u_input² + u_D²),
 
 and the model error δ_model lies in E ± k·u_val (k = 2 for about 95% when the errors are roughly
-normal). Here the validation quantity is the mean amplitude over the trials (the quantity a band
+normal and u_val is known from many degrees of freedom).
+
+Coverage factor (GUM, JCGM 100:2008, Annex G.3-G.4, to which V&V 20 defers for the expanded
+uncertainty): u_val is an estimate, its trial scatter s/sqrt(n) from n - 1 degrees of freedom
+and its Monte Carlo standard error from m - 1, so the stated k (a normal coverage factor, 2:
+95.45 %) becomes the Student t quantile of the same coverage at the Welch-Satterthwaite
+effective degrees of freedom
+
+    ν_eff = u_val⁴ / (u_scatter⁴/(n - 1) + u_MC⁴/(m - 1)),    k_t = t⁻¹(Φ(k); ν_eff),
+
+the other parts (meter class, sampling under-read, u_num, the stated input part) counted with
+infinite degrees of freedom. With k = 2 kept as it is, E ± 2 u_val held zero for a right model
+only 80-85 % of the time with n = 3 trials, 86-90 % with n = 5 (docs/validation.md Sec. 6);
+k_t is 4.5 at n = 3 and 2.1 at n = 20. Here the validation quantity is the mean amplitude over the trials (the quantity a band
 comparison cannot bias): S is the mean of the predicted samples, D the mean of the measured
 amplitudes, and
 
@@ -31,6 +44,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import stats
 
 from toolkit.errors import InputError
 from toolkit.validation.distribution import as_sample
@@ -170,6 +184,11 @@ class VV20(Result):
         E - k u_val, E + k u_val: where the model error δ_model lies.
     relative_error_bound : float
         max(|interval|) / D: the largest relative model error consistent with the data.
+    k_stated : float
+        The stated (normal) coverage factor; ``k`` is the t factor of the same coverage at
+        ``dof`` (module docstring).
+    dof : float
+        Welch-Satterthwaite effective degrees of freedom of u_val (inf: no estimated part).
     """
 
     quantity: str
@@ -184,6 +203,8 @@ class VV20(Result):
     k: float
     interval: tuple
     relative_error_bound: float
+    k_stated: float = 2.0
+    dof: float = float("inf")
 
     @property
     def contains_zero(self) -> bool:
@@ -217,20 +238,25 @@ def vv20(measured, predicted, *, measurement: MeasurementUncertainty | None = No
         Parameter-input uncertainty of S as a fraction of S (added in quadrature to the Monte
         Carlo standard error).
     k : float
-        Coverage factor of the interval.
+        Coverage factor for normal errors known exactly (2: 95.45 %); the interval uses the
+        Student t factor of that coverage at the effective degrees of freedom of u_val.
     """
     x = as_sample(measured, "measured amplitudes", min_size=2)
     y = as_sample(predicted, "predicted amplitudes", min_size=2)
     mu = measurement or MeasurementUncertainty()
     S, D = float(y.mean()), float(x.mean())
     u_num = abs(u_num_rel) * S
-    u_input = math.hypot(abs(u_input_rel) * S, float(np.std(y, ddof=1)) / math.sqrt(y.size))
+    u_mc = float(np.std(y, ddof=1)) / math.sqrt(y.size)
+    u_input = math.hypot(abs(u_input_rel) * S, u_mc)
     ur = mu.underread()
     parts = {"meter": mu.u_meter, "sampling": ur.rms * D,
              "scatter": float(np.std(x, ddof=1)) / math.sqrt(x.size)}
     u_D = math.sqrt(sum(v**2 for v in parts.values()))
     u_val = math.sqrt(u_num**2 + u_input**2 + u_D**2)
     E = S - D
-    interval = (E - k * u_val, E + k * u_val)
-    return VV20("mean amplitude", S, D, E, u_num, u_input, u_D, u_val, parts, float(k), interval,
-                max(abs(interval[0]), abs(interval[1])) / abs(D))
+    estimated = parts["scatter"] ** 4 / (x.size - 1) + u_mc**4 / (y.size - 1)
+    dof = u_val**4 / estimated if estimated > 0.0 else math.inf
+    k_t = float(stats.t.ppf(stats.norm.cdf(float(k)), dof))
+    interval = (E - k_t * u_val, E + k_t * u_val)
+    return VV20("mean amplitude", S, D, E, u_num, u_input, u_D, u_val, parts, k_t, interval,
+                max(abs(interval[0]), abs(interval[1])) / abs(D), float(k), float(dof))
