@@ -2,10 +2,11 @@
 noise (a significant straight line over the pre stretch followed, :func:`pre_trend`), the flags
 of its window (clipped, dropout, overlap, truncated, glitch removed, unsteady pre level), the
 noise-free estimate of the event (the least-squares fit of :mod:`ingest.transient_fit` below
-``fit_below_snr``, else the despiked window low-passed at 100 Hz), and on it the onset, the
-amplitudes by every definition of :mod:`ingest.amplitude`, the peak, the duration and the speed
-synchronisation (:mod:`ingest.speed_sync`). The detection that finds the candidates is
-:mod:`ingest.events`.
+``fit_below_snr``, else the despiked window low-passed at 100 Hz or more, or the fit where that
+filter would move its curve's extremes; ``fit_poor`` where the estimate does not follow the
+window), and on it the onset, the amplitudes by every definition of :mod:`ingest.amplitude`,
+the peak, the duration and the speed synchronisation (:mod:`ingest.speed_sync`). The detection
+that finds the candidates is :mod:`ingest.events`.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from ingest.amplitude import DEFINITIONS, amplitude, peak_index
 from ingest.speed_sync import sync_time
 from ingest.transient_basis import model as fit_model
 from ingest.transient_fit import fit_transient, second_step
+from ingest.transient_onset import constrained_onset
 from ingest.trigger import MAD_TO_SIGMA
 
 COLUMN_UNITS = {
@@ -43,25 +45,70 @@ UNSTEADY_FRACTION = 0.02
 TREND_SIGNIFICANCE = 5.0
 
 
+#: the fit's search band for modes (Hz; a quarter of the rate at most): Fig. 12's are 10-50 Hz
+FIT_BAND = 200.0
+#: where a fit in that band does not reach the noise, modes are searched up to this fraction
+#: of the rate: a decaying mode is identifiable from its samples up to near Nyquist (the
+#: despiker keeps the crests of one up to 0.46 of the rate, ingest/glitches.py)
+WIDE_BAND = 0.49
+#: the filtered estimate's cut-off stays below this fraction of the rate (under Nyquist)
+FILTER_LIMIT = 0.4
+#: above fit_below_snr the fit's curve is used instead where the filter would move its
+#: extremes by more than this fraction of its peak (the filtered estimate's noise bias there
+#: is under 0.5 %)
+FILTER_LOSS = 0.005
+
+
+def _misses_noise(fit, noise: float, sigma_x: float) -> bool:
+    """No fit, or one whose residual RMS is above 1.5 x the noise (the scatter of a MAD over
+    ~500 samples is well inside that)."""
+    return fit is None or not fit["free"]["rms"] <= 1.5 * max(noise, sigma_x) + 1e-12
+
+
 @functools.lru_cache(maxsize=16)
 def _lowpass_sos(cutoff: float, fs: float) -> np.ndarray:
     """Order-4 Butterworth low-pass, second-order sections (cached: one design per rate)."""
     return signal.butter(4, cutoff, fs=fs, output="sos")
 
 
-def _filtered_cutoff(fit, noise: float) -> float:
-    """The filtered estimate's low-pass cut-off (Hz): 100 Hz (Fig. 12's modes are 10-50 Hz;
-    the order-4 filter, applied forwards and backwards, keeps 99.2 % of 50 Hz), or 3 x the
-    highest frequency among the modes of a fit that reaches the noise (``fit``, None: none),
-    counting the modes of at least a tenth of the strongest's amplitude, where that is more
-    (it keeps 99.97 % there): an engagement ringing at 80 or 120 Hz was cut to 92 and 70 %."""
-    if fit is None or not fit["free"]["rms"] <= 1.5 * noise + 1e-12:
-        return 100.0
+def _highest_mode(fit, noise: float) -> float:
+    """The highest frequency (Hz) among the modes of a fit that reaches the noise (``fit``,
+    None: none), counting the modes of at least a tenth of the strongest's amplitude; 0 where
+    there is none."""
+    if _misses_noise(fit, noise, noise):
+        return 0.0
     free = fit["free"]
     sizes = np.hypot(free["coef"][1::2], free["coef"][2::2])
     if not len(sizes) or not sizes.max() > 0:
-        return 100.0
-    return max(100.0, 3.0 * float(np.max(free["freqs"][sizes >= 0.1 * sizes.max()])))
+        return 0.0
+    return float(np.max(free["freqs"][sizes >= 0.1 * sizes.max()]))
+
+
+def _filtered_cutoff(fit, noise: float) -> float:
+    """The filtered estimate's low-pass cut-off (Hz): 100 Hz (Fig. 12's modes are 10-50 Hz;
+    the order-4 filter, applied forwards and backwards, keeps 99.2 % of 50 Hz), or 3 x the
+    highest frequency among the modes of a fit that reaches the noise (:func:`_highest_mode`)
+    where that is more (it keeps 99.97 % there): an engagement ringing at 80 or 120 Hz was cut
+    to 92 and 70 %."""
+    return max(100.0, 3.0 * _highest_mode(fit, noise))
+
+
+def _filter_loss(free, ts, dt, fs, noise) -> float:
+    """How far the filtered estimate would move the extremes of the fitted curve ``free`` (a
+    fit that reaches the noise) at the times ``ts``, as a fraction of its peak: the curve's
+    jump taken out, low-passed at the cut-off of :func:`_filtered_cutoff` (at most
+    FILTER_LIMIT x the rate), the jump put back, the pre level before the onset, as the
+    filtered path does with the window."""
+    curve = fit_model(ts, free, dt)
+    peak = float(np.max(np.abs(curve))) if len(curve) else 0.0
+    if not peak > 0:
+        return 0.0
+    cutoff = min(_filtered_cutoff({"free": free}, noise), FILTER_LIMIT * fs)
+    jump = np.where(ts >= free["t0"], curve[min(len(curve) - 1,
+                                                int(np.searchsorted(ts, free["t0"])))], 0.0)
+    low = signal.sosfiltfilt(_lowpass_sos(cutoff, fs), curve - jump) + jump
+    low[ts < free["t0"]] = 0.0  # before the onset: the pre level
+    return max(abs(float(curve.max() - low.max())), abs(float(low.min() - curve.min()))) / peak
 
 
 def pre_trend(t_pre, y_pre, sigma):
@@ -205,7 +252,7 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
     fit = None
     # residual at the noise (within the scatter of a MAD over ~500 samples): the model is enough
     target = 1.25 * max(noise, sigma_x, 1e-12)
-    f_max = min(fs / 4.0, 200.0)
+    f_max = min(fs / 4.0, FIT_BAND)
     use_fit = opts["estimator"] == "fit"  # the amplitudes from the fit
     level = max(noise, sigma_x, 1e-12)
     raw_peak = float(np.max(np.abs(ys[ok]))) if ok.any() else 0.0
@@ -226,6 +273,27 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
             fit = fit_transient(ts[span], ys[span], t0_range=t0_range, dt=dt, modes=modes,
                                 f_max=f_max, target=target, onset=use_fit,
                                 onset_tolerance=float(opts["onset_tolerance"]))
+            if _misses_noise(fit, noise, sigma_x) and WIDE_BAND * fs > f_max:
+                # modes above the first band (a stiff bench): searched up to near Nyquist,
+                # taken only where they bring the residual to the noise (a fit that reached it
+                # in the first band, every 10-50 Hz engagement, is not searched again)
+                wide = fit_transient(ts[span], ys[span], t0_range=t0_range, dt=dt,
+                                     modes=modes, f_max=WIDE_BAND * fs, target=target,
+                                     onset=use_fit,
+                                     onset_tolerance=float(opts["onset_tolerance"]))
+                if not _misses_noise(wide, noise, sigma_x):
+                    fit = wide
+            if (not use_fit and opts["estimator"] == "auto" and fs > 250
+                    and not _misses_noise(fit, noise, sigma_x)
+                    and _filter_loss(fit["free"], ts, dt, fs, level) > FILTER_LOSS):
+                # the fit reaches the noise with a curve the filter cannot pass (a mode above
+                # its cut-off, which stays below Nyquist: a 250 Hz mode at 1 kHz; or one the
+                # cut-off rule did not count): the fit's curve, which follows it
+                use_fit = True
+                t0_c, active = constrained_onset(ts[span], ys[span], dt, *t0_range,
+                                                 fit["free"],
+                                                 float(opts["onset_tolerance"]))
+                fit = dict(fit["free"], t0=t0_c, start=active, free=fit["free"])
     # two engagements closer than the statistic resolves (onsets < ~0.3 s apart) come out as
     # one candidate: the second steps the level again, which the one-onset fit cannot follow.
     # Flagged when the residual's best two-mean split (from 20 ms after the onset) lowers its
@@ -240,7 +308,7 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
     tried = fit  # kept for the filtered path's cut-off
     if not use_fit:
         fit = None
-    fit_poor = fit is None or fit["free"]["rms"] > 1.5 * max(noise, sigma_x) + 1e-12
+    fit_poor = _misses_noise(fit, noise, sigma_x)
     if not fit_poor:
         # the onset under the start constraints of an engagement (jump and initial slope not
         # against the step; with a jump or from rest by the BIC: transient_onset.constrained_onset),
@@ -281,7 +349,7 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
             jump = np.zeros(len(fill))
             if np.isfinite(fill[k_on]):
                 jump[k_on:] = fill[k_on] - pre
-            cutoff = min(_filtered_cutoff(tried, max(noise, sigma_x)), 0.4 * fs)
+            cutoff = min(_filtered_cutoff(tried, max(noise, sigma_x)), FILTER_LIMIT * fs)
             fill = signal.sosfiltfilt(_lowpass_sos(cutoff, fs), fill - jump) + jump
         model = np.where(ok, fill, np.nan)
         # before the onset the event has not started: the pre level
@@ -311,6 +379,22 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
         tw = float(t[i0]) + dt * np.arange(int(math.floor((t_end - t[i0]) / dt + 1e-9)) + 1)
         w = fit_model(tw, fit["free"], dt) + pre
     amps = {d: float(amplitude(w, d, pre=pre, post=post)) for d in DEFINITIONS}
+    filtered_poor = False
+    if fit_poor:
+        # the filtered window against the window it was taken from, at its extremes: a crest
+        # the filter took out (a mode above its cut-off: an engagement ringing at 250 Hz read
+        # 12 of 20 N·m, unflagged), or one it made, leaves the window's extreme away from the
+        # estimate's by more than the noise does (5 sigma: the largest of the few samples at
+        # a crest, less the filtered noise there) and by more than 1 % of the peak (half the
+        # issue's 2 % tolerance; the filter's own loss on a 10-50 Hz engagement is under
+        # 0.1 % at 80 dB). Not the residual's RMS: a spline impact's sharp start, which the
+        # peak does not need, leaves 1-3 x the noise of it on the bundled campaigns, whose
+        # peaks are within 0.2 % (their extremes: within 2.3 sigma)
+        seen = x_seg[a:a + len(w)][ok[a:a + len(w)]]
+        if len(seen) and np.isfinite(w).any():
+            short = max(abs(float(np.max(seen) - np.nanmax(w))),
+                        abs(float(np.nanmin(w) - np.min(seen))))
+            filtered_poor = short > max(5.0 * level, 0.01 * amps["peak"])
     ip = int(peak_index(w, definition, pre=pre, post=post))
     thr = opts["settle_fraction"] * amps[definition]
     above = np.flatnonzero(np.abs(w - post) >= thr)
@@ -366,7 +450,7 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
         "overlap": overlap,
         "truncated": truncated,
         "glitch_removed": glitch_removed,
-        "fit_poor": bool(fit_poor and use_fit),
+        "fit_poor": bool((fit_poor and use_fit) or filtered_poor),
         "no_sync": no_sync,
         "merged_suspect": merged,
         "unloading": unloading,
