@@ -21,7 +21,7 @@ from scipy import signal
 from ingest.amplitude import DEFINITIONS, amplitude, peak_index
 from ingest.speed_sync import sync_time
 from ingest.transient_basis import model as fit_model
-from ingest.transient_fit import fit_transient, second_step
+from ingest.transient_fit import fit_transient, second_step, spectral_lines
 from ingest.transient_onset import constrained_onset
 from ingest.trigger import MAD_TO_SIGMA
 
@@ -69,6 +69,21 @@ def _misses_noise(fit, noise: float, sigma_x: float) -> bool:
 def _lowpass_sos(cutoff: float, fs: float) -> np.ndarray:
     """Order-4 Butterworth low-pass, second-order sections (cached: one design per rate)."""
     return signal.butter(4, cutoff, fs=fs, output="sos")
+
+
+def _line_at_band_edge(fit, t, dt, t_lo, f_max, fs) -> bool:
+    """Whether the strongest spectral line of the residual of ``fit`` (None: no fit) over the
+    impact (0.3 s from ``t_lo``, as :func:`ingest.transient_fit.fit_transient` searches it),
+    up to WIDE_BAND x the rate ``fs``, lies above 0.9 ``f_max``: a mode beyond the fit's
+    band, or at its edge (a 200 Hz mode whose refined frequency stepped over the edge was
+    dropped)."""
+    if fit is None:
+        return True
+    near = (t >= t_lo) & (t <= t_lo + 0.3)
+    if near.sum() < 8:
+        return False
+    lines = spectral_lines(fit["free"]["resid"][near], dt, WIDE_BAND * fs, count=1)
+    return bool(len(lines) and lines[0] > 0.9 * f_max)
 
 
 def _highest_mode(fit, noise: float) -> float:
@@ -273,10 +288,12 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
             fit = fit_transient(ts[span], ys[span], t0_range=t0_range, dt=dt, modes=modes,
                                 f_max=f_max, target=target, onset=use_fit,
                                 onset_tolerance=float(opts["onset_tolerance"]))
-            if _misses_noise(fit, noise, sigma_x) and WIDE_BAND * fs > f_max:
+            if (_misses_noise(fit, noise, sigma_x) and WIDE_BAND * fs > f_max
+                    and _line_at_band_edge(fit, ts[span], dt, t0_range[0], f_max, fs)):
                 # modes above the first band (a stiff bench): searched up to near Nyquist,
                 # taken only where they bring the residual to the noise (a fit that reached it
-                # in the first band, every 10-50 Hz engagement, is not searched again)
+                # in the first band, every 10-50 Hz engagement, is not searched again; nor one
+                # whose misfit is below the band's edge: the bundled campaigns' sharp impacts)
                 wide = fit_transient(ts[span], ys[span], t0_range=t0_range, dt=dt,
                                      modes=modes, f_max=WIDE_BAND * fs, target=target,
                                      onset=use_fit,
