@@ -171,14 +171,13 @@ def test_area_metric_hand_cases_and_scipy():
 
 def test_area_reference_of_uniform_matches_direct_loop():
     rng = np.random.default_rng(2)
-    y = np.sort(rng.uniform(0, 1, 500))  # area_reference draws from the sorted sample
-    ref = area_reference(y, 10, n_sim=50, seed=4)
-    # both sides drawn, from two independent streams of the seed, one double per index
-    measured_rng, predicted_rng = (np.random.default_rng(s)
-                                   for s in np.random.SeedSequence(4).spawn(2))
-    measured = y[np.floor(measured_rng.random((50, 10)) * y.size).astype(int)]
-    predicted = y[np.floor(predicted_rng.random((50, 500)) * y.size).astype(int)]
-    direct = [stats.wasserstein_distance(a, b) for a, b in zip(measured, predicted)]
+    x, y = rng.uniform(0, 1, 10), rng.uniform(0, 1, 500)
+    ref = area_reference(x, y, n_sim=50, seed=4)
+    # random splits of the pooled values: the first 10 of each permutation against the rest
+    pooled = np.concatenate([np.sort(x), np.sort(y)])
+    keys = np.random.default_rng(4).random((50, 510))
+    splits = pooled[np.argsort(keys, axis=1)]
+    direct = [stats.wasserstein_distance(s[:10], s[10:]) for s in splits]
     assert ref == pytest.approx(direct, rel=1e-10)
 
 
@@ -417,7 +416,7 @@ def test_area_and_u_pooling_read_their_references_by_one_monte_carlo_p_value():
     y = rng.normal(20, 3, 400)
     x = rng.normal(21, 3, 12)
     a = area_validation(x, y, n_sim=300, seed=2)
-    ref = area_reference(y, x.size, n_sim=300, seed=2)
+    ref = area_reference(x, y, n_sim=300, seed=2)
     assert (a.p_value, a.p_value_floor) == ((1 + np.sum(ref >= a.d)) / 301, 1 / 301)
     u = u_pooling({6.0: (x, y)}, n_sim=300, seed=2)
     uref = u_pooling_reference([(x.size, y)], n_sim=300, seed=2)

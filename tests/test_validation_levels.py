@@ -102,3 +102,25 @@ def test_vv20_interval_holds_zero_at_its_coverage_with_few_trials():
     shifted = sum(not vv20(rng.normal(26.0, 4.0, 20), rng.normal(22.0, 4.0, 2000)).contains_zero
                   for _ in range(100))
     assert shifted >= 80  # a 1-sd bias at n = 20: power about 0.98
+
+
+def test_area_metric_holds_its_level_with_a_small_prediction():
+    """The area metric's reference redrew both sides from the m predicted values (a bootstrap):
+    the n and m redraws share atoms of the one sample, so they lay closer than trials and runs
+    of the continuous model. With m = 10 runs (the least validate takes), n = 20 trials it
+    rejected a right model 12 % of the time at 5 % (10 % at n = 3; 7.6 % at m = 20, n = 10;
+    5.9-7.5 % at m = 30, n = 20). The permutation reference (random splits of the pooled n + m
+    values) is exact for exchangeable samples: 4.5-5 % at the same sizes."""
+    from toolkit.validation.areametric import area_validation
+
+    rng = np.random.default_rng(31)
+    reps = 4000
+    rejected = sum(area_validation(amplitudes(rng, 20), amplitudes(rng, 10), n_sim=999,
+                                   seed=r).p_value < 0.05 for r in range(reps))
+    assert rejected / reps <= level_bound(reps)
+    hits = 0
+    for r in range(200):
+        y = amplitudes(rng, 30)
+        hits += area_validation(amplitudes(rng, 20) + np.std(y), y, n_sim=199,
+                                seed=r).p_value < 0.05
+    assert hits / 200 >= 0.7  # measured 0.86 against a 1-sd shift (docs/validation.md Sec. 5)

@@ -7,15 +7,21 @@ Area validation metric (Ferson, Oberkampf & Ginzburg 2008, Comput. Methods Appl.
 
 in the unit of the quantity (N·m). It equals the 1-D Wasserstein (earth mover's) distance, computed
 by ``scipy.stats.wasserstein_distance``. Even a perfect model gives d > 0 with n trials, so d is
-reported against its *reference distribution*: d between n draws from the prediction and m draws
-from it, m the prediction's own size, simulated (seeded); the p-value is P(d_ref >= d_obs) with
-the (1 + k)/(1 + K) Monte Carlo convention. Both sides are drawn because both sides of d_obs are
-samples: the measured one of n trials, the predicted one of m Monte Carlo runs. Drawing only the
-measured side (taking the m predicted values as the model's distribution itself) rejected a
-right model 13 % of the time at 5 % with m = 50, n = 20; for a stratified prediction (Latin
-hypercube, whose quantiles err less than an iid sample's) drawing the predicted side iid is
-conservative, by a factor of about sqrt(1 + n/m) in the spread of d: 1.005 at the report's
-m = 2000.
+reported against its *reference distribution* for a perfect model: the permutation distribution
+of d, d between n and m values of a random split of the n + m pooled values (seeded), and the
+p-value is P(d_ref >= d_obs) with the (1 + k)/(1 + K) Monte Carlo convention. Under a right
+model the n trials and the m Monte Carlo runs are n + m exchangeable draws of one distribution,
+so the test is exact at every n and m, ties or not (a stratified, Latin-hypercube prediction
+is not exchangeable with the trials: the test is then approximate and conservative, its
+quantiles erring less than an iid sample's).
+
+Two earlier references were anti-conservative at the sizes ``validate --predicted`` meets:
+taking the m predicted values as the model's distribution itself (only the measured side
+drawn) rejected a right model 13 % of the time at 5 % with m = 50, n = 20; drawing both sides
+from the m values (a bootstrap) still rejected it 6.4-7.5 % at m = 30 and 6.2 % at m = 50,
+n = 3, because the n and m redraws share atoms of the one sample and so lie closer together
+than trials and runs from the continuous model do. The permutation reference: 3.6-5.4 %
+(docs/validation.md Sec. 5).
 
 Modified area metric (Voyles & Roy 2015, AIAA 2015-1374; Whiting et al. 2023, J. Verif. Valid.
 Uncert. Quantif. 8:011001): the measured ECDF is widened on both sides by the half-width of the
@@ -96,27 +102,24 @@ def draw_indices(rng: np.random.Generator, m: int, size) -> np.ndarray:
     return np.minimum((rng.random(size) * m).astype(np.int64), m - 1)
 
 
-def area_reference(predicted, n: int, *, n_sim: int = 2000, seed: int = 0) -> np.ndarray:
-    """Area metric of ``n`` draws from the prediction against ``m`` further draws from it,
-    ``n_sim`` times (``m`` the prediction's size).
-
-    The distribution of d for a perfect model at the same n and the same Monte Carlo size m
-    (seeded with ``seed``; the two sides from independent streams). See the module docstring
-    for why both sides are drawn.
+def area_reference(measured, predicted, *, n_sim: int = 2000, seed: int = 0) -> np.ndarray:
+    """The permutation distribution of the area metric: d between the first n and the last m
+    of a random permutation of the n + m pooled values, ``n_sim`` times (seeded; one stream of
+    uniform keys read in order, so the row blocks change no number). See the module docstring
+    for why the pooled values are split rather than redrawn.
     """
+    x = as_sample(measured, "measured amplitudes")
     y = as_sample(predicted, "predicted amplitudes")
-    n, m = int(n), y.size
-    measured_rng, predicted_rng = (np.random.default_rng(s)
-                                   for s in np.random.SeedSequence(seed).spawn(2))
-    measured = np.sort(y[draw_indices(measured_rng, m, (int(n_sim), n))], axis=1)
-    # in blocks of rows: the predicted draws and the exact area work on (rows, n + m) arrays,
-    # which for thousands of trials would take gigabytes at once
-    rows = max(1, ROW_BLOCK_ELEMENTS // (n + m))
+    pooled = np.concatenate([x, y])
+    n, total = x.size, pooled.size
+    rng = np.random.default_rng(seed)
+    # in blocks of rows: the permutations and the exact area work on (rows, n + m) arrays,
+    # which for thousands of references would take gigabytes at once
+    rows = max(1, ROW_BLOCK_ELEMENTS // total)
     out = []
-    for i in range(0, measured.shape[0], rows):
-        block = measured[i:i + rows]
-        predicted = np.sort(y[draw_indices(predicted_rng, m, (block.shape[0], m))], axis=1)
-        out.append(quantile_area(block, predicted))
+    for start in range(0, int(n_sim), rows):
+        split = pooled[np.argsort(rng.random((min(rows, int(n_sim) - start), total)), axis=1)]
+        out.append(quantile_area(np.sort(split[:, :n], axis=1), np.sort(split[:, n:], axis=1)))
     return np.concatenate(out)
 
 
@@ -131,7 +134,7 @@ class AreaMetric(Result):
         d divided by the mean measured amplitude.
     reference_mean, reference_q95 : float, N·m
         Mean and 95th percentile of d for a perfect model at the same n, against a prediction
-        of the same size m.
+        of the same size m (the permutation distribution of d).
     p_value : float
         P(d_ref >= d) (Monte Carlo, (1 + k) / (1 + n_sim)).
     n, n_sim, seed : int
@@ -161,7 +164,7 @@ def area_validation(measured, predicted, *, n_sim: int = 2000, seed: int = 0) ->
     x = as_sample(measured, "measured amplitudes")
     y = as_sample(predicted, "predicted amplitudes")
     d = area_metric(x, y)
-    ref = area_reference(y, x.size, n_sim=n_sim, seed=seed)
+    ref = area_reference(x, y, n_sim=n_sim, seed=seed)
     p, floor = monte_carlo_p_value(ref, d)
     return AreaMetric(d, d / float(np.mean(x)), float(ref.mean()), float(np.quantile(ref, 0.95)),
                       float(p), int(x.size), int(n_sim), int(seed), floor)
