@@ -406,11 +406,15 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
         # issue's 2 % tolerance; the filter's own loss on a 10-50 Hz engagement is under
         # 0.1 % at 80 dB). Not the residual's RMS: a spline impact's sharp start, which the
         # peak does not need, leaves 1-3 x the noise of it on the bundled campaigns, whose
-        # peaks are within 0.2 % (their extremes: within 2.3 sigma)
-        seen = x_seg[a:a + len(w)][ok[a:a + len(w)]]
-        if len(seen) and np.isfinite(w).any():
-            short = max(abs(float(np.max(seen) - np.nanmax(w))),
-                        abs(float(np.nanmin(w) - np.min(seen))))
+        # peaks are within 0.2 % (their extremes: within 2.3 sigma). Beyond the estimate: the
+        # window's second largest (smallest) sample, as a crest cut off a mode is cut off its
+        # neighbours too, where a bad sample the despiker let through is one (a 0.6 N·m one on
+        # the peak of a 20 N·m engagement at 50 dB, the estimate within 0.6 %, was flagged)
+        seen = np.sort(x_seg[a:a + len(w)][ok[a:a + len(w)]])
+        if len(seen) >= 2 and np.isfinite(w).any():
+            w_hi, w_lo = float(np.nanmax(w)), float(np.nanmin(w))
+            short = max(float(seen[-2]) - w_hi, w_lo - float(seen[1]),  # cut off
+                        w_hi - float(seen[-1]), float(seen[0]) - w_lo)  # made
             filtered_poor = short > max(5.0 * level, 0.01 * amps["peak"])
     ip = int(peak_index(w, definition, pre=pre, post=post))
     thr = opts["settle_fraction"] * amps[definition]

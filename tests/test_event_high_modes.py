@@ -7,6 +7,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -28,9 +29,11 @@ def _ringing(frequency, snr_db, *, rate=1000.0, seed=0):
                                noise=20.0 / 10 ** (snr_db / 20.0), seed=seed)
 
 
-def _one(trace, **options):
-    df = detect_events(trace.recording, **options)
-    assert len(df) == 1 and df.attrs["glitches"] == 0
+def _one(trace, glitches=0, **options):
+    """The one event of a trace (or of a recording), with ``glitches`` samples despiked
+    (None: any)."""
+    df = detect_events(getattr(trace, "recording", trace), **options)
+    assert len(df) == 1 and glitches in (None, df.attrs["glitches"])
     return df.iloc[0]
 
 
@@ -105,6 +108,24 @@ def test_a_filtered_estimate_that_cuts_the_crests_is_flagged(frequency):
     assert row["estimator"] == "filtered"
     assert row["amplitude_peak"] < 0.9 * trace.truth["amplitude_peak"].iloc[0]
     assert row["fit_poor"] and "fit_poor" in row["quality"]
+
+
+def test_a_bad_sample_on_the_peak_does_not_flag_the_filtered_estimate():
+    """A 0.6 N·m glitch (about 10 noise sigmas) on the peak sample of a 30 Hz engagement at
+    50 dB, which the despiker lets through on this seed: the filtered estimate is right
+    (within 1 %) and the window's largest sample is beyond it by more than 5 sigmas and 1 %
+    of the peak, so the crest test on the largest sample flagged it fit_poor. A crest cut
+    off a mode is cut off its neighbouring samples too: the test takes the second largest."""
+    trace = _ringing(30.0, 50.0)
+    rec = trace.recording
+    data = rec.data.copy()
+    peak = int(np.searchsorted(rec.time, trace.truth["peak_time"].iloc[0]))
+    data.iloc[peak, data.columns.get_loc("torque")] += 0.6
+    row = _one(type(rec)(data, dict(rec.meta, processing=[], source="spiked.csv")),
+               glitches=None)
+    assert row["estimator"] == "filtered" and not row["fit_poor"], row["quality"]
+    assert row["amplitude_peak"] == pytest.approx(trace.truth["amplitude_peak"].iloc[0],
+                                                  rel=0.01)
 
 
 @pytest.mark.parametrize("snr_db", [50.0, 80.0])
