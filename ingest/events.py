@@ -8,10 +8,10 @@ lightly damped shaft line to the spline impact, Eqs. (16)-(17); :mod:`ingest.tra
 its free-start variant, and wherever samples are missing in the window (NaN or a gap in the
 time axis: the curve spans them); above it, or where the fit does not reach the noise, the
 despiked window low-passed at 100 Hz or more (zero phase), unless that filter would move the
-fit's extremes by more than 0.5 % (a mode near or above the cut-off: the fit's curve is then kept). The ``estimator`` column
-says which; ``fit_poor`` says the estimate does not follow the window (a fit that misses the
-noise, or a filtered extreme off the window's; :mod:`ingest.event_measure`). The raw trace is
-kept for the flags.
+fit's extremes by more than 0.5 % (a mode near or above the cut-off: the fit's curve is then
+kept). The ``estimator`` column says which; ``fit_poor`` says the estimate does not follow the
+window (a fit that misses the noise, or a filtered extreme off the window's;
+:mod:`ingest.event_measure`). The raw trace is kept for the flags.
 
 Detection (vectorised numpy over the whole record, the statistics in :mod:`ingest.trigger`;
 loops run over candidate events only):
