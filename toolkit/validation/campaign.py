@@ -16,9 +16,11 @@ same n. The mid-point ECDF u = (#{y < x} + #{y <= x}) / (2m) is used so that tie
 Carlo samples do not bias u.
 
 The reference redraws, for each condition, both its n measured values and its m predicted ones
-from the prediction and takes their u-values, as the area metric's reference does
-(:mod:`toolkit.validation.areametric`): F is known only through m samples, so the observed u
-carry that sample's error and its 1/m steps. Uniform draws (F taken as exact) made the test
+from the prediction and takes their u-values: F is known only through m samples, so the
+observed u carry that sample's error and its 1/m steps. (The area metric's reference drew the
+same way until the shared atoms of the redraws were found to make it anti-conservative at small
+m; it is now a permutation, :mod:`toolkit.validation.areametric`. Here the u are mid-point
+ranks, and the level holds: 2.3-4.8 % at m = 10-30 per condition, docs/validation.md Sec. 10a.) Uniform draws (F taken as exact) made the test
 reject a right model 10 % of the time at 5 % with m = 30 per condition; the KS p-value from
 scipy's formula (which takes F as exact) rejected it 12.5 % of the time there (both now 4-5 %).
 """
