@@ -27,7 +27,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from ingest.recording import CANONICAL_UNITS, IngestError, Placeholder, option_text
+from ingest.recording import CANONICAL_UNITS, IngestError, Metavar, option_text
 from ingest.units import SI_UNITS, UnitError, kind_of, parse_unit, si_factor
 
 #: Canonical channel -> physical kind of its unit (ingest.units kinds).
@@ -277,7 +277,7 @@ def map_channels(
             parse_unit(u)
         except UnitError:
             raise IngestError(path, f"unknown unit {u!r}; give the unit with "
-                              f"{option_text('units', {n: Placeholder('UNIT')})}",
+                              f"{option_text('units', {n: Metavar('UNIT')})}",
                               where=f"column {n!r}") from None
         kinds[n] = kind_of(u)
 
@@ -327,7 +327,7 @@ def map_channels(
         raise IngestError(path, "no torque channel (a column named like 'Torque' / "
                           "'Drehmoment' or with a torque unit such as N·m); columns found: "
                           f"{_describe(cols) or 'none'}; say which with "
-                          f"{option_text('channels', {'torque': Placeholder('NAME')})}")
+                          f"{option_text('channels', {'torque': Metavar('NAME')})}")
 
     for canon in ("speed_drive", "speed_driven"):
         if canon in chosen or canon in explicit:

@@ -50,7 +50,7 @@ from ingest.csv_writer import DIALECTS, write_csv
 from ingest.filehash import Fingerprint
 from ingest.mcap_layouts import EPOCH_THRESHOLD_S, MCAP_MAGIC
 from ingest.data_checks import check_and_scan
-from ingest.recording import (DataIssue, IngestError, Placeholder, Recording, option_text,
+from ingest.recording import (DataIssue, IngestError, Metavar, Recording, option_text,
                               processing_step)
 from ingest.units import kind_of, same_unit, si_factor
 
@@ -155,7 +155,7 @@ def read_csv(
         elif unit is not None and bare not in given and same_unit(unit, units[k]) is False:
             raise IngestError(path, f"the header says {unit!r} but the units row says "
                               f"{units[k]!r}; give the unit with "
-                              f"{option_text('units', {bare: Placeholder('UNIT')})}",
+                              f"{option_text('units', {bare: Metavar('UNIT')})}",
                               where=f"column {k + 1} ({bare!r})")
     comment = lay.lvm.get("comment_index") if lay.lvm else None  # text, never a channel
     keep = [k for k in range(nf) if k != comment and
@@ -247,9 +247,9 @@ def read_csv(
     else:
         if not nominal:
             raise IngestError(path, "no time column and no sample rate in the header; give "
-                              f"the rate with {option_text('rate', Placeholder('HZ'))} or the "
+                              f"the rate with {option_text('rate', Metavar('HZ'))} or the "
                               "time column with "
-                              f"{option_text('time_column', Placeholder('NAME'))}")
+                              f"{option_text('time_column', Metavar('NAME'))}")
         x0 = 0.0
         seg = lay.lvm.get("segment", {}) if lay.lvm else {}
         if "X0" in seg:
@@ -416,7 +416,7 @@ def _find_time_column(path, lay, names, units, keep, time_column) -> int | None:
                                   f"time_column={time_column}, is out of range: the file has "
                                   f"{lay.n_fields} fields, numbered 0 to {lay.n_fields - 1}; "
                                   "or name the column with "
-                                  f"{option_text('time_column', Placeholder('NAME'))}")
+                                  f"{option_text('time_column', Metavar('NAME'))}")
             return time_column
         bare = split_name_unit(time_column)[0]
         for k in keep:
@@ -471,7 +471,7 @@ def _check_wall_clock_hour(path, t: np.ndarray, locate, timezone: str | None = N
             raise IngestError(path, f"time steps back by {-step[i]:.6g} s as a clock does at "
                               f"the end of daylight-saving time, but not when {timezone} "
                               "changes its clock: are the times in another zone? Give theirs "
-                              f"with {option_text('timezone', Placeholder('ZONE'))}",
+                              f"with {option_text('timezone', Metavar('ZONE'))}",
                               where=locate(i + 1))
         raise IngestError(path, f"time steps back by {-step[i]:.6g} s: naive local times across "
                           "the end of daylight-saving time? Give the logger's zone, its IANA "

@@ -16,7 +16,7 @@ from ingest.channels import map_channels
 from ingest.data_checks import AxisFacts, check_and_scan
 from ingest.mcap_collect import TimeOutOfRange, _Plan, _axis, _iso
 from ingest.mcap_layouts import EPOCH_THRESHOLD_S, META_RECORD, _NS, _label
-from ingest.recording import (DataIssue, IngestError, Placeholder, Recording, option_text,
+from ingest.recording import (DataIssue, IngestError, Metavar, Recording, option_text,
                               processing_step)
 
 
@@ -231,8 +231,8 @@ def _window_bound(value, start_time: str | None, a0: float) -> float | None:
         if start_time is None:
             raise ValueError("an absolute window bound (a date and time) but the file gives "
                              "no absolute start time; give the window in seconds on the "
-                             f"recording's axis, with {option_text('start', Placeholder('S'))} "
-                             f"and {option_text('end', Placeholder('S'))}")
+                             f"recording's axis, with {option_text('start', Metavar('S'))} "
+                             f"and {option_text('end', Metavar('S'))}")
         return a0 + (stamp - pd.Timestamp(start_time)).total_seconds()
     return float(value)
 

@@ -30,7 +30,7 @@ from ingest.mcap_layouts import (
     decode_block,
     decoder_factories,
 )
-from ingest.recording import IngestError, Placeholder, option_text
+from ingest.recording import IngestError, Metavar, option_text
 
 
 class _Topic:
@@ -283,7 +283,7 @@ def _axis(raw: np.ndarray, is_ns: bool, origin: Any) -> tuple[np.ndarray, Any, s
     if not is_ns and origin is not None and origin >= _UNIX_MAX_S:
         raise TimeOutOfRange(f"payload time {origin:.6g} s is past the year 2262 as Unix time: "
                              "is it in ms, us or ns? Say so with "
-                             f"{option_text('units', {Placeholder('FIELD'): 'ms'})}, FIELD the "
+                             f"{option_text('units', {Metavar('FIELD'): 'ms'})}, FIELD the "
                              "time field, or a field name like time_ms")
     if is_ns:
         if origin is not None and origin >= EPOCH_THRESHOLD_S * _NS:

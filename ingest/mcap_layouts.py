@@ -22,7 +22,7 @@ from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
 from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 
 from ingest.channels import is_time_name, split_name_unit, time_unit_in_name
-from ingest.recording import IngestError, Placeholder, option_text
+from ingest.recording import IngestError, Metavar, option_text
 from ingest.units import UnitError, si_factor
 
 
@@ -269,7 +269,7 @@ def _json_layout(path, topic, d, units, rate) -> _Layout | None:
         else:
             raise IngestError(path, f"topic {topic!r} carries arrays of samples but neither a time "
                               "array ('t'), nor 't0'/'dt', nor a rate; give the sample rate "
-                              f"with {option_text('rate', Placeholder('HZ'))}")
+                              f"with {option_text('rate', Metavar('HZ'))}")
         if scale != 1.0 and "time_get" not in kw:
             raise IngestError(path, f"topic {topic!r}: time field {time_key!r} is not in seconds "
                               "and the samples are spaced by dt; write the time in s")
@@ -408,7 +408,7 @@ def _protobuf_layout(path, topic, decoded, units, rate) -> _Layout | None:
         else:
             raise IngestError(path, f"topic {topic!r} carries arrays of samples but neither a time "
                               "array, nor t0/dt, nor a rate; give the sample rate with "
-                              f"{option_text('rate', Placeholder('HZ'))}")
+                              f"{option_text('rate', Metavar('HZ'))}")
         if dt:
             kw["dt_get"] = operator.attrgetter(dt)
         elif rate:

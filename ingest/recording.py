@@ -90,9 +90,9 @@ COMMAND_LINE_OPTIONS = {"channels": "--channel", "units": "--unit", "assume_si":
                         "end": "--end", "force": "--force"}
 
 
-class Placeholder(str):
-    """A value the user fills in, written bare in both spellings: ``NAME`` in
-    ``channels={'torque': NAME} (command line: --channel torque=NAME)``."""
+class Metavar(str):
+    """The name of a value the user fills in (argparse's *metavar*), written bare in both
+    spellings: ``NAME`` in ``channels={'torque': NAME} (command line: --channel torque=NAME)``."""
 
     def __repr__(self) -> str:
         return str(self)

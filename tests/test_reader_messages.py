@@ -275,12 +275,12 @@ def test_every_command_line_option_named_is_a_real_one():
             assert {"info", "convert"} & set(users), (keyword, users)
 
 
-def test_option_text_quotes_for_the_shell_and_keeps_placeholders_bare():
-    from ingest.recording import Placeholder
+def test_option_text_quotes_for_the_shell_and_keeps_metavars_bare():
+    from ingest.recording import Metavar
 
     assert option_text("channels", {"torque": "MD1 Torque", "speed_drive": None}) == (
         "channels={'torque': 'MD1 Torque', 'speed_drive': None} (command line: --channel "
         "'torque=MD1 Torque' --channel speed_drive=)")
-    assert option_text("rate", Placeholder("HZ")) == "rate=HZ (command line: --rate HZ)"
+    assert option_text("rate", Metavar("HZ")) == "rate=HZ (command line: --rate HZ)"
     assert option_text("sort", True) == "sort=True (command line: --sort)"
     assert option_text("encoding", "latin-1") == "encoding='latin-1'"
