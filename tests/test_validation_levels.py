@@ -124,3 +124,22 @@ def test_area_metric_holds_its_level_with_a_small_prediction():
         hits += area_validation(amplitudes(rng, 20) + np.std(y), y, n_sim=199,
                                 seed=r).p_value < 0.05
     assert hits / 200 >= 0.7  # measured 0.86 against a 1-sd shift (docs/validation.md Sec. 5)
+
+
+def test_area_permutation_counts_the_splits_that_give_the_observed_d():
+    """With tied values (amplitudes rounded to 0.1 N·m, n = 10, m = 30) many random splits
+    reproduce the observed d, which the permutation p-value must count as reached; but d is
+    computed by scipy's wasserstein_distance and the reference by the quantile form, a few
+    ulp apart, and those below by rounding were dropped: 13 of the 26 here, p 0.284 for
+    0.291. The count is checked against the reference's own value of d for the observed
+    split."""
+    from toolkit.validation.areametric import area_reference, area_validation, quantile_area
+
+    rng = np.random.default_rng(1)
+    x, y = (np.round(20.0 + rng.standard_normal(k), 1) for k in (10, 30))
+    a = area_validation(x, y, n_sim=2000, seed=0)
+    ref = area_reference(x, y, n_sim=2000, seed=0)
+    d_own = float(quantile_area(np.sort(x), np.sort(y)))
+    tied = np.isclose(ref, d_own, rtol=1e-12, atol=0.0)
+    assert (ref[tied] < a.d).any()  # the case this test is about: ties a few ulp below d
+    assert a.p_value == (1 + np.count_nonzero(tied | (ref > d_own))) / 2001

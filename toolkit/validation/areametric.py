@@ -91,7 +91,11 @@ def monte_carlo_p_value(reference: np.ndarray, observed: float) -> tuple[float, 
     floor 1/(1 + K), the least it can be (observed beyond all of them), which tells a criterion
     that fails apart from a reference too small to decide it. The area metric and the u-pooling
     both read their reference so."""
-    k = np.count_nonzero(reference >= observed)
+    # a reference value equal to the observed one within rounding counts as reached: the
+    # observed statistic comes from another routine (the area metric's from scipy's
+    # wasserstein_distance, the reference's from the quantile form), and on tied values the
+    # permutation reproduces the observed split, a few ulp either side of it
+    k = np.count_nonzero(reference >= observed - 1e-9 * abs(observed))
     return (1.0 + k) / (1.0 + reference.size), 1.0 / (1.0 + reference.size)
 
 
