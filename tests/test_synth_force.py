@@ -132,3 +132,28 @@ def test_a_folder_whose_parent_cannot_be_written_to_is_staged_inside_it(earlier,
     assert sorted(p.name for p in earlier.iterdir()) == ["manifest.json", "notes.md",
                                                          "run-000.csv", "run-001.csv"]
     assert load_campaign(earlier).seed == 4
+
+
+def test_a_folder_on_another_file_system_than_its_parent_is_staged_inside_it(tmp_path):
+    """A campaign folder that is a mount point, or a link to a folder on another disk (here a
+    tmpfs): staged beside it, on its parent's file system, the move in failed with 'Invalid
+    cross-device link' after the whole campaign was simulated. It is staged inside it."""
+    import os
+    import tempfile
+
+    shm = Path("/dev/shm")
+    if not shm.is_dir() or os.stat(shm).st_dev == os.stat(tmp_path).st_dev:
+        pytest.skip("needs /dev/shm on another file system than the test's folder")
+    target = Path(tempfile.mkdtemp(dir=shm))
+    try:
+        link = tmp_path / "there"
+        link.symlink_to(target, target_is_directory=True)
+        synth.simulate_campaign(link, trials=2, seed=3)
+        synth.simulate_campaign(link, trials=3, seed=4, force=True)
+        assert sorted(p.name for p in target.iterdir()) == ["manifest.json", "run-000.csv",
+                                                            "run-001.csv", "run-002.csv"]
+        assert load_campaign(link).seed == 4
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["there"]
+    finally:
+        import shutil
+        shutil.rmtree(target, ignore_errors=True)

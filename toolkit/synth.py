@@ -490,15 +490,18 @@ def _new_sibling(out_dir: Path, role: str) -> Path:
     """A new, empty hidden folder beside ``out_dir`` (same file system: moves are renames),
     made with the umask's mode as ``mkdir`` makes ``out_dir`` (mkdtemp's would be private);
     inside an existing ``out_dir`` where its parent may not be written to (a user's folder in
-    a shared one)."""
+    a shared one) or lies on another file system (``out_dir`` a mount point, or a link to a
+    folder on another disk: a move from beside it is no rename and fails)."""
+    beside = not (out_dir.is_dir()
+                  and os.stat(out_dir).st_dev != os.stat(out_dir.parent).st_dev)
     for _ in range(100):
         name = f".{out_dir.name}.synth-{role}-{secrets.token_hex(4)}"
         try:
+            folder = (out_dir.parent if beside else out_dir) / name
             try:
-                folder = out_dir.parent / name
                 folder.mkdir()
             except PermissionError:
-                if not out_dir.is_dir():
+                if not (beside and out_dir.is_dir()):
                     raise
                 folder = out_dir / name
                 folder.mkdir()
