@@ -127,14 +127,18 @@ def _filter_loss(free, ts, dt, fs, noise) -> float:
 
 
 def pre_trend(t_pre, y_pre, sigma):
-    """The pre-event stretch's trend: ``(slope, bend, sigma_q)`` of the samples ``y_pre`` at the
+    """The pre-event stretch's trend: ``(slope, bend, sigma_q, sigma_fast)`` of the samples
+    ``y_pre`` at the
     times ``t_pre`` (s). ``slope`` (N·m/s) the least-squares line's, 0 where it is within
     :data:`TREND_SIGNIFICANCE` standard errors (the noise: ``sigma``, or the residual's robust
     spread where larger; a bandwidth-limited meter's noise is not white); ``bend(t)`` the
     least-squares parabola's departure from that line at the times ``t`` (zero where its
     curvature is not significant); ``sigma_q`` the robust spread of the residual about the
-    parabola. A steady stretch (no significant slope: every record of the synthetic sweep and
-    of the bundled campaigns) keeps its median as the level."""
+    parabola; ``sigma_fast`` that residual's robust spread of differences over 10 ms, over
+    sqrt(2): the noise whatever its colour (a band-limited meter's noise, whose neighbouring
+    differences are under half its spread, is decorrelated within 10 ms), little of a swing
+    of a few Hz. A steady stretch (no significant slope: every record of the synthetic sweep
+    and of the bundled campaigns) keeps its median as the level."""
     t_mid = float(np.mean(t_pre))
     tc = t_pre - t_mid
     line = np.polynomial.polynomial.polyfit(tc, y_pre, 1)
@@ -146,6 +150,10 @@ def pre_trend(t_pre, y_pre, sigma):
     quad = np.polynomial.polynomial.polyfit(tc, y_pre, 2)
     res2 = y_pre - np.polynomial.polynomial.polyval(tc, quad)
     sigma_q = float(MAD_TO_SIGMA * np.median(np.abs(res2 - np.median(res2))))
+    lag = max(1, int(round(0.01 / float(np.median(np.diff(t_pre))))))
+    fast = res2[lag:] - res2[:-lag]
+    sigma_fast = (float(MAD_TO_SIGMA * np.median(np.abs(fast - np.median(fast)))) / math.sqrt(2.0)
+                  if len(fast) else 0.0)
     s2 = max(float(sigma), sigma_q)
     # the curvature's standard error: the x^2 column orthogonal to the line's
     design = np.vander(tc, 3, increasing=True)
@@ -159,7 +167,7 @@ def pre_trend(t_pre, y_pre, sigma):
         return (np.polynomial.polynomial.polyval(u, quad)
                 - np.polynomial.polynomial.polyval(u, line))
 
-    return slope, bend, sigma_q
+    return slope, bend, sigma_q, sigma_fast
 
 
 def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, opts,
@@ -220,11 +228,12 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
     # median is not the level at the onset, nor its spread the noise (a 0.5 Hz, 10 N·m swing
     # under a 20 N·m engagement measured 10-34 N·m, unflagged). A significant straight line is
     # followed: the window is measured with the line taken out, the levels as at the onset
-    slope, bend, sigma_q = 0.0, None, 0.0
+    slope, bend, sigma_q, sigma_fast = 0.0, None, 0.0, 0.0
     t_ref = float(t[lo_i])  # the line's reference: the onset search's start
     fin = np.flatnonzero(np.isfinite(x_raw[pre_lo:pre_hi])) + pre_lo
     if len(fin) >= 50:
-        slope, bend, sigma_q = pre_trend(t[fin], x[fin], max(float(sigma_x), float(noise_floor)))
+        slope, bend, sigma_q, sigma_fast = pre_trend(t[fin], x[fin],
+                                                     max(float(sigma_x), float(noise_floor)))
         if slope:
             level_line = x[fin] - slope * (t[fin] - t_ref)
             pre = float(np.median(level_line))
@@ -440,12 +449,15 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
                      and abs(post) < abs(post - pre))
     # what the line cannot follow: the pre stretch's significant curvature, extrapolated over
     # the window (the parabola's departure from the line there), or a residual about the
-    # parabola well above the white noise (a swing too fast for it), beyond UNSTEADY_FRACTION
-    # of the peak: the level under the event is not known to that
+    # parabola well above the noise (a swing too fast for it), beyond UNSTEADY_FRACTION of the
+    # peak: the level under the event is not known to that. The noise as the white-noise
+    # sigma or the residual's own spread over 10 ms, whichever is larger: a band-limited
+    # meter's noise (150-200 Hz at 1 kHz) is twice its neighbours' differences, and every
+    # ordinary engagement was flagged
     allowed = UNSTEADY_FRACTION * amps["peak"]
     unsteady_pre = bool(bend is not None and (
         float(np.max(np.abs(bend(tw)))) > allowed
-        or (sigma_q > 2.0 * max(float(sigma_x), float(noise_floor))
+        or (sigma_q > 2.0 * max(float(sigma_x), float(noise_floor), sigma_fast)
             and 2.0 * math.sqrt(2.0) * sigma_q > allowed)))
     row = {
         "event": k,

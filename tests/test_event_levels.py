@@ -53,6 +53,28 @@ def test_a_slow_swing_under_an_engagement_is_flagged_unsteady_pre(phase):
     assert event["unsteady_pre"] and "unsteady_pre" in event["quality"]
 
 
+@pytest.mark.parametrize("cutoff", [150.0, 200.0])
+def test_a_band_limited_meters_noise_is_no_unsteady_pre_level(cutoff):
+    """A torque meter's noise through its own bandwidth (a 4th-order 150-200 Hz low-pass at
+    1 kHz; the simulated bench's meter is 200 Hz) is not white: its neighbouring differences,
+    the record's white-noise sigma, are under half its spread, and the pre stretch's spread
+    about its parabola was taken for a swing too fast for one: at 30 dB every one of 8
+    ordinary 20 N·m engagements was flagged unsteady_pre at 150 Hz, 2-3 of 8 at 200 Hz, and
+    the report leaves those out of the validation. Noise is told from a swing by its
+    differences over 10 ms, which hold a slow swing's little and noise's all."""
+    from scipy import signal
+
+    shapes = et.random_shapes(8, np.random.default_rng(1), (20.0, 20.0))
+    trace = et.engagement_trace(5.0 + 10.0 * np.arange(8), shapes, duration=85.0, noise=0.0,
+                                speeds=False, seed=1)
+    x = trace.recording.data["torque"].to_numpy()
+    sos = signal.butter(4, cutoff, fs=1000.0, output="sos")
+    noise = signal.sosfilt(sos, np.random.default_rng(2).standard_normal(len(x) + 2000))[2000:]
+    df = detect_events(_rec(x + 20.0 / 10 ** 1.5 * noise / np.std(noise)))
+    assert len(df) == 8
+    assert not df["unsteady_pre"].any()
+
+
 @pytest.mark.parametrize("slope", [1.0, 5.0, -5.0])
 def test_an_engagement_on_a_load_ramp_is_measured_from_the_ramp(slope):
     """A 20 N·m engagement in the middle of a slow load ramp (N·m/s, from 10 s to 16 s): the
