@@ -180,9 +180,9 @@ def u_pooling(conditions: Mapping[str, tuple], *, n_sim: int = 4000, seed: int =
         [(np.size(m), p) for m, p in conditions.values()], n_sim=n_sim, seed=seed)
     ks = float(uniform_ks(u))
     p, floor = monte_carlo_p_value(ref, area)
-    # D lies on a grid of 1/(2mn) steps and the observed u are computed in another order of
-    # operations than the reference's: a tie within rounding counts as reached
-    ks_p, _ = monte_carlo_p_value(ref_ks, ks - 1e-12)
+    # (D lies on a grid and the observed u are computed in another order of operations than
+    # the reference's: monte_carlo_p_value counts a tie within rounding as reached)
+    ks_p, _ = monte_carlo_p_value(ref_ks, ks)
     return UPooling(int(u.size), [str(k) for k in conditions], u.tolist(), area,
                     float(np.quantile(ref, 0.95)), p, ks, ks_p, floor)
 
