@@ -290,20 +290,27 @@ def test_bursts_at_a_low_rate_are_left_alone():
     assert df.attrs["glitches"] == 0
 
 
+def _cut_by_the_records_end(t0, *, noise, estimator):
+    """The one event of a 3 s record whose engagement starts at ``t0``, checked for what a
+    record's end that cuts it must give: flagged truncated, no post level, overshoot or
+    duration made up, the onset still right; measured by ``estimator``."""
+    df = detect_events(_one(t0, 3.0, noise=noise).recording)
+    assert len(df) == 1
+    row = df.iloc[0]
+    assert row["truncated"] and row["estimator"] == estimator
+    assert np.isnan(row["post_level"]) and np.isnan(row["amplitude_overshoot"])
+    assert np.isnan(row["duration"])
+    assert row["onset_time"] == pytest.approx(t0, abs=5e-3)
+    return row
+
+
 @pytest.mark.parametrize("before_end", [0.03, 0.08])
 def test_an_engagement_the_record_cuts_has_no_made_up_post_level_or_duration(before_end):
     """30-80 ms before the record's end (above 45 dB: the filtered estimator): the post level
     was the median of the last 0.15 s, half of it before the onset (30 ms: the pre level, so
     overshoot = peak), and the duration the time to the record's end. Now both NaN (not in
     the record), flagged truncated; the onset and the peak are still right."""
-    t0 = 3.0 - before_end
-    df = detect_events(_one(t0, 3.0, noise=0.1).recording)
-    assert len(df) == 1
-    row = df.iloc[0]
-    assert row["truncated"] and row["estimator"] == "filtered"
-    assert np.isnan(row["post_level"]) and np.isnan(row["amplitude_overshoot"])
-    assert np.isnan(row["duration"])
-    assert row["onset_time"] == pytest.approx(t0, abs=5e-3)
+    row = _cut_by_the_records_end(3.0 - before_end, noise=0.1, estimator="filtered")
     assert row["amplitude_peak"] == pytest.approx(20.0, rel=0.02)
 
 
@@ -567,14 +574,7 @@ def test_a_fitted_engagement_the_record_cuts_has_no_made_up_post_level(before_en
     however little of the record followed the onset (80 N·m for a 12.4 N·m level 8 ms before
     the end; 12.8 at 30 ms), and overshoot with it. Now NaN, as on the filtered path, when the
     record holds less than post_window (0.15 s) after the onset."""
-    t0 = 3.0 - before_end
-    df = detect_events(_one(t0, 3.0, noise=0.3).recording)
-    assert len(df) == 1
-    row = df.iloc[0]
-    assert row["truncated"] and row["estimator"] == "fit"
-    assert np.isnan(row["post_level"]) and np.isnan(row["amplitude_overshoot"])
-    assert np.isnan(row["duration"])
-    assert row["onset_time"] == pytest.approx(t0, abs=5e-3)
+    _cut_by_the_records_end(3.0 - before_end, noise=0.3, estimator="fit")
 
 
 @pytest.mark.parametrize("code", [9.9e37, 9.91e37, -9.9e37, 3.4028235e38])
