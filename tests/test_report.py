@@ -467,3 +467,24 @@ def test_a_transient_the_speeds_do_not_sync_is_left_out_of_the_validation(tmp_pa
     assert [(e["file"].endswith("nosync.csv"), "no_sync" in e["reason"])
             for e in r["excluded_events"]] == [(True, True)]
     assert r["n_events"] == len(RUNS) - 1
+
+
+def test_an_event_whose_estimate_does_not_follow_its_window_is_left_out(tmp_path):
+    """An engagement ringing at 300 Hz (beyond what the fit and the 100 Hz filter follow at
+    1 kHz) is measured flagged fit_poor: its amplitude is the filtered window's, which misses
+    the crests (docs/amplitude.md). It was validated as an engagement; it is left out, with that
+    reason, and the runs beside it are validated as before."""
+    from ingest import detect_events, read, write_csv
+
+    rec = read(RUNS[0])
+    onset = float(detect_events(read(RUNS[0]))["onset_time"].iloc[0])
+    after = np.clip(rec.time - onset, 0.0, None)
+    ringing = 60.0 * np.exp(-after / 0.03) * np.sin(2 * np.pi * 300.0 * after)
+    rec.data["torque"] = rec.data["torque"].to_numpy() + np.where(after > 0, ringing, 0.0)
+    write_csv(rec, tmp_path / "stiff.csv")
+    assert detect_events(read(tmp_path / "stiff.csv"))["fit_poor"].tolist() == [True]
+    r = build_report([*RUNS[1:], tmp_path / "stiff.csv"], m_in=6.0, n_mc=60, seed=SEED,
+                     band_points=20, validate_options=SMALL).results
+    assert [(e["file"].endswith("stiff.csv"), "fit_poor" in e["reason"])
+            for e in r["excluded_events"]] == [(True, True)]
+    assert r["n_events"] == len(RUNS) - 1

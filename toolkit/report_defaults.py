@@ -18,8 +18,10 @@ DEFAULT_N_MC = 2000
 #: step that sheds load (a trip, or runs joined end to end: not an engagement at all), a
 #: pre-event level that bends or swings under the event by more than 2 % of its peak (the
 #: amplitude is measured from a level that is not the one under the peak: a 0.5 Hz swing
-#: read a 20 N·m peak as 10.3-34 N·m), or a transient whose recording has speed channels
-#: that show no catching-up of the driving side (an end stop's contact, a load bump: not an
-#: engagement, or speeds not to be trusted).
+#: read a 20 N·m peak as 10.3-34 N·m), a transient whose estimate does not follow its window
+#: (a mode beyond the fit's and the filter's reach, crests the despiker removed: a 250 Hz
+#: ringing at 1 kHz read 0.6 of its peak, docs/amplitude.md), or a transient whose recording
+#: has speed channels that show no catching-up of the driving side (an end stop's contact, a
+#: load bump: not an engagement, or speeds not to be trusted).
 EXCLUDE_FLAGS = ("clipped", "dropout", "truncated", "merged_suspect", "unloading",
-                 "unsteady_pre", "no_sync")
+                 "unsteady_pre", "fit_poor", "no_sync")
