@@ -1,6 +1,7 @@
 """The measurement of one detected engagement (:func:`measure_event`): its pre-event level and
 noise (a significant straight line over the pre stretch followed, :func:`pre_trend`), the flags
-of its window (clipped, dropout, overlap, truncated, glitch removed, unsteady pre level), the
+of its window (clipped, dropout, overlap, truncated, glitch removed, unsteady pre level: one
+that bends, swings, or changes its slope at the event, :func:`_slope_changes`), the
 noise-free estimate of the event (the least-squares fit of :mod:`ingest.transient_fit` below
 ``fit_below_snr``, else the despiked window low-passed at 100 Hz or more, or the fit where that
 filter would move its curve's extremes; ``fit_poor`` where the estimate does not follow the
@@ -37,8 +38,10 @@ COLUMNS = list(COLUMN_UNITS)
 FLAGS = ("clipped", "dropout", "overlap", "truncated", "glitch_removed", "fit_poor", "no_sync",
          "merged_suspect", "unloading", "unsteady_pre")
 #: unsteady_pre: the pre-event level bends away from a straight line (or moves faster than one
-#: can follow) by more than this fraction of the peak amplitude within the event window: the
-#: amplitude is uncertain by about as much (the issue's amplitude tolerance, 2 %)
+#: can follow), or the record after the window runs along another line (a load ramp that starts
+#: or ends with the engagement), by more than this fraction of the peak amplitude within the
+#: event window: the amplitude is uncertain by about as much (the issue's amplitude
+#: tolerance, 2 %)
 UNSTEADY_FRACTION = 0.02
 #: a trend coefficient of the pre stretch counts where it is beyond this many standard errors
 #: (noise alone: ~6e-7 of events; the synthetic sweep's 0.5 N·m drift stays under 0.3)
@@ -126,6 +129,39 @@ def _filter_loss(free, ts, dt, fs, noise) -> float:
     return max(abs(float(curve.max() - low.max())), abs(float(low.min() - curve.min()))) / peak
 
 
+def line_slope(t, y, sigma):
+    """The least-squares line through the samples ``y`` at the times ``t`` (s): ``(slope,
+    standard_error, coefficients)``, the slope in N·m/s, its standard error from the noise
+    ``sigma`` or the residual's robust spread where larger (a bandwidth-limited meter's noise
+    is not white), the coefficients (intercept, slope) about the mean time."""
+    tc = t - float(np.mean(t))
+    line = np.polynomial.polynomial.polyfit(tc, y, 1)
+    res = y - np.polynomial.polynomial.polyval(tc, line)
+    spread = max(float(sigma), float(MAD_TO_SIGMA * np.median(np.abs(res - np.median(res)))))
+    return float(line[1]), spread / math.sqrt(float(np.sum(tc ** 2))), line
+
+
+def _slope_changes(t, x, x_raw, fin, end_i, nxt, opts, fs, sigma, allowed_rate) -> bool:
+    """Whether the post stretch (the samples ``x`` after the window's end ``end_i``, as long as
+    the pre stretch, ``opts["pre_window"]``, and before the next candidate's onset search,
+    ``nxt`` less 30 ms; at least 50 finite samples of ``x_raw``) runs along a line whose slope
+    differs from the pre stretch's (its finite samples ``fin``) beyond
+    :data:`TREND_SIGNIFICANCE` standard errors of the difference and by more than
+    ``allowed_rate`` (N·m/s: the rate at which the level leaves the line by the allowed
+    fraction of the peak over the window). After the window an engagement of Fig. 12's range
+    has settled (0.5 s after the onset: under 0.3 % of its envelope for a 0.2 s impact)."""
+    hi = min(len(x), end_i + int(round(opts["pre_window"] * fs)),
+             nxt - int(round(0.03 * fs)))
+    after = np.flatnonzero(np.isfinite(x_raw[end_i:max(end_i, hi)])) + end_i
+    if len(after) < 50:
+        return False
+    post_rate, post_se = line_slope(t[after], x[after], sigma)[:2]
+    pre_rate, pre_se = line_slope(t[fin], x[fin], sigma)[:2] if len(fin) >= 50 else (0.0, 0.0)
+    change = post_rate - pre_rate
+    return bool(abs(change) > TREND_SIGNIFICANCE * math.hypot(post_se, pre_se)
+                and abs(change) > allowed_rate)
+
+
 def pre_trend(t_pre, y_pre, sigma):
     """The pre-event stretch's trend: ``(slope, bend, sigma_q, sigma_fast)`` of the samples
     ``y_pre`` at the
@@ -141,11 +177,8 @@ def pre_trend(t_pre, y_pre, sigma):
     and of the bundled campaigns) keeps its median as the level."""
     t_mid = float(np.mean(t_pre))
     tc = t_pre - t_mid
-    line = np.polynomial.polynomial.polyfit(tc, y_pre, 1)
-    res1 = y_pre - np.polynomial.polynomial.polyval(tc, line)
-    s1 = max(float(sigma), float(MAD_TO_SIGMA * np.median(np.abs(res1 - np.median(res1)))))
-    slope = float(line[1])
-    if not abs(slope) > TREND_SIGNIFICANCE * s1 / math.sqrt(float(np.sum(tc ** 2))):
+    slope, slope_se, line = line_slope(t_pre, y_pre, sigma)
+    if not abs(slope) > TREND_SIGNIFICANCE * slope_se:
         slope = 0.0
     quad = np.polynomial.polynomial.polyfit(tc, y_pre, 2)
     res2 = y_pre - np.polynomial.polynomial.polyval(tc, quad)
@@ -459,6 +492,14 @@ def measure_event(k, start, first_on, starts, t, x, x_raw, glitches, recording, 
         float(np.max(np.abs(bend(tw)))) > allowed
         or (sigma_q > 2.0 * max(float(sigma_x), float(noise_floor), sigma_fast)
             and 2.0 * math.sqrt(2.0) * sigma_q > allowed)))
+    # a line that changes at the event (a load ramp that starts or ends with the engagement):
+    # the record after the window runs along another slope than the pre stretch. The level
+    # under the event then leaves the pre stretch's line somewhere in the window, which the
+    # pre stretch cannot show and the fit's step and modes cannot tell from the engagement (at
+    # 15 N·m/s a 20 N·m engagement read 20.1-22.7 N·m, at 30 N·m/s 25-30, unflagged)
+    unsteady_pre |= _slope_changes(t, x, x_raw, fin, end_i, nxt, opts, fs,
+                                   max(float(sigma_x), float(noise_floor)),
+                                   allowed / max(float(tw[-1]) - t0, dt))
     row = {
         "event": k,
         "onset_time": t0,

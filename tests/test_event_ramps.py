@@ -21,6 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import engagement_traces as et  # noqa: E402
 
+import ingest.event_measure as event_measure  # noqa: E402
 import ingest.events as events  # noqa: E402
 from ingest import Recording, detect_events  # noqa: E402
 from ingest.trigger import _corner_shapes, corner_residual  # noqa: E402
@@ -117,6 +118,54 @@ def test_an_engagement_at_a_ramps_corner_is_still_found(frequency, jump, where):
     df = detect_events(_rec(x))
     assert len(df) == 1
     assert df["onset_time"].iloc[0] == pytest.approx(13.0, abs=5e-3)
+
+
+@pytest.mark.parametrize("slope", [5.0, 30.0])
+@pytest.mark.parametrize("corner", [13.0, 13.1, 11.0])
+@pytest.mark.parametrize("frequency, jump", [(10.0, 0.0), (25.0, 0.3), (50.0, 0.0)])
+def test_a_ramp_that_starts_or_ends_with_an_engagement_is_flagged_unsteady_pre(frequency, jump,
+                                                                               corner, slope):
+    """A load ramp (N·m/s, over 2 s from ``corner``) starting with a 20 N·m engagement at 13 s,
+    0.1 s after it, or ending with it: the pre stretch shows none of it (or all of it, and
+    its line was followed into the window, where the load no longer moves): the peak read up
+    to 13 % high at 15 N·m/s, 50 % at 30 N·m/s (the window's end, on the ramp, became the
+    peak), 8 % low where the ramp ends, the step (post less pre level) 2 N·m high at 5 N·m/s
+    and up to 500 N·m off in 1 N·m of noise, unflagged: the fit is a step plus decaying
+    modes, and a slope after the onset is none of them. The record after the window, on
+    another line than the pre stretch, flags it now."""
+    trace = _engagement(frequency, jump)
+    t = trace.recording.time
+    x = trace.recording.data["torque"].to_numpy() + slope * np.clip(t - corner, 0.0, 2.0)
+    df = detect_events(_rec(x))
+    assert len(df) == 1
+    event = df.iloc[0]
+    assert event["onset_time"] == pytest.approx(13.0, abs=5e-3)
+    assert event["unsteady_pre"] and "unsteady_pre" in event["quality"]
+
+
+def test_an_engagement_whose_line_holds_is_measured_as_before(monkeypatch):
+    """The slope-change test flags nothing where the line holds after the window, and moves no
+    number: the accuracy sweep's records at 40, 20 and 14 dB (drift, hum, glitches, dropouts,
+    an unloading ramp 4 s after each engagement), an engagement in the middle of a steady ramp,
+    and ramps that start 1.1 s after the onset or end 1.1 s before it (beyond the stretches
+    compared) come out the same, every column, with the test as without it."""
+    records = []
+    for k, snr in enumerate((40.0, 20.0, 14.0)):
+        sigma = 10.0 / 10 ** (snr / 20.0)
+        records.append(et.campaign(8, seed=91 + k, amplitudes=(10.0, 10.0), noise=sigma,
+                                   hum=0.3 * sigma, drift=0.5, glitches=5, dropouts=2,
+                                   spacing=10.0).recording)
+    trace = _engagement(25.0, 0.2)
+    t = trace.recording.time
+    x = trace.recording.data["torque"].to_numpy()
+    for start, length in ((10.0, 6.0), (14.1, 2.0), (9.9, 2.0)):
+        records.append(_rec(x + 15.0 * np.clip(t - start, 0.0, length)))
+    with_test = [detect_events(rec) for rec in records]
+    assert sum(len(df) for df in with_test) == 27  # every engagement found
+    assert not any(df["unsteady_pre"].any() for df in with_test)
+    monkeypatch.setattr(event_measure, "_slope_changes", lambda *a, **k: False)
+    for rec, df in zip(records, with_test):
+        pd.testing.assert_frame_equal(detect_events(rec), df)
 
 
 @pytest.mark.parametrize("t0", [0.12, 0.14])
