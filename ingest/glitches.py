@@ -4,14 +4,15 @@ Used by :mod:`ingest.events` (step 1 of its detection): a glitch is never a peak
 event. :func:`find_glitches` finds runs of 1 to ``width`` samples that leave the reading and
 come back (a median-of-3 test with curvature and isolation checks; longer runs against the
 chord of their neighbours), unless the samples on either side follow a pattern that continues
-through them (a mode sampled coarsely), and runs that the patterns on both sides place
-elsewhere; :func:`patch_glitches` bridges them by a straight line, or by that pattern's
-continuation where the samples either side follow one.
+through them and the reading around rings in the high band (a mode sampled coarsely), and runs
+that the patterns on both sides place elsewhere; :func:`patch_glitches` bridges them by a
+straight line, or by that pattern's continuation where the samples either side follow one.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy import ndimage, signal
 
 
 def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0, width: int = 1) -> np.ndarray:
@@ -37,10 +38,12 @@ def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0, width: int = 1) -
     smaller than about twice it. Runs are judged with the glitches found so far bridged.
 
     Neither is a glitch when the samples on one side of it follow a pattern that continues
-    through it (:func:`_continues_pattern`): a mode of a few samples a period (170-460 Hz at
-    1 kHz, a stiff bench) passes the tests above, its half-periods taken for bursts, and was
-    removed (a 180 Hz engagement measured 17.7 of its 20 N·m, flagged glitch_removed;
-    ``tests/test_glitches.py``).
+    through it (:func:`_continues_pattern`) and the reading around it, the run bridged, rings
+    above the noise in the band where such a pattern lives (:func:`_rings_coarsely`): a mode
+    of a few samples a period (170-460 Hz at 1 kHz, a stiff bench) passes the tests above, its
+    half-periods taken for bursts, and was removed (a 180 Hz engagement measured 17.7 of its
+    20 N·m, flagged glitch_removed; ``tests/test_glitches.py``); on a 10-50 Hz engagement the
+    pattern alone kept about a tenth of the real glitches of 8-10 sigma.
     """
     n = len(x)
     if n < 5 or not np.isfinite(sigma) or sigma <= 0:
@@ -78,7 +81,7 @@ def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0, width: int = 1) -
         # glitch)
         ok &= np.abs(x[cand + 1] - x[cand - 1]) < np.abs(d1)
         single = cand[ok]
-        single = single[~_continues_pattern(x, single, 1, lim)]
+        single = single[~_continues_pattern(x, single, 1, lim, sigma)]
         # on a mode of a few samples a period the chord tests miss glitches smaller than about
         # twice it (one on a flank can land next to its neighbour's value); the pattern on both
         # sides, where it continues through, sees them
@@ -96,7 +99,7 @@ def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0, width: int = 1) -
         # into x[i] is step i - 1, out of x[i + w - 1] step i + w - 1
         cand = np.intersect1d(steps + 1, steps - w + 1, assume_unique=True)
         cand = cand[(cand >= 2) & (cand + w + 1 < n)]
-        runs = _glitch_runs(x, cand, w, lim, bridged)
+        runs = _glitch_runs(x, cand, w, lim, sigma, bridged)
         rest = np.setdiff1d(cand, runs, assume_unique=True)
         # leaving and coming back: steps in and out of opposite signs (the flanks of a smooth
         # curve, every sample of a record ringing at 25 Hz, step one way)
@@ -107,7 +110,7 @@ def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0, width: int = 1) -
             # of the same width is judged on the ringing alone
             found = np.unique(np.concatenate(out + [(runs[:, None] + np.arange(w)).ravel()]))
             again = (found, _bridge_values(x, found, lim))
-            runs = runs[~_continues_pattern(x, runs, w, lim, again)]
+            runs = runs[~_continues_pattern(x, runs, w, lim, sigma, again)]
         for r in runs:
             # not touching a glitch already found (a sample of it, or next to one)
             if any(j in taken for j in range(r - 1, r + w + 1)):
@@ -120,7 +123,7 @@ def find_glitches(x: np.ndarray, sigma: float, k: float = 8.0, width: int = 1) -
     return np.unique(np.concatenate(out)).astype(np.int64)
 
 
-def _glitch_runs(x: np.ndarray, cand: np.ndarray, w: int, lim: float,
+def _glitch_runs(x: np.ndarray, cand: np.ndarray, w: int, lim: float, sigma: float,
                  bridged=None) -> np.ndarray:
     """Those of the candidate first indices ``cand`` whose ``w``-sample runs
     ``x[i:i + w]`` are glitches (the tests of :func:`find_glitches`; vectorised).
@@ -149,7 +152,7 @@ def _glitch_runs(x: np.ndarray, cand: np.ndarray, w: int, lim: float,
         edges = np.minimum(np.abs(run[:, 0] - a), np.abs(c - run[:, -1]))
         ok &= edges > 3.0 * inner
     cand = cand[ok]
-    return cand[~_continues_pattern(x, cand, w, lim, bridged)]
+    return cand[~_continues_pattern(x, cand, w, lim, sigma, bridged)]
 
 
 #: samples on each side of a candidate run that :func:`_continues_pattern` fits (12: two
@@ -165,7 +168,7 @@ PATTERN_FIT_RMS = 0.75
 PATTERN_TOLERANCE = 3.0
 
 
-def _continues_pattern(x: np.ndarray, cand: np.ndarray, w: int, lim: float,
+def _continues_pattern(x: np.ndarray, cand: np.ndarray, w: int, lim: float, sigma: float,
                        bridged=None) -> np.ndarray:
     """For each candidate run ``x[i:i + w]`` (``i`` in ``cand``), whether the samples on one
     side of it follow a pattern that continues through it: a sampled oscillation, not a
@@ -181,7 +184,10 @@ def _continues_pattern(x: np.ndarray, cand: np.ndarray, w: int, lim: float,
     glitch in it is not a pattern) and every sample of the run is within ``lim`` of its
     prediction (or :data:`PATTERN_TOLERANCE` rms residuals): a glitch is ``lim`` away from
     where the reading should be by every credible account of where that is. A glitch on a
-    ringing engagement is ``lim`` from the ringing's continuation, and stays a glitch.
+    ringing engagement is ``lim`` from the ringing's continuation, and stays a glitch. A run
+    is explained only where the reading around it rings in the high band
+    (:func:`_rings_coarsely`): a near-straight side is fitted too, and its continuation passes
+    within ``lim`` of glitches near the threshold.
 
     What it cannot tell: equal spikes every second or third sample are a level plus a line at
     half or a third of the rate, sample for sample; they are taken for one.
@@ -192,7 +198,70 @@ def _continues_pattern(x: np.ndarray, cand: np.ndarray, w: int, lim: float,
             worst = np.abs(x[cand[:, None] + np.arange(w)] - pred).max(axis=1)
             explained |= ((rms < PATTERN_FIT_RMS * lim)
                           & (worst < np.maximum(lim, PATTERN_TOLERANCE * rms)))
+    at = np.flatnonzero(explained)
+    explained[at] = _rings_coarsely(x, cand[at], w, sigma, bridged)
     return explained
+
+
+#: the high band in which a coarsely sampled mode rings: a zero-phase FIR high-pass at 0.11 of
+#: the rate (Kaiser window, 41 taps: Fig. 12's modes, up to 0.05 of the rate at 1 kHz, at
+#: -61 dB and less; 0.15 of the rate and up, the modes whose crests pass the chord tests, within
+#: 0.1 dB)
+HIGH_BAND = signal.firwin(41, 0.11, window=("kaiser", signal.kaiser_beta(60.0)),
+                          pass_zero=False, fs=1.0)
+#: samples each side of a run over which :func:`_rings_coarsely` takes the high band's power
+#: (about 9 periods of a 180 Hz mode at 1 kHz)
+RINGING_SAMPLES = 24
+#: a run rings when the high band's rms there (the run bridged) exceeds this many times what
+#: white noise of ``sigma`` gives (0.87 sigma): measured 0.8-1.33 times around glitches of
+#: 8-12 sigma on 10-50 Hz engagements at 20-30 dB, 2.4 times and more around the crests the
+#: pattern keeps of modes at 100-480 Hz (0.02-0.5 N·m of noise on 20 N·m); 1.8 about halfway
+RINGING_FACTOR = 1.8
+
+
+def _rings_coarsely(x: np.ndarray, cand: np.ndarray, w: int, sigma: float,
+                    bridged=None) -> np.ndarray:
+    """For each run ``x[i:i + w]`` (``i`` in ``cand``), whether the reading around it rings in
+    the high band (:data:`HIGH_BAND`) above the noise, with the run bridged by its chord:
+    whether a coarsely sampled mode is there for :func:`_continues_pattern` to follow.
+
+    A mode of a few samples a period rings for many periods, and its energy stays in the high
+    band with a crest bridged; around a glitch on a 10-50 Hz engagement the high band holds only
+    the noise once the glitch is bridged. Needed since a 12-sample side of such an engagement is
+    a near-straight arc that the recurrence fits with 2-4 sigma of scatter of its own, and its
+    continuation came within the threshold of real glitches of 8-12 sigma (a tenth of them
+    kept), where its frequency, undetermined on that arc, cannot tell a slow curve from a
+    coarse mode. Where the record ends too near, the reading that is there (under
+    :data:`RINGING_SAMPLES` outputs of the band: ringing, as the pattern says)."""
+    if not len(cand):
+        return np.zeros(0, dtype=bool)
+    n = len(x)
+    half, span = len(HIGH_BAND) // 2, RINGING_SAMPLES
+    offsets = np.arange(-span - half, w + span + half)
+    out = np.empty(len(cand), dtype=bool)
+    for lo in range(0, len(cand), 1 << 12):
+        at = cand[lo:lo + (1 << 12)]
+        idx = at[:, None] + offsets
+        inside = (idx >= 0) & (idx < n)
+        idx = np.clip(idx, 0, n - 1)
+        seg = x[idx].astype(np.float64)
+        if bridged is not None and len(bridged[0]):
+            at_glitch = np.minimum(np.searchsorted(bridged[0], idx), len(bridged[0]) - 1)
+            hit = bridged[0][at_glitch] == idx
+            seg[hit] = bridged[1][at_glitch[hit]]
+        before, after = x[at - 1], x[at + w]
+        seg[:, span + half:span + half + w] = (
+            before[:, None] + (np.arange(1, w + 1) / (w + 1)) * (after - before)[:, None])
+        seg[~inside] = np.nan  # NaN in every output it reaches, left out below
+        band = ndimage.correlate1d(seg, HIGH_BAND, axis=1, mode="nearest")[:, half:-half]
+        valid = np.isfinite(band)
+        count = valid.sum(axis=1)
+        mean_square = np.square(np.where(valid, band, 0.0)).sum(axis=1) / np.maximum(count, 1)
+        rings = mean_square > (RINGING_FACTOR * sigma) ** 2 * (HIGH_BAND ** 2).sum()
+        # under a side's worth of band left by the record's end: too little to tell, the
+        # pattern's word stands
+        out[lo:lo + len(at)] = rings | (count < span)
+    return out
 
 
 def _leaves_pattern(x: np.ndarray, cand: np.ndarray, lim: float, w: int = 1,

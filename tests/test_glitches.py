@@ -18,9 +18,10 @@ from ingest import detect_events  # noqa: E402
 from ingest.glitches import find_glitches  # noqa: E402
 
 
-def _ringing(frequency, *, noise=0.1, seed=0, jump=0.2, impact=0.15, duration=5.0):
-    """One 20 N·m engagement at 2 s ringing at ``frequency`` (1 kHz)."""
-    shape = pd.DataFrame({"amplitude": [20.0], "frequency": [frequency], "impact": [impact],
+def _ringing(frequency, *, amplitude=20.0, noise=0.1, seed=0, jump=0.2, impact=0.15,
+             duration=5.0):
+    """One engagement (``amplitude`` N·m) at 2 s ringing at ``frequency`` (1 kHz)."""
+    shape = pd.DataFrame({"amplitude": [amplitude], "frequency": [frequency], "impact": [impact],
                           "level_fraction": [0.4], "jump": [jump], "c": [0.2], "sign": [1.0]})
     return et.engagement_trace([2.0], shape, duration=duration, noise=noise, seed=seed)
 
@@ -126,3 +127,43 @@ def test_a_train_every_third_sample_is_taken_for_a_mode():
     x = np.random.default_rng(0).normal(0.0, 0.1, 4000)
     x[np.arange(1000, 1100, 3)] += 10.0
     assert len(find_glitches(x, 0.1, 8.0, width=3)) == 0
+
+
+def _passes_the_chord_tests(x, i, lim):
+    """The single-sample tests of find_glitches' docstring, written out for sample ``i``:
+    ``lim`` from the median of three, curving no more than a spike, neighbours closer to each
+    other than to it."""
+    d1 = x[i] - 0.5 * (x[i - 1] + x[i + 1])
+    d2 = x[i] - 0.5 * (x[i - 2] + x[i + 2])
+    return bool(abs(x[i] - np.median(x[i - 1:i + 2])) > lim and abs(d2) < 2.0 * abs(d1)
+                and np.sign(d1) == np.sign(d2) and abs(x[i + 1] - x[i - 1]) < abs(d1))
+
+
+@pytest.mark.parametrize("frequency", [12.0, 30.0, 48.0])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_glitch_on_a_10_to_50_hz_engagement_is_not_taken_for_a_coarse_modes_crest(frequency,
+                                                                                    seed):
+    """10-sigma glitches 0-0.5 s into a 1.8 N·m engagement at 0.1 N·m of noise (25 dB),
+    ringing at Fig. 12's 10-50 Hz: 6-11 of the 79-88 of 100 that the chord tests find were
+    kept, the pattern test's recurrence, fitted to 12 near-straight samples, passing
+    within the threshold of them (docs/amplitude.md). The pattern test now needs the reading
+    around the sample to ring in the high band, as a coarsely sampled mode does: every glitch
+    the chord tests find is removed, nothing else. The crests of a mode at 180 and 250 Hz
+    (half-periods of 3 samples, and single crests, that pass the chord tests) are still
+    kept."""
+    x0 = _ringing(frequency, amplitude=1.8, seed=seed).recording.data["torque"].to_numpy()
+    by_chord = 0
+    for k, pos in enumerate(range(2000, 2500, 5)):
+        x = x0.copy()
+        x[pos] += (-1.0) ** k
+        found = find_glitches(x, 0.1, 8.0, width=3).tolist()
+        assert found in ([], [pos]), pos
+        if _passes_the_chord_tests(x, pos, 0.8):
+            by_chord += 1
+            assert found == [pos], pos
+    assert by_chord >= 50
+    for coarse in (180.0, 250.0):
+        x = _ringing(coarse, seed=seed).recording.data["torque"].to_numpy()
+        assert len(find_glitches(x, 0.1, 8.0, width=3)) == 0, coarse
+    # (at 250 Hz the single crests pass the chord tests: the pattern test is what keeps them)
+    assert any(_passes_the_chord_tests(x, i, 0.8) for i in range(2, len(x) - 2))
