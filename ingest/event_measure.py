@@ -155,8 +155,21 @@ def _slope_changes(t, x, x_raw, fin, end_i, nxt, opts, fs, sigma, allowed_rate) 
     after = np.flatnonzero(np.isfinite(x_raw[end_i:max(end_i, hi)])) + end_i
     if len(after) < 50:
         return False
-    post_rate, post_se = line_slope(t[after], x[after], sigma)[:2]
-    pre_rate, pre_se = line_slope(t[fin], x[fin], sigma)[:2] if len(fin) >= 50 else (0.0, 0.0)
+    block = max(1, int(round(0.01 * fs)))
+
+    def rate(idx):
+        # through means over 10 ms: noise of any colour is decorrelated there (a band-limited
+        # meter's neighbouring samples are not, and their line's standard error was too small:
+        # 2 of 48 ordinary engagements in 100 Hz noise at 20 dB were flagged)
+        m = len(idx) // block
+        if m < 5:
+            return line_slope(t[idx], x[idx], sigma)[:2]
+        use = idx[:m * block].reshape(m, block)
+        return line_slope(t[use].mean(axis=1), x[use].mean(axis=1),
+                          sigma / math.sqrt(block))[:2]
+
+    post_rate, post_se = rate(after)
+    pre_rate, pre_se = rate(fin) if len(fin) >= 50 else (0.0, 0.0)
     change = post_rate - pre_rate
     return bool(abs(change) > TREND_SIGNIFICANCE * math.hypot(post_se, pre_se)
                 and abs(change) > allowed_rate)

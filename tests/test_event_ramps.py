@@ -168,6 +168,32 @@ def test_an_engagement_whose_line_holds_is_measured_as_before(monkeypatch):
         pd.testing.assert_frame_equal(detect_events(rec), df)
 
 
+def test_a_band_limited_meters_noise_is_no_change_of_slope(monkeypatch):
+    """Noise through a 4th-order 100 Hz low-pass at 1 kHz (a meter's bandwidth) is correlated
+    over a few samples: a line's standard error from its per-sample spread is too small, and
+    2 of 48 ordinary 20 N·m engagements at 20 dB were flagged unsteady_pre as a change of
+    slope. The slopes are fitted through means over 10 ms, where such noise is decorrelated:
+    the events come out as without the test (some are unsteady_pre by the pre stretch's own
+    swing test, tests/test_event_levels.py, in noise so far below the bench meter's 200 Hz)."""
+    from scipy import signal
+
+    sos = signal.butter(4, 100.0, fs=1000.0, output="sos")
+    records = []
+    for seed in range(6):
+        shapes = et.random_shapes(8, np.random.default_rng(seed), (20.0, 20.0))
+        trace = et.engagement_trace(5.0 + 10.0 * np.arange(8), shapes, duration=85.0,
+                                    noise=0.0, speeds=False, seed=seed)
+        x = trace.recording.data["torque"].to_numpy()
+        noise = signal.sosfilt(sos, np.random.default_rng(100 + seed).standard_normal(
+            len(x) + 2000))[2000:]
+        records.append(_rec(x + 2.0 * noise / np.std(noise)))
+    with_test = [detect_events(rec) for rec in records]
+    assert sum(len(df) for df in with_test) == 48  # every engagement found
+    monkeypatch.setattr(event_measure, "_slope_changes", lambda *a, **k: False)
+    for rec, df in zip(records, with_test):
+        pd.testing.assert_frame_equal(detect_events(rec), df)
+
+
 @pytest.mark.parametrize("t0", [0.12, 0.14])
 def test_an_engagement_early_in_a_record_is_no_corner(t0):
     """With less than a baseline's length of record before the knots, a line and a corner
