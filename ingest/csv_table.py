@@ -7,7 +7,10 @@ nulls. Used by :mod:`ingest.csv`.
 from __future__ import annotations
 
 import csv as _csv
+import functools
 import io
+import sys
+import time
 
 import numpy as np
 import pyarrow as pa
@@ -50,10 +53,46 @@ def _blank_row_skipper(delimiter: str):
     return handler
 
 
+@functools.lru_cache(maxsize=None)
+def _parse_options(delimiter: str) -> pacsv.ParseOptions:
+    """The parse options of a body with ``delimiter`` (empty lines ignored, blank rows of the
+    wrong field count skipped: :func:`_blank_row_skipper`), made once per delimiter and kept.
+
+    Arrow's threaded reader drops its copy of them on a worker thread, after ``read_csv`` has
+    returned. Where that copy was the last one, the worker took the GIL to release the Python
+    handler; at interpreter exit that aborted the process ("terminate called without an active
+    exception", exit 134: 3-7 of 30-60 runs of ``clutchbench detect`` on a loaded machine, on a
+    file refused right after its parse). Kept here, the worker's copy is never the last.
+    """
+    return pacsv.ParseOptions(delimiter=delimiter, ignore_empty_lines=True,
+                              invalid_row_handler=_blank_row_skipper(delimiter))
+
+
+#: Longest wait (s) for Arrow's reader to let go of a Python stream (:func:`_read_python_stream`)
+_RELEASE_WAIT = 1.0
+
+
+def _read_python_stream(src, **options) -> pa.Table:
+    """``pyarrow.csv.read_csv`` over the Python stream ``src`` (a ``pyarrow.PythonFile`` of it),
+    returned once Arrow's reader has let go of ``src``. The reader releases it on a worker
+    thread after ``read_csv`` has returned, taking the GIL to do so: at interpreter exit that
+    aborted the process, as for :func:`_parse_options`. The wait (the GIL let go meanwhile) is
+    normally under a millisecond; after :data:`_RELEASE_WAIT` it returns anyway.
+    """
+    held = sys.getrefcount(src)
+    source = pa.PythonFile(src, mode="r")
+    try:
+        return pacsv.read_csv(source, **options)
+    finally:
+        del source
+        deadline = time.monotonic() + _RELEASE_WAIT
+        while sys.getrefcount(src) > held and time.monotonic() < deadline:
+            time.sleep(1e-4)
+
+
 def _parse(path, lay: _Layout, col, types, include, markers, fingerprint=None) -> pa.Table:
     read_opts = pacsv.ReadOptions(column_names=col, encoding=lay.encoding)
-    parse_opts = pacsv.ParseOptions(delimiter=lay.delimiter, ignore_empty_lines=True,
-                                    invalid_row_handler=_blank_row_skipper(lay.delimiter))
+    parse_opts = _parse_options(lay.delimiter)
     conv = pacsv.ConvertOptions(column_types=types, null_values=list(markers) + [""],
                                 strings_can_be_null=True, include_columns=include,
                                 decimal_point=lay.decimal,
@@ -69,8 +108,8 @@ def _parse(path, lay: _Layout, col, types, include, markers, fingerprint=None) -
                 src = HashingReader(raw, fingerprint) if fingerprint is not None else raw
                 if attempt != "fast":
                     src = _LvmCommentCut(src, lay.delimiter.encode(), lay.n_fields, comment)
-                table = pacsv.read_csv(pa.PythonFile(src, mode="r"), read_options=read_opts,
-                                       parse_options=parse_opts, convert_options=conv)
+                table = _read_python_stream(src, read_options=read_opts,
+                                            parse_options=parse_opts, convert_options=conv)
                 if attempt != "fast":  # the marker pass reads the body the same way
                     lay.lvm["comment_cut"] = True
                 return table
@@ -267,15 +306,14 @@ def _marker_issues(path, lay, cname, out, arr, time, locate, kept=None) -> list[
                                   encoding=lay.encoding)
     conv = pacsv.ConvertOptions(column_types={cname: pa.string()}, include_columns=[cname],
                                 null_values=[], strings_can_be_null=False)
-    parse = pacsv.ParseOptions(delimiter=lay.delimiter,
-                               invalid_row_handler=_blank_row_skipper(lay.delimiter))
+    parse = _parse_options(lay.delimiter)
     if lay.lvm.get("comment_cut"):  # an LVM the first parse read through the comment cut
         with open(path, "rb", buffering=0) as fh:
             fh.seek(lay.data_offset)
             src = _LvmCommentCut(fh, lay.delimiter.encode(), lay.n_fields,
                                  lay.lvm["comment_index"])
-            raw = pacsv.read_csv(pa.PythonFile(src, mode="r"), read_options=read_opts,
-                                 convert_options=conv, parse_options=parse)
+            raw = _read_python_stream(src, read_options=read_opts, convert_options=conv,
+                                      parse_options=parse)
     else:
         with pa.OSFile(str(path)) as fh:
             fh.seek(lay.data_offset)

@@ -792,3 +792,32 @@ def test_matlab_duration_text_is_a_clear_error(tmp_path):
     with pytest.raises(IngestError, match=r"line 2: time cell '0 sec' is duration text") as exc:
         read_csv(p)
     assert str(exc.value).startswith(str(p))
+
+
+def test_the_csv_reader_has_let_go_of_its_python_objects_when_a_read_returns():
+    """Arrow's threaded CSV reader released the Python stream it read (and its copy of the
+    invalid-row handler) on a worker thread after read_csv had returned, taking the GIL to do
+    so; where the interpreter was exiting by then, the process aborted ("terminate called
+    without an active exception", exit 134: `clutchbench detect` on a file refused right after
+    its parse, 3-7 of 30-60 runs on a loaded machine). With pa.PythonFile and read_csv alone,
+    11 of 50 reads of this body still held the stream on return. The read now returns once
+    Arrow has let go of it, and the parse options (with the handler) are made once and kept,
+    so that the worker's copy is never the last."""
+    import io
+    import sys
+
+    import pyarrow.csv as pacsv
+
+    from ingest.csv_table import _parse_options, _read_python_stream
+
+    body = b"".join(b"%d,%d\n" % (i, i * i) for i in range(20000))
+    options = dict(read_options=pacsv.ReadOptions(column_names=["a", "b"]),
+                   parse_options=_parse_options(","))
+    for _ in range(50):
+        src = io.BytesIO(body)
+        held = sys.getrefcount(src)
+        table = _read_python_stream(src, **options)
+        assert sys.getrefcount(src) == held
+        assert table.num_rows == 20000
+    assert _parse_options(",") is _parse_options(",")
+    assert _parse_options(";") is not _parse_options(",")
