@@ -51,14 +51,21 @@ _TIME_WORDS = {"time", "zeit", "t", "timestamp", "x_value", "xvalue", "seconds",
 _UNIT_IN_BRACKETS = re.compile(r"^(?P<name>.*?)\s*[\[(](?P<unit>[^\[\]()]*)[\])]\s*$")
 _UNIT_AFTER_SLASH = re.compile(r"^(?P<name>[^/]*?[A-Za-z0-9_)\]])\s*/\s*(?P<unit>[^/].*)$")
 _UNIT_AFTER_IN = re.compile(r"^(?P<name>.+?)\s+in\s+(?P<unit>\S+)$")
+# "torque_Nm", "speed_drive_rpm": as scripts and loggers name columns; taken as a unit only
+# where it is one of a torque or a speed (so "torque_meter" and "n_in" stay names; a time
+# column's "_ms" is time_unit_in_name's)
+_UNIT_AFTER_UNDERSCORE = re.compile(r"^(?P<name>.*[A-Za-z0-9])_(?P<unit>[^_\s]+)$")
+_UNDERSCORE_UNIT_KINDS = ("torque", "angular_speed")
 
 
 def split_name_unit(header: str) -> tuple[str, str | None]:
     """Split a column header into (name, unit).
 
-    Recognises ``Torque [N·m]``, ``Torque (Nm)``, ``Torque/kN·m`` and ``Torque in N·m``. A
-    slash form is only taken as a unit when the part after the slash parses as a unit (so that
-    ``n_in/n_out`` stays a name). Returns ``(header, None)`` when no unit is written.
+    Recognises ``Torque [N·m]``, ``Torque (Nm)``, ``Torque/kN·m``, ``Torque in N·m`` and
+    ``Torque_Nm``. A slash form is only taken as a unit when the part after the slash parses as
+    a unit (so that ``n_in/n_out`` stays a name), an underscore form only when the part after
+    the last underscore is a unit of torque or speed (``torque_meter`` stays a name). Returns
+    ``(header, None)`` when no unit is written.
 
     >>> split_name_unit("Torque [N·m]")
     ('Torque', 'N·m')
@@ -66,6 +73,8 @@ def split_name_unit(header: str) -> tuple[str, str | None]:
     ('Torque', 'kN·m')
     >>> split_name_unit("Drehzahl Antrieb in U/min")
     ('Drehzahl Antrieb', 'U/min')
+    >>> split_name_unit("speed_drive_rpm"), split_name_unit("torque_meter")
+    (('speed_drive', 'rpm'), ('torque_meter', None))
     >>> split_name_unit("speed")
     ('speed', None)
     """
@@ -86,6 +95,9 @@ def split_name_unit(header: str) -> tuple[str, str | None]:
             if not unit or kind_of(unit) is None and not _looks_like_unit(unit):
                 continue
         return m.group("name").strip(), (unit or None)
+    m = _UNIT_AFTER_UNDERSCORE.match(text)
+    if m and kind_of(m.group("unit")) in _UNDERSCORE_UNIT_KINDS:
+        return m.group("name"), m.group("unit")
     return text, None
 
 

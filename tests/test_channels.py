@@ -19,6 +19,17 @@ RPM = 2 * math.pi / 60
     ("n_in/n_out", ("n_in/n_out", None)),
     ("Zeit [s]", ("Zeit", "s")),
     (" speed drive [rpm] ", ("speed drive", "rpm")),
+    # a unit after the last underscore, as scripts and loggers write it (torque_Nm was "no
+    # unit" and needed --unit), but only a torque's or a speed's: the rest stay names
+    ("torque_Nm", ("torque", "Nm")),
+    ("Torque_kNm", ("Torque", "kNm")),
+    ("speed_drive_rpm", ("speed_drive", "rpm")),
+    ("torque_meter", ("torque_meter", None)),
+    ("n_in", ("n_in", None)),
+    ("speed_out", ("speed_out", None)),
+    ("time_ms", ("time_ms", None)),
+    ("Temp_C", ("Temp_C", None)),
+    ("MD_1", ("MD_1", None)),
 ])
 def test_split_name_unit(header, expected):
     assert split_name_unit(header) == expected
@@ -137,3 +148,16 @@ def test_duplicate_column_name():
                                             ("t", True), ("time_ms", True), ("Torque", False)])
 def test_is_time_name(name, expected):
     assert is_time_name(name) is expected
+
+
+def test_a_csv_naming_its_units_after_an_underscore_reads_without_unit_options(tmp_path):
+    """time_s, torque_Nm, speed_drive_rpm: read as they say, with no --unit or --assume-si
+    (the torque was refused as having no unit)."""
+    from ingest import read
+
+    p = tmp_path / "log.csv"
+    rows = "".join(f"{k / 1000:.3f},{5 + k % 7},{600 + k % 3}\n" for k in range(50))
+    p.write_text("time_s,torque_kNm,speed_drive_rpm\n" + rows, encoding="utf-8")
+    rec = read(p)
+    assert rec.data["torque"].iloc[1] == pytest.approx(6e3, rel=1e-12)
+    assert rec.data["speed_drive"].iloc[1] == pytest.approx(601 * RPM, rel=1e-12)
