@@ -72,7 +72,9 @@ starting unloaded) is detected like any other, and reported flagged ``unloading`
 A pre-event level that moves along a straight line (a slow load ramp) is followed where the
 line over the pre stretch is significant against the noise; one that bends or swings under
 the event by more than 2 % of its peak (a slow swing of the rig) cannot be told from before
-it, and the event is flagged ``unsteady_pre`` (:func:`ingest.event_measure.pre_trend`).
+it, and the event is flagged ``unsteady_pre`` (:func:`ingest.event_measure.pre_trend`); so it
+is where the record after the window runs along another slope than the pre stretch (a load
+ramp starting or ending with the engagement, whose corner under it cannot be told).
 
 Each candidate is measured by :func:`ingest.event_measure.measure_event`. Speed channels, when
 present, give the synchronisation time (the driving side catching the driven side,
@@ -379,7 +381,8 @@ def detect_events(recording: Recording, *, definition: str = "peak", method: str
         (the level ends nearer zero than it started, and nearer zero than to where it
         started: a trip or a record's next run, not an engagement taking up load),
         ``unsteady_pre`` (the pre-event level bends away from a straight line, or swings, by
-        more than 2 % of the peak amplitude within the window: the level under the peak is
+        more than 2 % of the peak amplitude within the window, or the record after the
+        window changes slope from the pre stretch's by as much: the level under the peak is
         not known to that; a significant straight line, a load ramp, is followed instead:
         the window is measured with it taken out, and ``pre_level`` and ``post_level`` are
         as at the onset), and ``quality``
