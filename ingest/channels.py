@@ -56,6 +56,8 @@ _UNIT_AFTER_IN = re.compile(r"^(?P<name>.+?)\s+in\s+(?P<unit>\S+)$")
 # column's "_ms" is time_unit_in_name's)
 _UNIT_AFTER_UNDERSCORE = re.compile(r"^(?P<name>.*[A-Za-z0-9])_(?P<unit>[^_\s]+)$")
 _UNDERSCORE_UNIT_KINDS = ("torque", "angular_speed")
+# the word before a slash unit, after a space or an underscore ("Drehzahl 1/min", "n_1/min")
+_WORD_BEFORE_SLASH = re.compile(r"^(?P<name>.*[A-Za-z0-9)\]])[\s_]+(?P<word>[^\s_/]+)$")
 
 
 def split_name_unit(header: str) -> tuple[str, str | None]:
@@ -94,6 +96,14 @@ def split_name_unit(header: str) -> tuple[str, str | None]:
                 continue
             if not unit or kind_of(unit) is None and not _looks_like_unit(unit):
                 continue
+        if pattern is _UNIT_AFTER_SLASH:
+            # "Drehzahl 1/min", "speed_drive_rad/s": the word before the slash belongs to the
+            # unit where the two are a speed's or a torque's (read as "Drehzahl 1" in
+            # minutes: a speed 60 times too large, as a time)
+            w = _WORD_BEFORE_SLASH.match(m.group("name").strip())
+            whole = f"{w.group('word')}/{unit}" if w else ""
+            if w and kind_of(whole) in _UNDERSCORE_UNIT_KINDS:
+                return w.group("name").strip(), whole
         return m.group("name").strip(), (unit or None)
     m = _UNIT_AFTER_UNDERSCORE.match(text)
     if m and kind_of(m.group("unit")) in _UNDERSCORE_UNIT_KINDS:

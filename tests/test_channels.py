@@ -161,3 +161,28 @@ def test_a_csv_naming_its_units_after_an_underscore_reads_without_unit_options(t
     rec = read(p)
     assert rec.data["torque"].iloc[1] == pytest.approx(6e3, rel=1e-12)
     assert rec.data["speed_drive"].iloc[1] == pytest.approx(601 * RPM, rel=1e-12)
+
+
+@pytest.mark.parametrize("header, expected", [
+    ("Drehzahl 1/min", ("Drehzahl", "1/min")),
+    ("Drehzahl U/min", ("Drehzahl", "U/min")),
+    ("n_1/min", ("n", "1/min")),
+    ("speed_drive_rad/s", ("speed_drive", "rad/s")),
+    ("omega rev/min", ("omega", "rev/min")),
+    ("Torque/kN·m", ("Torque", "kN·m")),
+])
+def test_a_speed_unit_with_a_slash_after_a_space_or_an_underscore_is_read_whole(header, expected):
+    """'Drehzahl 1/min', 'n_1/min', 'speed_drive_rad/s': the slash form took the word before
+    the slash as the name's ('Drehzahl 1', 'speed_drive_rad') and the unit as the time after
+    it (min, s), so the speed was no speed channel and read 60 times too large, as a time."""
+    assert split_name_unit(header) == expected
+
+
+def test_a_speed_in_1_per_min_after_an_underscore_reads_as_a_speed(tmp_path):
+    from ingest import read
+
+    p = tmp_path / "log.csv"
+    rows = "".join(f"{k / 1000:.3f},{5 + k % 7},{600 + k % 3}\n" for k in range(50))
+    p.write_text("time_s,torque_Nm,speed_drive_1/min\n" + rows, encoding="utf-8")
+    rec = read(p)
+    assert rec.data["speed_drive"].iloc[1] == pytest.approx(601 * RPM, rel=1e-12)
