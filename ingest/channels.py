@@ -53,8 +53,9 @@ _UNIT_AFTER_SLASH = re.compile(r"^(?P<name>[^/]*?[A-Za-z0-9_)\]])\s*/\s*(?P<unit
 _UNIT_AFTER_IN = re.compile(r"^(?P<name>.+?)\s+in\s+(?P<unit>\S+)$")
 # "torque_Nm", "speed_drive_rpm": as scripts and loggers name columns; taken as a unit only
 # where it is one of a torque or a speed (so "torque_meter" and "n_in" stay names; a time
-# column's "_ms" is time_unit_in_name's)
-_UNIT_AFTER_UNDERSCORE = re.compile(r"^(?P<name>.*[A-Za-z0-9])_(?P<unit>[^_\s]+)$")
+# column's "_ms" is time_unit_in_name's), and starting with a letter: pint takes a leading 1
+# as a factor, and "n_drive_1kHz" (a rate in the name) read as a speed in units of 1 kHz
+_UNIT_AFTER_UNDERSCORE = re.compile(r"^(?P<name>.*[A-Za-z0-9])_(?P<unit>[A-Za-zµ][^_\s]*)$")
 _UNDERSCORE_UNIT_KINDS = ("torque", "angular_speed")
 # the word before a slash unit, after a space or an underscore ("Drehzahl 1/min", "n_1/min")
 _WORD_BEFORE_SLASH = re.compile(r"^(?P<name>.*[A-Za-z0-9)\]])[\s_]+(?P<word>[^\s_/]+)$")

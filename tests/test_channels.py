@@ -186,3 +186,11 @@ def test_a_speed_in_1_per_min_after_an_underscore_reads_as_a_speed(tmp_path):
     p.write_text("time_s,torque_Nm,speed_drive_1/min\n" + rows, encoding="utf-8")
     rec = read(p)
     assert rec.data["speed_drive"].iloc[1] == pytest.approx(601 * RPM, rel=1e-12)
+
+
+@pytest.mark.parametrize("header", ["n_drive_1kHz", "speed_1Hz", "torque_1kNm"])
+def test_a_number_after_an_underscore_is_no_unit(header):
+    """'n_drive_1kHz' (a channel named with its sample rate) was read as a speed in units of
+    1 kHz (601 as 3.8e6 rad/s, silently; it was refused as having no unit before 1092f8c):
+    pint takes a leading 1 as a factor. A unit after an underscore starts with a letter."""
+    assert split_name_unit(header) == (header, None)
