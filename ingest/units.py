@@ -12,8 +12,9 @@ The same dimensionless radian makes a torsional stiffness (``N·m/rad``, ``N·m/
 a torque, and a torque to a stiffness, so a stiffness column read as the torque. The power of
 the angle a unit is written with (:func:`angle_power`, from pint's root units, which keep the
 radian) tells them apart: a torque has none, a stiffness or a damping coefficient one per
-radian (:data:`ANGLE_POWERS`). Speeds and angles are left as pint reads them (``1/s`` and
-``Hz`` are speeds, a bare number an angle).
+radian (:data:`ANGLE_POWERS`). An energy (``J``, ``kW·h``) has a torque's dimensions too:
+:func:`kind_of` takes a unit for a torque only where it is written with a force. Speeds and
+angles are left as pint reads them (``1/s`` and ``Hz`` are speeds, a bare number an angle).
 """
 
 from __future__ import annotations
@@ -137,7 +138,12 @@ def kind_of(text: str) -> str | None:
         return None
     dims = unit.dimensionality
     if dims == UREG.N.dimensionality * UREG.m.dimensionality:
-        return "torque" if angle_power(unit) == 0 else None
+        # written with a force (N·m, lbf·ft, kgf·m): a joule, erg or kW·h is an energy (a
+        # clutch's friction work, "E [kJ]", was taken as the torque channel)
+        force = UREG.N.dimensionality
+        with_force = any(UREG.parse_units(name).dimensionality == force
+                         for name, _ in (1.0 * unit).unit_items())
+        return "torque" if angle_power(unit) == 0 and with_force else None
     if dims == UREG.s.dimensionality:
         return "time"
     if dims == (1 / UREG.s).dimensionality:

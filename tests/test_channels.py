@@ -194,3 +194,16 @@ def test_a_number_after_an_underscore_is_no_unit(header):
     1 kHz (601 as 3.8e6 rad/s, silently; it was refused as having no unit before 1092f8c):
     pint takes a leading 1 as a factor. A unit after an underscore starts with a letter."""
     assert split_name_unit(header) == (header, None)
+
+
+def test_an_energy_column_is_not_taken_for_the_torque(tmp_path):
+    """'E_kJ' beside a torque column not named as one ('MD1', no unit) was read as the torque
+    channel, in J (the engagements found on the friction work); it is refused as no torque
+    channel, naming the columns, as before 1092f8c."""
+    from ingest import read
+
+    p = tmp_path / "log.csv"
+    rows = "".join(f"{k / 1000:.3f},{5 + k % 7},{600 + k % 3}\n" for k in range(50))
+    p.write_text("time_s,MD1,E_kJ\n" + rows, encoding="utf-8")
+    with pytest.raises(IngestError, match="no torque channel"):
+        read(p)

@@ -80,3 +80,17 @@ def test_stiffness_units_convert_with_their_angle(text, kind, factor):
 def test_a_torque_unit_is_not_a_stiffness(text, kind):
     with pytest.raises(UnitError, match="not a unit of torsional"):
         si_factor(text, kind)
+
+
+@pytest.mark.parametrize("text", ["J", "kJ", "erg", "W·s", "kW·h", "cal"])
+def test_an_energy_is_not_a_torque(text):
+    """A joule is a newton-metre to pint, so an energy column (a clutch's friction work,
+    'E [kJ]', 'Reibarbeit_kJ') was of the torque's kind and, in a file whose torque is not
+    named as one, was taken as the torque channel, silently. A torque is written with a force."""
+    assert kind_of(text) is None
+
+
+@pytest.mark.parametrize("text", ["N·m", "kN·m", "lbf·ft", "ft-lb", "kgf·m", "daNm", "N·cm",
+                                  "dyn·cm", "mN·m", "lbf·in"])
+def test_a_torque_written_with_a_force_is_a_torque(text):
+    assert kind_of(text) == "torque"
