@@ -307,18 +307,17 @@ def _marker_issues(path, lay, cname, out, arr, time, locate, kept=None) -> list[
     conv = pacsv.ConvertOptions(column_types={cname: pa.string()}, include_columns=[cname],
                                 null_values=[], strings_can_be_null=False)
     parse = _parse_options(lay.delimiter)
-    if lay.lvm.get("comment_cut"):  # an LVM the first parse read through the comment cut
-        with open(path, "rb", buffering=0) as fh:
-            fh.seek(lay.data_offset)
+    # through a Python stream, whose release the read waits for: a file not in UTF-8 is
+    # transcoded by a Python object that Arrow's worker drops as late (read through Arrow's
+    # own file, 4 of 20 reads of a cp1252 file returned with it held)
+    with open(path, "rb", buffering=0) as fh:
+        fh.seek(lay.data_offset)
+        src = fh
+        if lay.lvm.get("comment_cut"):  # an LVM the first parse read through the comment cut
             src = _LvmCommentCut(fh, lay.delimiter.encode(), lay.n_fields,
                                  lay.lvm["comment_index"])
-            raw = _read_python_stream(src, read_options=read_opts, convert_options=conv,
-                                      parse_options=parse)
-    else:
-        with pa.OSFile(str(path)) as fh:
-            fh.seek(lay.data_offset)
-            raw = pacsv.read_csv(fh, read_options=read_opts, convert_options=conv,
-                                 parse_options=parse)
+        raw = _read_python_stream(src, read_options=read_opts, convert_options=conv,
+                                  parse_options=parse)
     isnull = arr.is_null().to_numpy(zero_copy_only=False)
     text = raw.column(cname).to_numpy(zero_copy_only=False)
     if kept is not None:

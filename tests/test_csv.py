@@ -821,3 +821,36 @@ def test_the_csv_reader_has_let_go_of_its_python_objects_when_a_read_returns():
         assert table.num_rows == 20000
     assert _parse_options(",") is _parse_options(",")
     assert _parse_options(";") is not _parse_options(",")
+
+
+def test_a_non_utf8_files_marker_pass_has_let_go_of_its_transcoder_when_a_read_returns(
+        tmp_path, monkeypatch):
+    """A file not in UTF-8 (cp1252, as Windows exporters write) is transcoded by a Python
+    object (pyarrow's Transcoder) that Arrow's threaded reader releases on a worker thread,
+    as it does the Python stream of test_the_csv_reader_has_let_go_...: the error-marker pass
+    read the file through Arrow's own file, with no wait, and 4 of 20 reads of this file
+    returned with its Transcoder still held, the process free to exit (and abort) meanwhile.
+    It reads through the Python stream now, returning once Arrow has let go of it."""
+    import weakref
+
+    import pyarrow.lib
+
+    made = []
+
+    class Spy(pyarrow.lib.Transcoder):
+        def __init__(self, *args):
+            super().__init__(*args)
+            made.append(weakref.ref(self))
+
+    monkeypatch.setattr(pyarrow.lib, "Transcoder", Spy)
+    p = tmp_path / "latin.csv"
+    rows = "".join(f"{k / 1000:.3f};{'Fehler' if k == 100 else 5 + k % 7};{600 + k % 3}\n"
+                   for k in range(3000))
+    p.write_text("Zeit [s];Drehmoment [N·m];Drehzahl Antrieb [U/min]\n" + rows,
+                 encoding="cp1252")
+    for _ in range(50):
+        made.clear()
+        rec = read_csv(p)
+        assert len(made) == 2  # the parse's and the marker pass's
+        assert all(ref() is None for ref in made)
+    assert any(i["kind"] == "error_marker" for i in rec.meta["issues"])
