@@ -357,6 +357,9 @@ def test_report_prints_each_unresolved_criterion(tmp_path, capsys):
     assert len(lines) == len(r["unresolved"])
     for ln, u in zip(lines, r["unresolved"]):
         assert ln.startswith(f"unresolved: {u['criterion']} ({u['section']}, ")
+        if u["by"] == "uncertainty":  # a bound the 3 trials' interval reaches both sides of
+            assert ln.endswith(f"the bound {u['threshold']:g} inside it; more trials decide it")
+            continue
         assert ln.endswith(f"--n-mc {u['n_mc_needed']} or more decides it" if u["n_mc_needed"]
                            else "a larger reference simulation would decide it")
 

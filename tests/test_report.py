@@ -420,18 +420,27 @@ def test_unresolved_criteria_are_listed_with_the_monte_carlo_size_that_decides(r
             for o in c[section]["criteria"]["outcomes"]:
                 assert ((section, o["id"]) in listed) == (o["unresolved"] and o["required"])
                 assert (o["state"] == "unresolved") == o["unresolved"]
-    assert r["unresolved"], "the fixture has one (paper_max_of_n): the check above would be empty"
+    by_mc = [u for u in r["unresolved"] if u["by"] == "monte_carlo"]
+    assert by_mc, "the fixture has one (paper_max_of_n): the check above would be empty"
     n = r["conditions"][0]["n"]
-    for u in r["unresolved"]:
+    for u in by_mc:
         assert u["value"] == pytest.approx(u["floor"]) and u["floor"] >= u["floor_needed"]
         if u["metric"].startswith("order_statistics."):
             m = u["n_mc_needed"]
             assert 2 * n / (m + n) < u["floor_needed"] <= 2 * n / (m - 1 + n)
     html = (written / "report.html").read_text(encoding="utf-8")
     md = (written / "report.md").read_text(encoding="utf-8")
-    for u in r["unresolved"]:
+    for u in by_mc:
         assert f"--n-mc {u['n_mc_needed']}</code> or more decides it" in html
         assert f"`--n-mc {u['n_mc_needed']}` or more decides it" in md
+    # a bound whose interval reaches both sides of it (4 trials): listed apart, with the
+    # interval, and never with a Monte Carlo size (more samples cannot decide it)
+    by_trials = [u for u in r["unresolved"] if u["by"] == "uncertainty"]
+    assert [u["criterion"] for u in by_trials] == ["mean_error_bound"]
+    for u in by_trials:
+        assert u["fail_value"] <= u["threshold"] < u["value"] and u["n_mc_needed"] is None
+        assert "Not shown either way by the trials: `mean_error_bound`" in md
+        assert "Not shown either way by the trials: <code>mean_error_bound</code>" in html
 
 
 def test_a_step_that_sheds_load_is_left_out_of_the_validation(tmp_path):

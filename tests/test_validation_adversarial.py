@@ -815,7 +815,8 @@ def test_an_unresolved_reference_p_value_is_not_called_an_extreme(small_report):
     results = copy.deepcopy(small_report.results)
     results["unresolved"] = [{"m_in": 6.0, "section": "like_with_like", "criterion": "area_metric",
                               "metric": "area.p_value", "value": 0.1, "floor": 0.1,
-                              "floor_needed": 0.05, "n_mc": 40, "n_mc_needed": None}]
+                              "floor_needed": 0.05, "n_mc": 40, "n_mc_needed": None,
+                              "by": "monte_carlo"}]
     md = render(Report(results, small_report.figures), "md")
     line = next(ln for ln in md.splitlines() if ln.startswith("Unresolved at"))
     assert "reference simulations" in line and "measured extreme" not in line

@@ -47,12 +47,23 @@ def test_criteria_evaluated_again_from_the_stored_dict():
 
 
 def test_biased_model_is_rejected():
+    """A model 6 N·m high (E/D about 30 %) is rejected by the distribution criteria; its mean
+    error bound is not met (E ± k u_val reaches 18-42 % of D) and not shown missed either, so
+    it is unresolved, not failed (the interval reaches both sides of 20 %). 8 N·m high, the
+    whole interval lies beyond 20 % (31-57 %) and the bound fails too."""
     y = _model()
     x = np.quantile(y, (np.arange(20) + 0.5) / 20) - 6.0
     r = validate(x, y, seed=1, **FAST)
     assert r.verdict == "REJECT"
     failed = {o.id for o in r.criteria.outcomes if o.passed is False}
-    assert {"area_metric", "mean_error_bound"} <= failed
+    assert "area_metric" in failed
+    bound = next(o for o in r.criteria.outcomes if o.id == "mean_error_bound")
+    assert (bound.state, bound.unresolved_by) == ("unresolved", "uncertainty")
+    assert bound.fail_value <= 0.20 < bound.value
+    x = np.quantile(y, (np.arange(20) + 0.5) / 20) - 8.0
+    r = validate(x, y, seed=1, **FAST)
+    bound = next(o for o in r.criteria.outcomes if o.id == "mean_error_bound")
+    assert bound.passed is False and 0.20 < bound.fail_value < bound.value
 
 
 def test_paper_section_uses_its_own_criteria():
@@ -310,3 +321,74 @@ def test_to_frame_is_the_dict_one_row_per_scalar():
     def leaves(v):
         return sum(leaves(w) for w in v.values()) if isinstance(v, dict) else 1
     assert len(frame) == leaves(d)
+
+
+BOUND = """
+[criteria.bound]
+metric = "v.largest"
+fail_metric = "v.least"
+comparison = "<="
+threshold = 0.2
+"""
+
+
+def test_a_bound_whose_interval_reaches_both_sides_of_it_is_unresolved(tmp_path):
+    """With a fail_metric (the interval's other end) a bound fails only where the whole
+    interval misses it and is unresolved (INCONCLUSIVE) where it reaches both sides: ISO
+    14253-1's rule. Before, a right model's mean_error_bound failed whenever E ± k u_val
+    reached past 20 % (92-94 % of comparisons at n = 3), so its REJECT said the model was
+    wrong where the data showed nothing either way. The pass condition is unchanged."""
+    c = load_criteria(_write(tmp_path, BOUND))
+    assert evaluate(c, {"v": {"largest": 0.15, "least": 0.0}}).verdict == "ACCEPT"
+    res = evaluate(c, {"v": {"largest": 0.35, "least": 0.05}})
+    o = res.outcomes[0]
+    assert res.verdict == "INCONCLUSIVE"
+    assert (o.state, o.unresolved_by, o.fail_value, o.passed) == (
+        "unresolved", "uncertainty", 0.05, None)
+    assert "reaches both sides" in res.summary()
+    res = evaluate(c, {"v": {"largest": 0.5, "least": 0.25}})
+    assert res.verdict == "REJECT" and res.outcomes[0].passed is False
+    # the other end missing where it is needed: not evaluated, never a silent fail or pass
+    res = evaluate(c, {"v": {"largest": 0.5}})
+    assert res.verdict == "INCONCLUSIVE" and res.outcomes[0].state == "not evaluated"
+    assert evaluate(c, {"v": {"largest": 0.1}}).verdict == "ACCEPT"
+    # without a fail_metric a miss fails, as before
+    strict = load_criteria(_write(tmp_path, BOUND.replace('fail_metric = "v.least"\n', "")))
+    assert evaluate(strict, {"v": {"largest": 0.35, "least": 0.05}}).verdict == "REJECT"
+
+
+@pytest.mark.parametrize("old, new", [
+    ('threshold = 0.2', 'threshold = true'),
+    ('comparison = "<="', 'comparison = "=="'),
+    ('fail_metric = "v.least"', 'fail_metric = ""'),
+    ('threshold = 0.2', 'threshold = 0.2\nfamily = "f"'),
+])
+def test_bad_fail_metrics(tmp_path, old, new):
+    body = ("[meta]\nmultiplicity = 'holm'\n" if "family" in new else "") + BOUND.replace(old, new)
+    with pytest.raises(InputError, match="fail_metric"):
+        load_criteria(_write(tmp_path, body))
+
+
+def test_the_default_mean_error_bound_fails_a_right_model_only_where_its_interval_misses_20_pct():
+    """The bundled criteria's mean_error_bound on a right model (the paper's band's amplitude
+    shape, tests/test_validation_levels.py) with 3 trials: before, it failed 92-94 % of
+    comparisons (docs/validation.md Sec. 10a); now it fails only where the whole interval
+    E ± k u_val lies beyond 20 % of D, which a right model's reaches only when it also misses
+    zero (at most the interval's 9-11 % at n = 3, here measured 0.3 %); mostly it is
+    unresolved. A model 40 % low with 10 trials is still shown beyond (85 % measured)."""
+    from test_validation_levels import amplitudes, level_bound
+
+    from toolkit.validation.vv20 import vv20
+
+    c = load_criteria()
+    crit = next(k for k in c.criteria if k.id == "mean_error_bound")
+    only = type(c)((crit,), c.params, c.path, c.sha256, c.name)
+    rng = np.random.default_rng(8)
+    reps = 400
+    states = [evaluate(only, {"vv20": vv20(amplitudes(rng, 3), amplitudes(rng, 2000)).to_dict()}
+                       ).outcomes[0].state for _ in range(reps)]
+    assert states.count("FAIL") / reps <= level_bound(reps, 0.0455)
+    assert states.count("unresolved") / reps > 0.8  # not shown within 20 %, nor beyond
+    low = [evaluate(only, {"vv20": vv20(amplitudes(rng, 10), 0.6 * amplitudes(rng, 2000))
+                           .to_dict()}).outcomes[0].state for _ in range(100)]
+    assert low.count("FAIL") >= 70

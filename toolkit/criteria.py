@@ -24,14 +24,26 @@ A criteria file is a parameter file (:mod:`toolkit.params` format) with two part
 
 Verdict: ``ACCEPT`` when every required criterion of the section passes, ``REJECT`` when one fails,
 ``INCONCLUSIVE`` when a required metric could not be computed (missing or not finite) or a
-required pass is unresolved (below).
+required criterion is unresolved (below).
+
+A bound with an uncertainty. A criterion may name a ``fail_metric`` beside its ``metric``: the
+other end of an interval the data give for the same quantity, e.g. ``vv20.relative_error_bound``
+(the largest relative model error E ± k·u_val allows) and ``vv20.relative_error_least`` (the
+smallest). It passes when ``metric`` meets the threshold (the whole interval within the bound),
+fails when ``fail_metric`` misses it too (the whole interval beyond), and is *unresolved*
+(``unresolved_by = "uncertainty"``) when the interval reaches both sides: the data show the
+requirement neither met nor missed, the decision rule of ISO 14253-1 for conformity under
+measurement uncertainty. More trials (or a smaller uncertainty) decide it. Without a
+``fail_metric`` a miss of ``metric`` fails, whatever its uncertainty. The pass condition is the
+same either way: a fail metric turns some REJECTs into INCONCLUSIVE, never anything into ACCEPT.
 
 Monte Carlo resolution. A p-value estimated from m Monte Carlo samples cannot fall below a floor
 (an order statistic's 2n/(m + n), a reference distribution's 1/(1 + m)): at the floor the
 observation lies beyond every sample, and the samples cannot show how far. A metric that has such
 a floor gives it beside itself in the result, under its own name with ``_floor`` appended
 (``order_statistics.maximum.p_two_sided_floor``). A ``>=`` or ``>`` criterion whose value is at
-its floor and that passes is *unresolved* (``passed`` None, ``unresolved`` True): more samples
+its floor and that passes is *unresolved* (``passed`` None, ``unresolved`` True,
+``unresolved_by = "monte_carlo"``): more samples
 could lower the p-value past the threshold, so the pass says only that m was too small to
 decide. ``floor_needed`` is a floor that would decide: the threshold, divided by the number of
 the family's p-values under a multiplicity adjustment (sufficient for Holm and Bonferroni). A
@@ -98,6 +110,7 @@ class Criterion:
     required: bool = True
     description: str = ""
     family: str | None = None
+    fail_metric: str | None = None  # the interval's other end: a fail needs it to miss too
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -263,7 +276,7 @@ def load_criteria(path: str | Path | None = None) -> Criteria:
             if needed not in opts:
                 raise InputError(f"{p}: criterion {cid!r} has no {needed!r}")
         extra = set(opts) - {"metric", "comparison", "threshold", "section", "required",
-                             "description", "family"}
+                             "description", "family", "fail_metric"}
         if extra:
             raise InputError(f"{p}: criterion {cid!r} has unknown field(s) {sorted(extra)}")
         if opts["comparison"] not in COMPARISONS:
@@ -304,9 +317,18 @@ def load_criteria(path: str | Path | None = None) -> Criteria:
         family = opts.get("family")
         if family is not None and (not isinstance(family, str) or not family.strip()):
             raise InputError(f"{p}: criterion {cid!r} family must be a non-empty name")
+        fail_metric = opts.get("fail_metric")
+        if fail_metric is not None:
+            if not isinstance(fail_metric, str) or not fail_metric.strip():
+                raise InputError(f"{p}: criterion {cid!r} fail_metric must be a dotted path (a "
+                                 "string)")
+            if isinstance(thr, bool) or family is not None or opts["comparison"] == "==":
+                raise InputError(f"{p}: criterion {cid!r} has a fail_metric, which needs a "
+                                 "numeric bound (comparison <=, <, >= or >, a number) and no "
+                                 "family")
         crits.append(Criterion(cid, str(opts["metric"]), opts["comparison"], thr, section,
                                opts.get("required", True), opts.get("description", ""),
-                               family))
+                               family, fail_metric))
     if not crits:
         raise InputError(f"{p}: no [criteria.<id>] tables")
     multiplicity = str(ps.option("meta.multiplicity", "none"))
@@ -367,8 +389,13 @@ class Outcome(_AsDict):
     family: str | None = None
     adjusted: float | None = None  # the family's multiplicity-adjusted p-value (None: no family)
     floor: float | None = None  # the least value the metric's Monte Carlo can give (None: none)
-    unresolved: bool = False  # passed at its floor: too few Monte Carlo samples to decide
+    unresolved: bool = False  # not decided by the data (unresolved_by says why)
     floor_needed: float | None = None  # a floor below which the criterion is decided
+    fail_metric: str | None = None
+    fail_value: Any = None
+    # "monte_carlo": passed at its floor, too few samples to decide; "uncertainty": the
+    # interval between metric and fail_metric reaches both sides of the threshold
+    unresolved_by: str | None = None
 
     @property
     def state(self) -> str:
@@ -410,11 +437,21 @@ class CriteriaResult(_AsDict):
         for o in self.outcomes:
             tag = "" if o.required else " (advisory)"
             adj = "" if o.adjusted is None else f" (adjusted {_fmt(o.adjusted)})"
-            why = ("" if not o.unresolved else f": at its Monte Carlo floor; a floor below "
-                   f"{_fmt(o.floor_needed)} would decide")
+            why = "" if not o.unresolved else f": {unresolved_text(o)}"
             lines.append(f"  [{o.state}] {o.id}: {o.metric} = {_fmt(o.value)}{adj} {o.comparison} "
                          f"{_fmt(o.threshold)}{tag}{why}")
         return "\n".join(lines)
+
+
+def unresolved_text(o) -> str:
+    """Why the outcome ``o`` (an :class:`Outcome` or its ``to_dict()``) is unresolved, in words."""
+    get = o.get if isinstance(o, dict) else lambda k: getattr(o, k)
+    if get("unresolved_by") == "uncertainty":
+        return (f"{get('fail_metric')} = {_fmt(get('fail_value'))} meets {get('comparison')} "
+                f"{_fmt(get('threshold'))} where {get('metric')} does not: the interval reaches "
+                "both sides of the bound; more trials (or a smaller uncertainty) decide it")
+    return (f"at its Monte Carlo floor {_fmt(get('floor'))}; a floor below "
+            f"{_fmt(get('floor_needed'))} decides")
 
 
 def evaluate(criteria: Criteria, result: dict, section: str = "like_with_like") -> CriteriaResult:
@@ -445,10 +482,19 @@ def evaluate(criteria: Criteria, result: dict, section: str = "like_with_like") 
         # a pass at the floor: the samples cannot show how far beyond them the data lie
         unresolved = bool(passed and needed is not None and _number(value)
                           and value <= floor * (1.0 + 1e-9))
+        by = "monte_carlo" if unresolved else None
+        fail_value = None
+        if c.fail_metric is not None:
+            fail_value = lookup(result, c.fail_metric)
+            if passed is False:  # a fail needs the interval's other end to miss too
+                if not _number(fail_value):
+                    passed = None  # cannot tell: not evaluated
+                elif COMPARISONS[c.comparison](fail_value, c.threshold):
+                    unresolved, by = True, "uncertainty"
         outcomes.append(Outcome(c.id, c.metric, c.comparison, c.threshold, value,
                                 None if unresolved else passed, c.required, c.section,
                                 c.description, c.family, adjusted.get(c.id), floor, unresolved,
-                                needed))
+                                needed, c.fail_metric, fail_value, by))
     required = [o for o in outcomes if o.required]
     if any(o.passed is False for o in required):
         verdict = "REJECT"

@@ -159,8 +159,10 @@ def _trace_windows(events: pd.DataFrame, recordings: dict, before: float = 0.05,
 
 
 def _unresolved(assessed: list[dict], n_mc: int) -> list[dict]:
-    """The required criteria that passed at their Monte Carlo floor (toolkit.criteria), per
-    engaging torque and comparison, with the ``--n-mc`` that would decide an order statistic's."""
+    """The required criteria the data did not decide (toolkit.criteria), per engaging torque
+    and comparison: passed at their Monte Carlo floor (``by`` "monte_carlo", with the ``--n-mc``
+    that would decide an order statistic's), or a bound whose interval reaches both sides of it
+    (``by`` "uncertainty": more trials decide it)."""
     out = []
     for c in assessed:
         for section in ("like_with_like", "paper"):
@@ -168,11 +170,14 @@ def _unresolved(assessed: list[dict], n_mc: int) -> list[dict]:
                 if not (o.unresolved and o.required):
                     continue
                 need = (samples_for_floor(c["n"], o.floor_needed)
-                        if o.metric.startswith("order_statistics.") else None)
+                        if o.unresolved_by == "monte_carlo"
+                        and o.metric.startswith("order_statistics.") else None)
                 out.append({"m_in": c["m_in"], "section": section, "criterion": o.id,
                             "metric": o.metric, "value": o.value, "floor": o.floor,
                             "floor_needed": o.floor_needed, "n_mc": int(n_mc),
-                            "n_mc_needed": need})
+                            "n_mc_needed": need, "by": o.unresolved_by,
+                            "fail_metric": o.fail_metric, "fail_value": o.fail_value,
+                            "threshold": o.threshold, "n": int(c["n"])})
     return out
 
 

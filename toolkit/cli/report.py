@@ -114,13 +114,19 @@ def print_left_out(results: dict) -> None:
 
 
 def print_unresolved(results: dict) -> None:
-    """One line per required criterion that passed at its Monte Carlo floor (the verdict is then
-    INCONCLUSIVE), with the --n-mc that decides an order statistic's."""
+    """One line per required criterion the data did not decide (the verdict is then
+    INCONCLUSIVE unless another fails): passed at its Monte Carlo floor, with the --n-mc that
+    decides an order statistic's, or a bound whose interval reaches both sides of it."""
     for u in results.get("unresolved", []):
+        where = f"{u['criterion']} ({u['section']}, M_in = {u['m_in']:g} N·m)"
+        if u.get("by") == "uncertainty":
+            print(f"unresolved: {where}: with {u['n']} trials its interval runs from "
+                  f"{u['fail_value']:.3g} to {u['value']:.3g}, the bound {u['threshold']:g} "
+                  "inside it; more trials decide it")
+            continue
         need = (f"; --n-mc {u['n_mc_needed']} or more decides it" if u["n_mc_needed"] else
                 "; a larger reference simulation would decide it")
-        print(f"unresolved: {u['criterion']} ({u['section']}, M_in = {u['m_in']:g} N·m) at "
-              f"--n-mc {u['n_mc']}{need}")
+        print(f"unresolved: {where} at --n-mc {u['n_mc']}{need}")
 
 
 def register(subparsers) -> None:

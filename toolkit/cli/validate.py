@@ -141,6 +141,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(r)
         return 0
+    from toolkit.criteria import unresolved_text
+
     if r["data"]["simulated"]:
         print("SIMULATED DATA: the trials are simulated, not measurements")
     print(f"VERDICT: {r['verdict']} ({r['verdict_basis']})")
@@ -178,8 +180,7 @@ def run(args: argparse.Namespace) -> int:
             print("    no required criterion of the file applies to this comparison, so nothing "
                   "can decide it")
         for o in v["criteria"]["outcomes"]:
-            why = (f": at its Monte Carlo floor {o['floor']:.3g}; a floor below "
-                   f"{o['floor_needed']:.3g} decides" if o["unresolved"] else "")
+            why = f": {unresolved_text(o)}" if o["unresolved"] else ""
             print(f"    [{o['state']}] {o['id']}{'' if o['required'] else ' (advisory)'}{why}")
     if r["recordings_without_events"]:
         print(f"no engagement detected in: {', '.join(r['recordings_without_events'])}")

@@ -184,6 +184,10 @@ class VV20(Result):
         E - k u_val, E + k u_val: where the model error δ_model lies.
     relative_error_bound : float
         max(|interval|) / D: the largest relative model error consistent with the data.
+    relative_error_least : float (property, in ``to_dict``)
+        The smallest: 0 where the interval holds zero, else min(|interval|) / D. Where it is
+        within a bound that ``relative_error_bound`` exceeds, the data show the error neither
+        within the bound nor beyond it (``toolkit.criteria``: ``fail_metric``).
     k_stated : float
         The stated (normal) coverage factor; ``k`` is the t factor of the same coverage at
         ``dof`` (module docstring).
@@ -210,9 +214,16 @@ class VV20(Result):
     def contains_zero(self) -> bool:
         return bool(self.interval[0] <= 0.0 <= self.interval[1])
 
+    @property
+    def relative_error_least(self) -> float:
+        if self.contains_zero:
+            return 0.0
+        return min(abs(self.interval[0]), abs(self.interval[1])) / abs(self.D)
+
     def to_dict(self) -> dict:
         d = super().to_dict()
         d["contains_zero"] = self.contains_zero
+        d["relative_error_least"] = self.relative_error_least
         return d
 
     def summary(self) -> str:
