@@ -392,3 +392,20 @@ def test_the_default_mean_error_bound_fails_a_right_model_only_where_its_interva
     low = [evaluate(only, {"vv20": vv20(amplitudes(rng, 10), 0.6 * amplitudes(rng, 2000))
                            .to_dict()}).outcomes[0].state for _ in range(100)]
     assert low.count("FAIL") >= 70
+
+
+@pytest.mark.parametrize("path, words", [
+    ("vv20.relative_error_leest", "did you mean 'vv20.relative_error_least'"),
+    ("vv20.contains_zero", "not a number"),
+])
+def test_a_misspelled_fail_metric_is_an_error_before_any_work(tmp_path, path, words):
+    """A fail_metric naming no number of the result would leave the bound 'not evaluated'
+    (INCONCLUSIVE) whenever it is needed, after the whole Monte Carlo: checked with the
+    metrics, before any work."""
+    from toolkit.validation.assessment import check_metric_paths
+
+    body = BOUND.replace("v.largest", "vv20.relative_error_bound").replace("v.least", path)
+    with pytest.raises(InputError, match=f"fail_metric '{path}': .*{words}"):
+        check_metric_paths(load_criteria(_write(tmp_path, body)))
+    check_metric_paths(load_criteria())  # the bundled files' fail_metric names a number
+    check_metric_paths(load_criteria("familywise"))

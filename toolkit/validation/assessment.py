@@ -137,7 +137,8 @@ class ValidationResult(Result):
 
 
 #: Keys ``to_dict()`` adds to a result's fields (its derived properties), by class name.
-_DERIVED_KEYS = {"ExtremeDistribution": {"inside": bool}, "VV20": {"contains_zero": bool},
+_DERIVED_KEYS = {"ExtremeDistribution": {"inside": bool},
+                 "VV20": {"contains_zero": bool, "relative_error_least": float},
                  "ValidationResult": {"verdict": str}}
 
 
@@ -202,6 +203,12 @@ def check_metric_paths(crit: Criteria) -> None:
     its threshold (a number against ``true``, a yes/no against a number, text): such a
     criterion could never be evaluated."""
     for c in crit.criteria:
+        for name, path in (("fail_metric", c.fail_metric),) if c.fail_metric else ():
+            problem, kind = _resolve(path)
+            if problem is None and kind not in (None, int, float):
+                problem = "it is not a number, which the bound's other end must be"
+            if problem:
+                raise InputError(f"{crit.path}: criterion {c.id!r} {name} {path!r}: {problem}")
         problem, kind = _resolve(c.metric)
         if problem is None and kind is not None:
             if kind is str:
