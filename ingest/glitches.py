@@ -244,11 +244,7 @@ def _rings_coarsely(x: np.ndarray, cand: np.ndarray, w: int, sigma: float,
         idx = at[:, None] + offsets
         inside = (idx >= 0) & (idx < n)
         idx = np.clip(idx, 0, n - 1)
-        seg = x[idx].astype(np.float64)
-        if bridged is not None and len(bridged[0]):
-            at_glitch = np.minimum(np.searchsorted(bridged[0], idx), len(bridged[0]) - 1)
-            hit = bridged[0][at_glitch] == idx
-            seg[hit] = bridged[1][at_glitch[hit]]
+        seg = _with_bridged(x[idx].astype(np.float64), idx, bridged)
         before, after = x[at - 1], x[at + w]
         seg[:, span + half:span + half + w] = (
             before[:, None] + (np.arange(1, w + 1) / (w + 1)) * (after - before)[:, None])
@@ -315,11 +311,7 @@ def _pattern_predictions(x: np.ndarray, cand: np.ndarray, w: int, bridged=None):
                 idx = (cand[at] - K)[:, None] + np.arange(K)  # oldest first, x[i - 1] last
             else:
                 idx = (cand[at] + w + K - 1)[:, None] - np.arange(K)  # x[i + w] last
-            win = x[idx]
-            if bridged is not None and len(bridged[0]):
-                at_glitch = np.minimum(np.searchsorted(bridged[0], idx), len(bridged[0]) - 1)
-                hit = bridged[0][at_glitch] == idx
-                win[hit] = bridged[1][at_glitch[hit]]
+            win = _with_bridged(x[idx], idx, bridged)
             level = win.mean(axis=1, keepdims=True)  # centred: the normal equations keep
             win = win - level                          # their precision on a large level
             j = np.arange(2, K, dtype=np.float64) - K / 2.0
@@ -358,6 +350,16 @@ def patch_glitches(x: np.ndarray, idx: np.ndarray, lim: float | None = None) -> 
     20 N·m)."""
     if len(idx):
         x[idx] = _bridge_values(x, idx, lim)
+
+
+def _with_bridged(values: np.ndarray, idx: np.ndarray, bridged) -> np.ndarray:
+    """``values`` (the samples ``x[idx]``, a copy) with those at the glitches already found
+    replaced by their bridge: ``bridged`` is (sorted indices, values), or None."""
+    if bridged is not None and len(bridged[0]):
+        at_glitch = np.minimum(np.searchsorted(bridged[0], idx), len(bridged[0]) - 1)
+        hit = bridged[0][at_glitch] == idx
+        values[hit] = bridged[1][at_glitch[hit]]
+    return values
 
 
 def _bridge_values(x: np.ndarray, idx: np.ndarray, lim: float | None) -> np.ndarray:
